@@ -1,0 +1,34 @@
+#include "agents/episode.h"
+
+#include "env/core/rng.h"
+
+namespace cleanarena::agents {
+
+uint64_t AgentSeed(uint64_t episode_seed) { return core::DeriveSeed(episode_seed, 0xA6E27); }
+
+EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
+  EpisodeRecord record;
+  record.scenario = env.spec().scenario;
+  record.fidelity = env.spec().fidelity;
+  record.agent = agent.name();
+  record.seed = seed;
+  const core::StepResult& first = env.Reset(seed);
+  record.dirt_fraction.push_back(first.info.privileged.dirt_fraction);
+  agent.Reset(env.spec(), first, AgentSeed(seed));
+  while (env.episode_running()) {
+    const core::Action action = agent.Act(env.last());
+    const core::StepResult& result = env.Step(action);
+    agent.Observe(result);
+    record.actions.push_back(action.index);
+    record.dirt_fraction.push_back(result.info.privileged.dirt_fraction);
+    record.total_reward += result.reward;
+    record.travel_m += result.info.travel_m;
+    record.seconds += result.info.action_seconds;
+    record.stopped = action.index == env.spec().stop_action();
+    record.truncated = result.truncated;
+  }
+  record.final_dirt_fraction = record.dirt_fraction.back();
+  return record;
+}
+
+}  // namespace cleanarena::agents

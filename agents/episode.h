@@ -1,0 +1,37 @@
+#pragma once
+
+/// Running one episode of an agent on an env, and what is recorded of it.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "agents/agent.h"
+#include "env/core/env.h"
+
+namespace cleanarena::agents {
+
+struct EpisodeRecord {
+  std::string scenario;
+  std::string fidelity;
+  std::string agent;
+  uint64_t seed = 0;
+  /// Privileged dirt fraction: [0] at reset, [t] after action t (STOP included).
+  std::vector<double> dirt_fraction;
+  /// The action index of each step (n = STOP).
+  std::vector<int32_t> actions;
+  double total_reward = 0.0;
+  double travel_m = 0.0;     // tool travel, metres
+  double seconds = 0.0;      // simulated (or real) seconds of all actions
+  bool stopped = false;      // ended by STOP (terminated)
+  bool truncated = false;    // ended by max_actions
+  double final_dirt_fraction = 0.0;
+};
+
+/// The seed an agent gets for episode `seed` (a stream independent of the env's).
+uint64_t AgentSeed(uint64_t episode_seed);
+
+/// Resets env and agent with `seed` and steps until the episode ends.
+EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed);
+
+}  // namespace cleanarena::agents

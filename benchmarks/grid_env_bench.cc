@@ -1,0 +1,73 @@
+// GridEnv step on the default scenario vs its floor, a memcpy of the observation.
+#include <benchmark/benchmark.h>
+
+#include <cstring>
+#include <vector>
+
+#include "env/core/rng.h"
+#include "env/core/scenario.h"
+#include "env/grid_env.h"
+
+namespace cleanarena {
+namespace {
+
+// Pre-drawn actions, so that choosing them costs the same in both benchmarks.
+std::vector<int32_t> Actions(int n) {
+  core::Rng rng(1);
+  std::vector<int32_t> a(4096);
+  for (int32_t& x : a) x = static_cast<int32_t>(rng.UniformInt(static_cast<uint64_t>(n)));
+  return a;
+}
+
+void GridEnvStep(benchmark::State& state) {
+  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
+  s.mutable_mdp()->set_max_actions(100000);
+  env::GridEnv env(s);
+  const std::vector<int32_t> actions = Actions(env.spec().num_cells());
+  env.Reset(0);
+  size_t i = 0;
+  for (auto _ : state) {
+    if (!env.episode_running()) {
+      state.PauseTiming();
+      env.Reset(i);
+      state.ResumeTiming();
+    }
+    const core::StepResult& r = env.Step({actions[i++ & 4095]});
+    benchmark::DoNotOptimize(r.reward);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+// The floor: copying one observation (class_probs, observed mask, tool cell) — the least a
+// step can cost when it hands the observation over.
+void ObservationMemcpy(benchmark::State& state) {
+  env::GridEnv env(core::LoadScenario(core::kDefaultScenario));
+  const core::StepResult& r = env.Reset(0);
+  const core::Observation& src = r.observation;
+  std::vector<float> probs(src.class_probs.size());
+  std::vector<uint8_t> observed(src.observed.size());
+  int32_t tool = 0;
+  for (auto _ : state) {
+    std::memcpy(probs.data(), src.class_probs.data(), probs.size() * sizeof(float));
+    std::memcpy(observed.data(), src.observed.data(), observed.size());
+    tool = src.tool_cell;
+    benchmark::DoNotOptimize(probs.data());
+    benchmark::DoNotOptimize(observed.data());
+    benchmark::DoNotOptimize(tool);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+}  // namespace
+}  // namespace cleanarena
+
+int main(int argc, char** argv) {
+  benchmark::RegisterBenchmark("grid_env_step/ours", cleanarena::GridEnvStep);
+  benchmark::RegisterBenchmark("grid_env_step/floor", cleanarena::ObservationMemcpy);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

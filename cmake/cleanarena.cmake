@@ -1,0 +1,41 @@
+# Shared build settings and helpers for every cleanarena target.
+
+add_library(cleanarena_warnings INTERFACE)
+target_compile_options(cleanarena_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+  $<$<BOOL:${CLEANARENA_WERROR}>:-Werror>)
+
+if(CLEANARENA_SANITIZE)
+  string(REPLACE ";" "," _sanitizers "${CLEANARENA_SANITIZE}")
+  add_compile_options(-fsanitize=${_sanitizers} -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${_sanitizers})
+endif()
+
+# cleanarena_add_library(name SOURCES ... DEPS ...): one library per component.
+function(cleanarena_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PUBLIC ${ARG_DEPS} PRIVATE cleanarena_warnings ${ARG_PRIVATE_DEPS})
+endfunction()
+
+# cleanarena_add_test(name SOURCES ... DEPS ...): a GoogleTest binary registered with ctest,
+# test by test, run with the project's test main (which fails tests on unexpected warnings).
+function(cleanarena_add_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} cleanarena_test_main cleanarena_warnings)
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 120)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT})
+endfunction()
+
+# cleanarena_add_benchmark(name SOURCES ... DEPS ...): a Google Benchmark binary in build/bench.
+function(cleanarena_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark cleanarena_warnings)
+endfunction()

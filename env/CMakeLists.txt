@@ -1,0 +1,6 @@
+add_subdirectory(core)
+add_subdirectory(model)
+
+cleanarena_add_library(cleanarena_grid_env
+  SOURCES grid_env.cc
+  DEPS cleanarena_core cleanarena_model)

@@ -1,0 +1,61 @@
+#pragma once
+
+/// The environment seam (DESIGN §3), Gymnasium semantics: Reset(seed) gives the first
+/// observation and info; Step(action) gives observation, reward, terminated (STOP), truncated
+/// (max_actions) and info. Stepping a finished episode, or before the first Reset, throws
+/// FailedPrecondition; it never resets silently.
+///
+/// The base class validates every call once (action in range and allowed by the mask,
+/// episode state), handles STOP and truncation, and owns the result buffer; an env
+/// implements only the Do… hooks. Results are returned by reference into that buffer, which
+/// is updated in place (only what changed) and stays valid until the next Reset or Step on
+/// this env: copy it to keep it.
+
+#include <cstdint>
+
+#include "env/core/spec.h"
+#include "env/core/step.h"
+
+namespace cleanarena::core {
+
+class Env {
+ public:
+  virtual ~Env() = default;
+  Env(const Env&) = delete;
+  Env& operator=(const Env&) = delete;
+
+  const Spec& spec() const { return spec_; }
+
+  /// Starts an episode. The same seed gives the same episode (same build, same scenario).
+  const StepResult& Reset(uint64_t seed);
+
+  /// Takes one action. Throws std::invalid_argument when the action index is outside
+  /// [0, n] or masked out, FailedPrecondition when no episode is running.
+  const StepResult& Step(const Action& action);
+
+  /// The latest result (of Reset or Step).
+  const StepResult& last() const { return result_; }
+
+  /// True between a Reset and the step that terminates or truncates the episode.
+  bool episode_running() const { return running_; }
+
+ protected:
+  explicit Env(Spec spec);
+
+ private:
+  /// Fills the whole result for a new episode: observation, info (action_mask sized n + 1,
+  /// cell_transitions sized k * k, privileged). Reward and flags are reset by the base.
+  virtual void DoReset(uint64_t seed, StepResult& result) = 0;
+
+  /// Moves the tool to `cell` (in [0, n), allowed by the mask), cleans it and observes.
+  /// Updates result in place: observation, reward, info (acted_cell, cell_transitions,
+  /// changed_fraction, travel_m, action_seconds, privileged, action_mask). May set
+  /// terminated (e.g. terminate_when_clean); the base sets truncated and actions_taken.
+  virtual void DoStep(int cell, StepResult& result) = 0;
+
+  Spec spec_;
+  StepResult result_;
+  bool running_ = false;
+};
+
+}  // namespace cleanarena::core

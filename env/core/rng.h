@@ -1,0 +1,74 @@
+#pragma once
+
+/// The one random number generator of the project: every env and agent owns one, seeded
+/// from its episode seed; there is no global generator. Algorithms are fixed (xoshiro256++
+/// seeded by splitmix64, Lemire's bounded integers, inversion for binomials), so a seed
+/// gives the same stream on every platform and standard library.
+
+#include <cstdint>
+#include <vector>
+
+namespace cleanarena::core {
+
+/// Mixes a seed with a stream id, so that one episode seed can feed several independent
+/// generators (env, agent, noise) without correlation.
+uint64_t DeriveSeed(uint64_t seed, uint64_t stream);
+
+class Rng {
+ public:
+  explicit Rng(uint64_t seed = 0) { Seed(seed); }
+
+  void Seed(uint64_t seed);
+
+  /// Uniform 64-bit value.
+  uint64_t NextU64() {
+    const uint64_t result = Rotl(s_[0] + s_[3], 23) + s_[0];
+    const uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = Rotl(s_[3], 45);
+    return result;
+  }
+
+  /// Uniform in [0, 1), 53 bits.
+  double Uniform01() { return static_cast<double>(NextU64() >> 11) * 0x1.0p-53; }
+
+  /// Uniform in [lo, hi).
+  double Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform01(); }
+
+  /// Uniform integer in [0, bound), bound > 0 (Lemire's nearly divisionless method).
+  uint64_t UniformInt(uint64_t bound);
+
+  /// Standard normal (Marsaglia polar method).
+  double Normal();
+
+ private:
+  static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  uint64_t s_[4];
+};
+
+/// Exact Binomial(n, p) sampling for a fixed p and n <= max_n, by inversion from a table of
+/// (1 - p)^n: expected cost n * min(p, 1 - p) + 1 multiply-adds, no pow/log per sample.
+class BinomialSampler {
+ public:
+  /// p in [0, 1], max_n in [0, 100000].
+  BinomialSampler(double p, int max_n);
+
+  double p() const { return p_; }
+  int max_n() const { return static_cast<int>(q_pow_.size()) - 1; }
+
+  /// A draw from Binomial(n, p); n in [0, max_n].
+  int Sample(Rng& rng, int n) const;
+
+ private:
+  double p_;
+  double small_p_;            // min(p, 1 - p)
+  double ratio_;              // small_p / (1 - small_p)
+  bool flipped_;              // p > 0.5: sample failures
+  std::vector<double> q_pow_; // (1 - small_p)^n for n in [0, max_n]
+};
+
+}  // namespace cleanarena::core

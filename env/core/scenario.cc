@@ -1,0 +1,350 @@
+#include "env/core/scenario.h"
+
+#include <google/protobuf/io/tokenizer.h>
+#include <google/protobuf/text_format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "env/core/errors.h"
+
+namespace cleanarena::core {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// Collects "path = value: allowed" errors for one scenario.
+class Checker {
+ public:
+  template <typename T>
+  void Fail(const std::string& field, const T& value, const std::string& allowed) {
+    errors_.push_back(FieldError(field, value, allowed));
+  }
+
+  void Range(const std::string& field, double value, double lo, double hi, bool lo_open = false) {
+    const bool ok = std::isfinite(value) && (lo_open ? value > lo : value >= lo) && value <= hi;
+    if (!ok) {
+      std::ostringstream allowed;
+      allowed << "must be in " << (lo_open ? "(" : "[") << lo << ", " << hi << "]";
+      Fail(field, value, allowed.str());
+    }
+  }
+
+  void IntRange(const std::string& field, int64_t value, int64_t lo, int64_t hi) {
+    if (value < lo || value > hi) {
+      Fail(field, value, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    }
+  }
+
+  const std::vector<std::string>& errors() const { return errors_; }
+
+ private:
+  std::vector<std::string> errors_;
+};
+
+std::string Index(const std::string& field, int i) {
+  return field + "[" + std::to_string(i) + "]";
+}
+
+void CheckColor(Checker& c, const std::string& field, const v1::Color& color) {
+  c.Range(field + ".r", color.r(), 0.0, 1.0);
+  c.Range(field + ".g", color.g(), 0.0, 1.0);
+  c.Range(field + ".b", color.b(), 0.0, 1.0);
+}
+
+void CheckMaterial(Checker& c, const std::string& field, const v1::Material& m) {
+  c.Range(field + ".friction", m.friction(), 0.0, 10.0);
+  c.Range(field + ".rolling_friction", m.rolling_friction(), 0.0, 1.0);
+  c.Range(field + ".spinning_friction", m.spinning_friction(), 0.0, 1.0);
+  c.Range(field + ".restitution", m.restitution(), 0.0, 1.0);
+}
+
+// A point (T, metres) on the table top.
+void CheckOnTable(Checker& c, const std::string& field, double x, double y,
+                  const v1::Table& table) {
+  if (!(std::abs(x) <= table.size_x_m() / 2 && std::abs(y) <= table.size_y_m() / 2)) {
+    std::ostringstream value, allowed;
+    value << "(" << x << ", " << y << ")";
+    allowed << "must lie on the table: |x| <= " << table.size_x_m() / 2
+            << " and |y| <= " << table.size_y_m() / 2 << " (table frame, metres)";
+    c.Fail(field, value.str(), allowed.str());
+  }
+}
+
+void CheckClassIndex(Checker& c, const std::string& field, int value, int k) {
+  c.IntRange(field, value, 0, k - 1);
+}
+
+void Check(Checker& c, const Scenario& s) {
+  if (s.name().empty()) c.Fail("name", "\"\"", "must be non-empty");
+
+  const v1::Grid& grid = s.grid();
+  c.IntRange("grid.rows", grid.rows(), 1, 200);
+  c.IntRange("grid.cols", grid.cols(), 1, 200);
+  c.Range("grid.cell_size_m", grid.cell_size_m(), 0.005, 0.5, /*lo_open=*/true);
+
+  const v1::Mdp& mdp = s.mdp();
+  const int k = mdp.num_classes();
+  c.IntRange("mdp.num_classes", k, 2, 8);
+  c.Range("mdp.alpha", mdp.alpha(), 0.0, 1.0);
+  c.IntRange("mdp.max_actions", mdp.max_actions(), 1, 100000);
+  const int64_t n = int64_t{grid.rows()} * grid.cols();
+  c.IntRange("mdp.start_cell", mdp.start_cell(), 0, std::max<int64_t>(n - 1, 0));
+
+  // classes: exactly k, named uniquely
+  if (s.classes_size() != k) {
+    c.Fail("classes", std::to_string(s.classes_size()) + " entries",
+           "must have exactly mdp.num_classes = " + std::to_string(k) + " entries");
+  }
+  std::set<std::string> class_names;
+  for (int i = 0; i < s.classes_size(); ++i) {
+    const auto& cls = s.classes(i);
+    const std::string f = Index("classes", i);
+    if (cls.name().empty()) c.Fail(f + ".name", "\"\"", "must be non-empty");
+    if (!class_names.insert(cls.name()).second) {
+      c.Fail(f + ".name", "\"" + cls.name() + "\"", "must be unique among classes");
+    }
+    CheckColor(c, f + ".color", cls.color());
+  }
+  const bool classes_ok = s.classes_size() == k && k >= 2 && k <= 8;
+  auto is_dirt = [&](int cls) {
+    return classes_ok && cls >= 0 && cls < k && s.classes(cls).dirt();
+  };
+
+  const v1::Table& table = s.table();
+  c.Range("table.size_x_m", table.size_x_m(), 0.0, 3.0, true);
+  c.Range("table.size_y_m", table.size_y_m(), 0.0, 3.0, true);
+  c.Range("table.height_m", table.height_m(), 0.0, 2.0, true);
+  c.Range("table.pose.x_m", table.pose().x_m(), -5.0, 5.0);
+  c.Range("table.pose.y_m", table.pose().y_m(), -5.0, 5.0);
+  c.Range("table.pose.yaw_deg", table.pose().yaw_deg(), -180.0, 180.0);
+  CheckClassIndex(c, "table.surface_class", table.surface_class(), k);
+  if (is_dirt(table.surface_class())) {
+    c.Fail("table.surface_class", table.surface_class(), "must not be a dirt class");
+  }
+  CheckMaterial(c, "table.material", table.material());
+  const double grid_x = grid.cols() * grid.cell_size_m();
+  const double grid_y = grid.rows() * grid.cell_size_m();
+  if (grid_x > table.size_x_m() + 1e-9 || grid_y > table.size_y_m() + 1e-9) {
+    std::ostringstream value, allowed;
+    value << grid_x << " x " << grid_y << " m (cols x cell_size_m, rows x cell_size_m)";
+    allowed << "must fit on the table, " << table.size_x_m() << " x " << table.size_y_m()
+            << " m (table.size_x_m x table.size_y_m)";
+    c.Fail("grid", value.str(), allowed.str());
+  }
+
+  for (int i = 0; i < s.stains_size(); ++i) {
+    const auto& stain = s.stains(i);
+    const std::string f = Index("stains", i);
+    c.Range(f + ".size_x_m", stain.size_x_m(), 0.0, 3.0, true);
+    c.Range(f + ".size_y_m", stain.size_y_m(), 0.0, 3.0, true);
+    c.Range(f + ".yaw_deg", stain.yaw_deg(), -360.0, 360.0);
+    CheckOnTable(c, f + ".center", stain.center_x_m(), stain.center_y_m(), table);
+    CheckClassIndex(c, f + ".surface_class", stain.surface_class(), k);
+    if (is_dirt(stain.surface_class())) {
+      c.Fail(f + ".surface_class", stain.surface_class(),
+             "must not be a dirt class (stains are immutable; dirt is debris)");
+    }
+  }
+
+  std::set<std::string> kind_names;
+  for (int i = 0; i < s.debris_kinds_size(); ++i) {
+    const auto& kind = s.debris_kinds(i);
+    const std::string f = Index("debris_kinds", i);
+    if (kind.name().empty()) c.Fail(f + ".name", "\"\"", "must be non-empty");
+    if (!kind_names.insert(kind.name()).second) {
+      c.Fail(f + ".name", "\"" + kind.name() + "\"", "must be unique among debris_kinds");
+    }
+    c.Range(f + ".size_x_m", kind.size_x_m(), 0.001, 0.1);
+    c.Range(f + ".size_y_m", kind.size_y_m(), 0.001, 0.1);
+    c.Range(f + ".size_z_m", kind.size_z_m(), 0.0005, 0.1);
+    c.Range(f + ".mass_kg", kind.mass_kg(), 0.0, 1.0, true);
+    CheckMaterial(c, f + ".material", kind.material());
+    CheckClassIndex(c, f + ".surface_class", kind.surface_class(), k);
+    if (classes_ok && kind.surface_class() >= 0 && kind.surface_class() < k &&
+        !is_dirt(kind.surface_class())) {
+      c.Fail(f + ".surface_class", kind.surface_class(),
+             "must name a class with dirt: true (classes[" +
+                 std::to_string(kind.surface_class()) + "] \"" +
+                 s.classes(kind.surface_class()).name() + "\" is not dirt)");
+    }
+  }
+
+  for (int i = 0; i < s.debris_size(); ++i) {
+    const auto& cluster = s.debris(i);
+    const std::string f = Index("debris", i);
+    if (!kind_names.count(cluster.kind())) {
+      c.Fail(f + ".kind", "\"" + cluster.kind() + "\"", "must name one of debris_kinds");
+    }
+    c.IntRange(f + ".count", cluster.count(), 0, 10000);
+    CheckOnTable(c, f + ".center", cluster.center_x_m(), cluster.center_y_m(), table);
+    c.Range(f + ".spread_m", cluster.spread_m(), 0.0, 1.0);
+  }
+
+  const v1::GridFidelity& gf = s.grid_fidelity();
+  c.IntRange("grid_fidelity.pixels_per_cell", gf.pixels_per_cell(), 1, 1000);
+  c.Range("grid_fidelity.observation_noise", gf.observation_noise(), 0.0, 0.5);
+  if (gf.true_transition_size() != 0 && gf.true_transition_size() != k) {
+    c.Fail("grid_fidelity.true_transition", std::to_string(gf.true_transition_size()) + " rows",
+           "must have mdp.num_classes = " + std::to_string(k) + " rows (or none for the default)");
+  }
+  for (int i = 0; i < gf.true_transition_size(); ++i) {
+    const auto& row = gf.true_transition(i);
+    const std::string f = Index("grid_fidelity.true_transition", i) + ".p";
+    if (row.p_size() != k) {
+      c.Fail(f, std::to_string(row.p_size()) + " entries",
+             "must have mdp.num_classes = " + std::to_string(k) + " entries");
+      continue;
+    }
+    double sum = 0.0;
+    for (int j = 0; j < k; ++j) {
+      c.Range(Index(f, j), row.p(j), 0.0, 1.0);
+      sum += row.p(j);
+    }
+    if (!(std::abs(sum - 1.0) <= 1e-6)) c.Fail(f, "entries summing to " + std::to_string(sum), "must sum to 1");
+  }
+
+  const v1::Camera& cam = s.camera();
+  c.IntRange("camera.width_px", cam.width_px(), 16, 4096);
+  c.IntRange("camera.height_px", cam.height_px(), 16, 4096);
+  c.Range("camera.fov_y_deg", cam.fov_y_deg(), 1.0, 170.0, true);
+  c.Range("camera.pixel_noise", cam.pixel_noise(), 0.0, 64.0);
+  c.Range("camera.depth_noise_m", cam.depth_noise_m(), 0.0, 0.1);
+  const double dx = cam.target_x_m() - cam.eye_x_m();
+  const double dy = cam.target_y_m() - cam.eye_y_m();
+  const double dz = cam.target_z_m() - cam.eye_z_m();
+  if (!(std::sqrt(dx * dx + dy * dy + dz * dz) > 1e-3)) {
+    c.Fail("camera.target", "the eye position", "must be at least 1 mm from camera.eye");
+  }
+}
+
+class CollectErrors : public google::protobuf::io::ErrorCollector {
+ public:
+  explicit CollectErrors(std::string origin) : origin_(std::move(origin)) {}
+  void AddError(int line, google::protobuf::io::ColumnNumber column,
+                const std::string& message) override {
+    errors_ << origin_ << ":" << line + 1 << ":" << column + 1 << ": " << message << "\n";
+  }
+  void AddWarning(int line, google::protobuf::io::ColumnNumber column,
+                  const std::string& message) override {
+    AddError(line, column, "warning: " + message);
+  }
+  std::string str() const { return errors_.str(); }
+
+ private:
+  std::string origin_;
+  std::ostringstream errors_;
+};
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument("cannot read scenario file " + path.string());
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+}  // namespace
+
+// Parses text format; an unnamed scenario takes default_name (when non-empty); validates.
+static Scenario Parse(const std::string& text, const std::string& origin,
+                      const std::string& default_name) {
+  Scenario scenario;
+  google::protobuf::TextFormat::Parser parser;
+  CollectErrors errors(origin);
+  parser.RecordErrorsTo(&errors);
+  if (!parser.ParseFromString(text, &scenario)) {
+    throw std::invalid_argument("cannot parse scenario " + origin + ":\n" + errors.str());
+  }
+  if (!scenario.has_name() && !default_name.empty()) scenario.set_name(default_name);
+  ValidateScenario(scenario);
+  return scenario;
+}
+
+void ValidateScenario(const Scenario& scenario) {
+  Checker checker;
+  Check(checker, scenario);
+  if (checker.errors().empty()) return;
+  std::string message = "invalid scenario '" + scenario.name() + "':";
+  for (const std::string& e : checker.errors()) message += "\n  " + e;
+  throw std::invalid_argument(message);
+}
+
+Scenario ParseScenario(const std::string& text, const std::string& origin) {
+  return Parse(text, origin, "");
+}
+
+std::string ScenarioDir() {
+  if (const char* dir = std::getenv("CLEANARENA_SCENARIO_DIR"); dir && *dir) return dir;
+  return CLEANARENA_SOURCE_SCENARIO_DIR;
+}
+
+Scenario LoadScenario(const std::string& name_or_path) {
+  const bool is_path = name_or_path.find('/') != std::string::npos ||
+                       name_or_path.ends_with(".textproto");
+  const fs::path path =
+      is_path ? fs::path(name_or_path) : fs::path(ScenarioDir()) / (name_or_path + ".textproto");
+  if (!fs::is_regular_file(path)) {
+    std::string known;
+    for (const std::string& name : ListScenarios()) known += (known.empty() ? "" : ", ") + name;
+    throw std::invalid_argument("scenario = \"" + name_or_path + "\": no such " +
+                                (is_path ? "file" : "scenario in " + ScenarioDir()) +
+                                "; known scenarios: " + known);
+  }
+  return Parse(ReadFile(path), path.string(), path.stem().string());
+}
+
+std::vector<std::string> ListScenarios() {
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(ScenarioDir(), ec)) {
+    if (entry.path().extension() == ".textproto") names.push_back(entry.path().stem().string());
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+CellGrid MakeCellGrid(const Scenario& scenario) {
+  DistanceMetric metric = DistanceMetric::kEuclidean;
+  switch (scenario.mdp().distance_metric()) {
+    case v1::EUCLIDEAN:
+      metric = DistanceMetric::kEuclidean;
+      break;
+    case v1::MANHATTAN:
+      metric = DistanceMetric::kManhattan;
+      break;
+    case v1::CHEBYSHEV:
+      metric = DistanceMetric::kChebyshev;
+      break;
+  }
+  return CellGrid(scenario.grid().rows(), scenario.grid().cols(), scenario.grid().cell_size_m(),
+                  metric);
+}
+
+std::vector<double> TrueTransition(const Scenario& scenario) {
+  const int k = scenario.mdp().num_classes();
+  std::vector<double> t(static_cast<size_t>(k * k), 0.0);
+  const auto& rows = scenario.grid_fidelity().true_transition();
+  for (int i = 0; i < k; ++i) {
+    for (int j = 0; j < k; ++j) {
+      double& p = t[static_cast<size_t>(i * k + j)];
+      if (!rows.empty()) {
+        p = rows[i].p(j);
+      } else if (scenario.classes(i).dirt()) {
+        const int surface = scenario.table().surface_class();
+        p = (j == surface ? 0.9 : 0.0) + (j == i ? 0.1 : 0.0);
+      } else {
+        p = i == j ? 1.0 : 0.0;
+      }
+    }
+  }
+  return t;
+}
+
+}  // namespace cleanarena::core

@@ -1,0 +1,293 @@
+#include "env/grid_env.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "env/core/check.h"
+#include "env/model/reward.h"
+
+namespace cleanarena::env {
+namespace {
+
+using core::StepResult;
+using core::Vec2;
+
+constexpr uint64_t kTruthStream = 1;  // DeriveSeed stream of the env's generator
+
+// Point in an axis-aligned shape of full extents (sx, sy) centred at the origin.
+bool InShape(v1::Shape shape, double x, double y, double sx, double sy) {
+  if (shape == v1::ELLIPSE) {
+    const double u = 2.0 * x / sx, v = 2.0 * y / sy;
+    return u * u + v * v <= 1.0;
+  }
+  return std::abs(x) <= sx / 2 && std::abs(y) <= sy / 2;
+}
+
+// Rotates p by -yaw (into a shape's own frame).
+Vec2 Unrotate(Vec2 p, double yaw_rad) {
+  const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
+  return {c * p.x + s * p.y, -s * p.x + c * p.y};
+}
+
+}  // namespace
+
+GridEnv::GridEnv(const core::Scenario& scenario)
+    : core::Env((core::ValidateScenario(scenario),
+                 core::MakeSpec(scenario.name(), "grid", core::MakeCellGrid(scenario),
+                                scenario.mdp().num_classes(), scenario.mdp().max_actions(),
+                                scenario.mdp().alpha()))),
+      scenario_(scenario) {
+  n_ = spec().num_cells();
+  k_ = spec().num_classes;
+  CLEANARENA_CHECK(k_ * k_ <= 64);  // ValidateScenario bounds k to [2, 8]
+  m_ = scenario.grid_fidelity().pixels_per_cell();
+  alpha_ = scenario.mdp().alpha();
+  terminate_when_clean_ = scenario.mdp().terminate_when_clean();
+
+  dirt_class_.resize(static_cast<size_t>(k_));
+  for (int j = 0; j < k_; ++j) dirt_class_[static_cast<size_t>(j)] = scenario.classes(j).dirt();
+
+  // each true-transition row as a chain of conditional binomials
+  const std::vector<double> t = core::TrueTransition(scenario);
+  immutable_.resize(static_cast<size_t>(k_));
+  rows_.resize(static_cast<size_t>(k_));
+  for (int i = 0; i < k_; ++i) {
+    const double* row = &t[static_cast<size_t>(i * k_)];
+    immutable_[static_cast<size_t>(i)] = row[i] == 1.0;
+    int last = -1;
+    for (int j = 0; j < k_; ++j) {
+      if (row[j] > 0.0) last = j;
+    }
+    double left = 1.0;
+    for (int j = 0; j < k_; ++j) {
+      if (row[j] <= 0.0) continue;
+      if (j == last) {
+        rows_[static_cast<size_t>(i)].push_back({j, -1});
+        break;
+      }
+      rows_[static_cast<size_t>(i)].push_back({j, AddSampler(std::min(1.0, row[j] / left))});
+      left -= row[j];
+    }
+  }
+  noise_sampler_ = AddSampler(scenario.grid_fidelity().observation_noise());
+  for (int r = 0; r + 2 < k_; ++r) split_samplers_.push_back(AddSampler(1.0 / (k_ - 1 - r)));
+
+  // pixel sub-grid: side columns, ceil(m / side) rows
+  const int side = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(m_))));
+  const int px_rows = (m_ + side - 1) / side;
+  const double s = spec().grid.cell_size_m();
+  for (int p = 0; p < m_; ++p) {
+    pixel_offset_.push_back({((p % side) + 0.5) / side * s - s / 2,
+                             ((p / side) + 0.5) / px_rows * s - s / 2});
+  }
+
+  pixel_class_.resize(static_cast<size_t>(n_ * m_));
+  joint_.resize(static_cast<size_t>(n_ * k_ * k_));
+  dirt_pixels_.resize(static_cast<size_t>(n_));
+}
+
+int GridEnv::AddSampler(double p) {
+  for (size_t i = 0; i < samplers_.size(); ++i) {
+    if (samplers_[i].p() == p) return static_cast<int>(i);
+  }
+  samplers_.emplace_back(p, m_);
+  return static_cast<int>(samplers_.size()) - 1;
+}
+
+int GridEnv::TruePixels(int cell, int cls) const {
+  CLEANARENA_CHECK(cell >= 0 && cell < n_ && cls >= 0 && cls < k_);
+  int count = 0;
+  const uint16_t* q = &joint_[static_cast<size_t>((cell * k_ + cls) * k_)];
+  for (int o = 0; o < k_; ++o) count += q[o];
+  return count;
+}
+
+void GridEnv::PaintTruth() {
+  const core::CellGrid& grid = spec().grid;
+  std::fill(pixel_class_.begin(), pixel_class_.end(),
+            static_cast<uint8_t>(scenario_.table().surface_class()));
+  auto pixel_pos = [&](int cell, int p) {
+    const Vec2 c = grid.Centre(cell);
+    const Vec2 o = pixel_offset_[static_cast<size_t>(p)];
+    return Vec2{c.x + o.x, c.y + o.y};
+  };
+  // paints class `cls` into every pixel within `radius` of `centre` for which inside(p) holds
+  auto paint = [&](Vec2 centre, double radius, uint8_t cls, auto inside) {
+    const double s = grid.cell_size_m();
+    const int c0 = std::max(0, static_cast<int>(std::floor((centre.x - radius) / s + grid.cols() / 2.0)));
+    const int c1 = std::min(grid.cols() - 1, static_cast<int>(std::floor((centre.x + radius) / s + grid.cols() / 2.0)));
+    const int r0 = std::max(0, static_cast<int>(std::floor((centre.y - radius) / s + grid.rows() / 2.0)));
+    const int r1 = std::min(grid.rows() - 1, static_cast<int>(std::floor((centre.y + radius) / s + grid.rows() / 2.0)));
+    for (int r = r0; r <= r1; ++r) {
+      for (int c = c0; c <= c1; ++c) {
+        const int cell = grid.Index(r, c);
+        for (int p = 0; p < m_; ++p) {
+          const Vec2 q = pixel_pos(cell, p);
+          if (inside(Vec2{q.x - centre.x, q.y - centre.y})) {
+            pixel_class_[static_cast<size_t>(cell * m_ + p)] = cls;
+          }
+        }
+      }
+    }
+  };
+  constexpr double kDegToRad = std::numbers::pi / 180.0;
+  for (const auto& stain : scenario_.stains()) {
+    const double yaw = stain.yaw_deg() * kDegToRad;
+    const double radius = std::hypot(stain.size_x_m(), stain.size_y_m()) / 2;
+    paint({stain.center_x_m(), stain.center_y_m()}, radius,
+          static_cast<uint8_t>(stain.surface_class()), [&](Vec2 d) {
+            const Vec2 u = Unrotate(d, yaw);
+            return InShape(stain.shape(), u.x, u.y, stain.size_x_m(), stain.size_y_m());
+          });
+  }
+  const double half_x = scenario_.table().size_x_m() / 2;
+  const double half_y = scenario_.table().size_y_m() / 2;
+  for (const auto& cluster : scenario_.debris()) {
+    const v1::DebrisKind* kind = nullptr;
+    for (const auto& k : scenario_.debris_kinds()) {
+      if (k.name() == cluster.kind()) kind = &k;
+    }
+    CLEANARENA_CHECK(kind != nullptr);  // ValidateScenario guarantees it
+    const v1::Shape footprint = kind->shape() == v1::BOX ? v1::RECTANGLE : v1::ELLIPSE;
+    const double sx = kind->size_x_m();
+    const double sy = kind->shape() == v1::SPHERE ? sx : kind->size_y_m();
+    for (int i = 0; i < cluster.count(); ++i) {
+      Vec2 p;
+      do {  // redraw positions off the table; the centre is on it, so this ends
+        p = {cluster.center_x_m() + cluster.spread_m() * rng_.Normal(),
+             cluster.center_y_m() + cluster.spread_m() * rng_.Normal()};
+      } while (std::abs(p.x) > half_x || std::abs(p.y) > half_y);
+      const double yaw = rng_.Uniform(0.0, 2.0 * std::numbers::pi);
+      paint(p, std::hypot(sx, sy) / 2, static_cast<uint8_t>(kind->surface_class()), [&](Vec2 d) {
+        const Vec2 u = Unrotate(d, yaw);
+        return InShape(footprint, u.x, u.y, sx, sy);
+      });
+    }
+  }
+}
+
+void GridEnv::Observe(int t, int count, uint16_t* joint, int from_observed,
+                      int32_t* transitions) {
+  int flips = samplers_[static_cast<size_t>(noise_sampler_)].Sample(rng_, count);
+  const int stay = count - flips;
+  joint[t * k_ + t] = static_cast<uint16_t>(joint[t * k_ + t] + stay);
+  if (from_observed >= 0) transitions[from_observed * k_ + t] += stay;
+  // spread the flips uniformly over the other k-1 classes
+  int r = 0;
+  for (int o = 0; o < k_ && flips > 0; ++o) {
+    if (o == t) continue;
+    const bool last = r + 2 >= k_;
+    const int x =
+        last ? flips
+             : samplers_[static_cast<size_t>(split_samplers_[static_cast<size_t>(r)])].Sample(rng_, flips);
+    ++r;
+    flips -= x;
+    joint[t * k_ + o] = static_cast<uint16_t>(joint[t * k_ + o] + x);
+    if (from_observed >= 0) transitions[from_observed * k_ + o] += x;
+  }
+}
+
+void GridEnv::Publish(int cell, StepResult& result) {
+  const uint16_t* q = &joint_[static_cast<size_t>(cell * k_ * k_)];
+  float* probs = &result.observation.class_probs[static_cast<size_t>(cell * k_)];
+  const float inv_m = 1.0f / static_cast<float>(m_);
+  int dirt = 0;
+  for (int o = 0; o < k_; ++o) {
+    int seen = 0;
+    for (int t = 0; t < k_; ++t) seen += q[t * k_ + o];
+    probs[o] = static_cast<float>(seen) * inv_m;
+  }
+  for (int t = 0; t < k_; ++t) {
+    if (!dirt_class_[static_cast<size_t>(t)]) continue;
+    for (int o = 0; o < k_; ++o) dirt += q[t * k_ + o];
+  }
+  dirt_total_ += dirt - dirt_pixels_[static_cast<size_t>(cell)];
+  dirt_pixels_[static_cast<size_t>(cell)] = dirt;
+  core::GroundTruth& truth = result.info.privileged;
+  truth.dirt_per_cell[static_cast<size_t>(cell)] = static_cast<float>(dirt) * inv_m;
+  truth.dirt_fraction =
+      dirt_initial_ > 0 ? static_cast<double>(dirt_total_) / static_cast<double>(dirt_initial_) : 0.0;
+  truth.table_clean = dirt_total_ == 0;
+}
+
+void GridEnv::DoReset(uint64_t seed, StepResult& result) {
+  rng_.Seed(core::DeriveSeed(seed, kTruthStream));
+  PaintTruth();
+
+  const size_t n = static_cast<size_t>(n_), k = static_cast<size_t>(k_);
+  core::Observation& obs = result.observation;
+  obs.class_probs.assign(n * k, 0.0f);
+  obs.observed.assign(n, 1);
+  obs.tool_cell = scenario_.mdp().start_cell();
+  core::Info& info = result.info;
+  info.action_mask.assign(n + 1, 1);
+  info.cell_transitions.assign(k * k, 0);
+  info.changed_fraction = 0.0;
+  info.travel_m = 0.0;
+  info.action_seconds = 0.0;
+  info.privileged.dirt_per_cell.assign(n, 0.0f);
+  info.privileged.dirt_classes = dirt_class_;
+
+  std::fill(joint_.begin(), joint_.end(), 0);
+  std::fill(dirt_pixels_.begin(), dirt_pixels_.end(), 0);
+  dirt_total_ = 0;
+  dirt_initial_ = 0;
+  std::vector<int> true_count(k);
+  for (int cell = 0; cell < n_; ++cell) {
+    std::fill(true_count.begin(), true_count.end(), 0);
+    for (int p = 0; p < m_; ++p) ++true_count[pixel_class_[static_cast<size_t>(cell * m_ + p)]];
+    uint16_t* joint = &joint_[static_cast<size_t>(cell) * k * k];
+    for (int t = 0; t < k_; ++t) {
+      if (true_count[static_cast<size_t>(t)] > 0) {
+        Observe(t, true_count[static_cast<size_t>(t)], joint, -1, nullptr);
+      }
+    }
+    Publish(cell, result);
+  }
+  dirt_initial_ = dirt_total_;
+  info.privileged.dirt_fraction = dirt_initial_ > 0 ? 1.0 : 0.0;
+}
+
+void GridEnv::DoStep(int cell, StepResult& result) {
+  core::Info& info = result.info;
+  core::Observation& obs = result.observation;
+  info.travel_m = spec().grid.Distance(obs.tool_cell, cell);
+  obs.tool_cell = cell;
+
+  uint16_t* joint = &joint_[static_cast<size_t>(cell * k_ * k_)];
+  uint16_t before[64];
+  std::copy(joint, joint + k_ * k_, before);
+  std::fill(joint, joint + k_ * k_, 0);
+  int32_t* transitions = info.cell_transitions.data();
+  std::fill(transitions, transitions + k_ * k_, 0);
+
+  for (int t = 0; t < k_; ++t) {
+    for (int o = 0; o < k_; ++o) {
+      int left = before[t * k_ + o];
+      if (left == 0) continue;
+      if (immutable_[static_cast<size_t>(t)]) {
+        Observe(t, left, joint, o, transitions);
+        continue;
+      }
+      // true transitions of this group, then a fresh observation of each part
+      for (const Stage& stage : rows_[static_cast<size_t>(t)]) {
+        const int x = stage.sampler < 0
+                          ? left
+                          : samplers_[static_cast<size_t>(stage.sampler)].Sample(rng_, left);
+        if (x > 0) Observe(stage.to, x, joint, o, transitions);
+        left -= x;
+        if (left == 0) break;
+      }
+    }
+  }
+  int unchanged = 0;
+  for (int j = 0; j < k_; ++j) unchanged += transitions[j * k_ + j];
+  info.changed_fraction = static_cast<double>(m_ - unchanged) / m_;
+  info.action_seconds = 0.0;
+  Publish(cell, result);
+  result.reward = model::Reward(info.changed_fraction, info.travel_m, alpha_);
+  result.terminated = terminate_when_clean_ && dirt_total_ == 0;
+}
+
+}  // namespace cleanarena::env

@@ -1,0 +1,81 @@
+#pragma once
+
+/// GridEnv: the paper's MDP without physics or rendering — the fast mode for algorithm work
+/// and tests (fidelity "grid"). The Bullet CleaningEnv is the default of everything
+/// user-facing; GridEnv is always labelled as what it is.
+///
+/// Model. Each cell holds m = grid_fidelity.pixels_per_cell pixels laid out on a regular
+/// sub-grid. At reset their true classes come from the scenario's geometry: the table's
+/// surface class, stains painted over it, and debris footprints (positions drawn from the
+/// clusters with the episode seed) on top. Cleaning cell a moves each of its pixels from
+/// true class i to j with probability grid_fidelity.true_transition[i][j]. An observation of
+/// a cell reports each pixel's true class, flipped with probability observation_noise to a
+/// uniformly drawn other class. The whole table is observed at reset; after that, the acted
+/// cell is re-observed with fresh noise after each clean, and the other cells keep their
+/// last reading (a static scene under a fixed camera). Travel and reward follow eq. 5.
+///
+/// Speed. A cell is held as counts of pixels per (true class, observed class), and every
+/// change is sampled as counts (binomials by table-driven inversion), never pixel by pixel:
+/// a step costs a few dozen nanoseconds plus the update of one cell of the observation.
+
+#include <cstdint>
+#include <vector>
+
+#include "env/core/env.h"
+#include "env/core/rng.h"
+#include "env/core/scenario.h"
+
+namespace cleanarena::env {
+
+class GridEnv final : public core::Env {
+ public:
+  /// Validates the scenario (std::invalid_argument naming the field otherwise).
+  explicit GridEnv(const core::Scenario& scenario);
+
+  const core::Scenario& scenario() const { return scenario_; }
+
+  /// Pixels of `cell` whose true class is `cls` now (privileged; for tests and evaluation).
+  int TruePixels(int cell, int cls) const;
+
+ private:
+  void DoReset(uint64_t seed, core::StepResult& result) override;
+  void DoStep(int cell, core::StepResult& result) override;
+
+  // One stage of a sequential-binomial multinomial draw over a true-transition row.
+  struct Stage {
+    int to;       // class the drawn pixels go to
+    int sampler;  // index into samplers_, or -1: all remaining pixels go to `to`
+  };
+
+  int AddSampler(double p);
+  // Paints the true classes of every pixel of the grid for a new episode (pixel_class_).
+  void PaintTruth();
+  // Observes `count` pixels of true class t with fresh noise; adds them to the cell's joint
+  // counts and, when `from_observed` >= 0, to the observed transitions from that class.
+  void Observe(int t, int count, uint16_t* joint, int from_observed, int32_t* transitions);
+  // Writes the cell's observed distribution and dirt fraction from its joint counts.
+  void Publish(int cell, core::StepResult& result);
+
+  core::Scenario scenario_;
+  int n_ = 0;
+  int k_ = 0;
+  int m_ = 0;  // pixels per cell
+  double alpha_ = 0.5;
+  bool terminate_when_clean_ = false;
+  std::vector<uint8_t> dirt_class_;       // k
+  std::vector<uint8_t> immutable_;        // k: row i of the true transition is the identity
+  std::vector<std::vector<Stage>> rows_;  // k: how to draw a row of the true transition
+  std::vector<core::BinomialSampler> samplers_;
+  int noise_sampler_ = -1;                // flips of a group: Binomial(c, noise)
+  std::vector<int> split_samplers_;       // spreading flips uniformly over the k-1 others
+  std::vector<core::Vec2> pixel_offset_;  // m: pixel position relative to its cell's centre, m
+
+  core::Rng rng_;
+  std::vector<uint8_t> pixel_class_;  // n*m, scratch for PaintTruth
+  std::vector<uint16_t> joint_;       // n*k*k: pixels per (true class, observed class)
+  std::vector<int32_t> dirt_pixels_;  // n
+  int64_t dirt_total_ = 0;
+  int64_t dirt_initial_ = 0;
+};
+
+}  // namespace cleanarena::env

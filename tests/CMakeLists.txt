@@ -1,0 +1,32 @@
+include(GoogleTest)
+
+# The test main: installs a log sink that fails the running test on any warning or error
+# that the test did not announce with ExpectLog.
+add_library(cleanarena_test_main STATIC test_main.cc)
+target_include_directories(cleanarena_test_main PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cleanarena_test_main PUBLIC GTest::gtest GTest::gmock cleanarena_core)
+
+cleanarena_add_test(core_test
+  SOURCES env/core/rng_test.cc env/core/cell_grid_test.cc env/core/scenario_test.cc
+          env/core/atomic_file_test.cc env/core/spec_test.cc
+  DEPS cleanarena_core)
+cleanarena_add_test(model_test
+  SOURCES env/model/transition_counts_test.cc env/model/reward_test.cc
+  DEPS cleanarena_model)
+cleanarena_add_test(grid_env_test
+  SOURCES env/grid_env_test.cc env/core/env_test.cc
+  DEPS cleanarena_grid_env cleanarena_agents)
+cleanarena_add_test(agents_test
+  SOURCES agents/random_agent_test.cc agents/episode_test.cc
+  DEPS cleanarena_agents cleanarena_grid_env)
+
+# The command-line tool, end to end.
+add_test(NAME cli.demo
+  COMMAND $<TARGET_FILE:cleanarena> demo --episodes 2 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
+add_test(NAME cli.scenarios COMMAND $<TARGET_FILE:cleanarena> scenarios)
+add_test(NAME cli.bad_flag COMMAND $<TARGET_FILE:cleanarena> demo --episodes 0)
+set_tests_properties(cli.bad_flag PROPERTIES WILL_FAIL TRUE)
+add_test(NAME cli.bad_scenario
+  COMMAND $<TARGET_FILE:cleanarena> scenarios --check ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rows.textproto)
+set_tests_properties(cli.bad_scenario PROPERTIES
+  PASS_REGULAR_EXPRESSION "grid.rows = 0: must be in \\[1, 200\\]")

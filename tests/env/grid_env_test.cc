@@ -1,0 +1,227 @@
+#include "env/grid_env.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "agents/episode.h"
+#include "agents/random_agent.h"
+#include "env/core/scenario.h"
+#include "env/model/reward.h"
+#include "env/model/transition_counts.h"
+
+namespace cleanarena::env {
+namespace {
+
+using core::Scenario;
+using core::StepResult;
+
+struct Trajectory {
+  std::vector<std::vector<float>> class_probs;
+  std::vector<int32_t> tool;
+  std::vector<double> reward;
+  std::vector<std::vector<int32_t>> transitions;
+  std::vector<double> dirt;
+};
+
+// Steps a fixed pseudo-random action sequence (independent of the env's seed).
+Trajectory RunActions(GridEnv& env, uint64_t seed, int steps) {
+  Trajectory t;
+  const StepResult& first = env.Reset(seed);
+  t.class_probs.push_back(first.observation.class_probs);
+  core::Rng actions(12345);
+  for (int i = 0; i < steps && env.episode_running(); ++i) {
+    const int a = static_cast<int>(actions.UniformInt(env.spec().num_cells()));
+    const StepResult& r = env.Step({a});
+    t.class_probs.push_back(r.observation.class_probs);
+    t.tool.push_back(r.observation.tool_cell);
+    t.reward.push_back(r.reward);
+    t.transitions.push_back(r.info.cell_transitions);
+    t.dirt.push_back(r.info.privileged.dirt_fraction);
+  }
+  return t;
+}
+
+TEST(GridEnvTest, SameSeedSameTrajectoryOtherSeedDiffers) {
+  const Scenario s = core::LoadScenario("paper-env-1");
+  GridEnv a(s), b(s);
+  const Trajectory ta = RunActions(a, 7, 150);
+  const Trajectory tb = RunActions(b, 7, 150);
+  EXPECT_EQ(ta.class_probs, tb.class_probs);  // bit-equal floats
+  EXPECT_EQ(ta.tool, tb.tool);
+  EXPECT_EQ(ta.reward, tb.reward);
+  EXPECT_EQ(ta.transitions, tb.transitions);
+  EXPECT_EQ(ta.dirt, tb.dirt);
+  // the same env object reset with the same seed repeats itself too
+  const Trajectory again = RunActions(a, 7, 150);
+  EXPECT_EQ(ta.class_probs, again.class_probs);
+  const Trajectory other = RunActions(b, 8, 150);
+  EXPECT_NE(ta.class_probs, other.class_probs);
+  EXPECT_NE(ta.class_probs.front(), other.class_probs.front()) << "layout should differ";
+}
+
+TEST(GridEnvTest, EveryObservationInsideItsDeclaredBounds) {
+  for (const char* name : {"paper-env-1", "paper-env-2"}) {
+    SCOPED_TRACE(name);
+    GridEnv env(core::LoadScenario(name));
+    const core::Spec& spec = env.spec();
+    EXPECT_EQ(spec.fidelity, "grid");
+    for (uint64_t seed = 0; seed < 3; ++seed) {
+      const StepResult& first = env.Reset(seed);
+      ASSERT_EQ(core::CheckObservation(spec, first.observation), "");
+      core::Rng actions(seed);
+      while (env.episode_running()) {
+        const StepResult& r = env.Step({static_cast<int32_t>(actions.UniformInt(spec.num_cells()))});
+        ASSERT_EQ(core::CheckObservation(spec, r.observation), "");
+        ASSERT_GE(r.reward, spec.reward_low);
+        ASSERT_LE(r.reward, spec.reward_high);
+        ASSERT_GE(r.info.privileged.dirt_fraction, 0.0);
+        ASSERT_LE(r.info.privileged.dirt_fraction, 1.0);
+        ASSERT_EQ(r.info.action_mask.size(), static_cast<size_t>(spec.action.n));
+      }
+      EXPECT_EQ(env.last().info.actions_taken, spec.max_actions);
+    }
+  }
+}
+
+TEST(GridEnvTest, PaperEnv1HasDirtOnAboutTenCells) {
+  GridEnv env(core::LoadScenario("paper-env-1"));
+  for (uint64_t seed = 0; seed < 5; ++seed) {
+    const StepResult& r = env.Reset(seed);
+    int mostly_dirty = 0, any_dirt = 0;
+    for (float d : r.info.privileged.dirt_per_cell) {
+      mostly_dirty += d >= 0.1f;
+      any_dirt += d > 0.0f;
+    }
+    EXPECT_GE(mostly_dirty, 5) << "seed " << seed;
+    EXPECT_LE(mostly_dirty, 16) << "seed " << seed;
+    EXPECT_LE(any_dirt, 40) << "seed " << seed;
+    EXPECT_EQ(r.info.privileged.dirt_fraction, 1.0);
+    EXPECT_FALSE(r.info.privileged.table_clean);
+    EXPECT_EQ(r.info.privileged.dirt_classes, (std::vector<uint8_t>{0, 0, 1}));
+  }
+}
+
+// The step's bookkeeping is exact: the transition counts pair the previous observation of the
+// cell (rows) with the new one (columns), and the reward is eq. 5 of their change.
+TEST(GridEnvTest, TransitionsPairObservationsAndRewardIsEq5) {
+  const Scenario s = core::LoadScenario("paper-env-1");
+  GridEnv env(s);
+  const int k = 3, m = s.grid_fidelity().pixels_per_cell();
+  env.Reset(3);
+  core::Rng actions(99);
+  for (int i = 0; i < 100; ++i) {
+    const int a = static_cast<int>(actions.UniformInt(env.spec().num_cells()));
+    const std::vector<float> before(env.last().observation.class_probs.begin() + a * k,
+                                    env.last().observation.class_probs.begin() + a * k + k);
+    const int from = env.last().observation.tool_cell;
+    const StepResult& r = env.Step({a});
+    const auto& t = r.info.cell_transitions;
+    int trace = 0;
+    for (int x = 0; x < k; ++x) {
+      int row = 0, col = 0;
+      for (int y = 0; y < k; ++y) {
+        row += t[x * k + y];
+        col += t[y * k + x];
+      }
+      trace += t[x * k + x];
+      EXPECT_EQ(row, std::lround(before[x] * m)) << "row " << x;
+      EXPECT_EQ(col, std::lround(r.observation.class_probs[a * k + x] * m)) << "col " << x;
+    }
+    EXPECT_DOUBLE_EQ(r.info.changed_fraction, static_cast<double>(m - trace) / m);
+    EXPECT_DOUBLE_EQ(r.info.travel_m, env.spec().grid.Distance(from, a));
+    EXPECT_DOUBLE_EQ(r.reward, model::Reward(r.info.changed_fraction, r.info.travel_m, 0.5));
+    EXPECT_EQ(r.info.acted_cell, a);
+    EXPECT_EQ(r.observation.tool_cell, a);
+  }
+}
+
+TEST(GridEnvTest, CleaningMovesDirtByTheTrueTransition) {
+  const Scenario s = core::LoadScenario("paper-env-1");  // dirt stays with 0.12
+  GridEnv env(s);
+  int64_t dirt_before = 0, dirt_after = 0, immutable_changed = 0;
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    const StepResult& r = env.Reset(seed);
+    // the dirtiest cell
+    const auto& d = r.info.privileged.dirt_per_cell;
+    const int cell = static_cast<int>(std::max_element(d.begin(), d.end()) - d.begin());
+    const int table = env.TruePixels(cell, 0), green = env.TruePixels(cell, 1);
+    dirt_before += env.TruePixels(cell, 2);
+    env.Step({cell});
+    dirt_after += env.TruePixels(cell, 2);
+    // immutable pixels only grow (dirt turns into them), never shrink
+    immutable_changed += env.TruePixels(cell, 0) < table || env.TruePixels(cell, 1) < green;
+  }
+  ASSERT_GT(dirt_before, 500);
+  const double stay = static_cast<double>(dirt_after) / static_cast<double>(dirt_before);
+  const double sigma = std::sqrt(0.12 * 0.88 / static_cast<double>(dirt_before));
+  EXPECT_NEAR(stay, 0.12, 5 * sigma);
+  EXPECT_EQ(immutable_changed, 0);
+}
+
+TEST(GridEnvTest, NoNoiseAndNothingCleanableMeansOnlyTravelCosts) {
+  Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_grid_fidelity()->set_observation_noise(0.0);
+  auto* dirt_row = s.mutable_grid_fidelity()->mutable_true_transition(2);
+  dirt_row->set_p(0, 0.0);
+  dirt_row->set_p(1, 0.0);
+  dirt_row->set_p(2, 1.0);
+  GridEnv env(s);
+  const std::vector<float> first = env.Reset(0).observation.class_probs;
+  for (int a : {0, 10, 134, 67}) {
+    const int from = env.last().observation.tool_cell;
+    const StepResult& r = env.Step({a});
+    EXPECT_EQ(r.info.changed_fraction, 0.0);
+    EXPECT_DOUBLE_EQ(r.reward, -0.5 * env.spec().grid.Distance(from, a));
+  }
+  EXPECT_EQ(env.last().observation.class_probs, first);
+  EXPECT_EQ(env.last().info.privileged.dirt_fraction, 1.0);
+}
+
+TEST(GridEnvTest, TerminateWhenCleanEndsTheEpisodeOnAClearTable) {
+  Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_mdp()->set_terminate_when_clean(true);
+  s.mutable_mdp()->set_max_actions(1000);
+  auto* dirt_row = s.mutable_grid_fidelity()->mutable_true_transition(2);
+  dirt_row->set_p(0, 1.0);
+  dirt_row->set_p(1, 0.0);
+  dirt_row->set_p(2, 0.0);
+  GridEnv env(s);
+  env.Reset(4);
+  int actions = 0;
+  for (int a = 0; a < env.spec().num_cells() && env.episode_running(); ++a, ++actions) env.Step({a});
+  EXPECT_TRUE(env.last().terminated);
+  EXPECT_TRUE(env.last().info.privileged.table_clean);
+  EXPECT_EQ(env.last().info.privileged.dirt_fraction, 0.0);
+  EXPECT_LT(actions, env.spec().num_cells() + 1);
+}
+
+// Learning from the env's observed transitions alone (eq. 9–10) after one full-coverage pass
+// gives the shape of the paper's Fig. 6a: immutable classes mostly stay, dirt mostly goes.
+TEST(GridEnvTest, ObservedTransitionsReproduceFig6aShape) {
+  GridEnv env(core::LoadScenario("paper-env-1"));
+  double stay_table = 0, stay_green = 0, dirt_to_table = 0;
+  const int seeds = 5;
+  for (uint64_t seed = 0; seed < seeds; ++seed) {
+    env.Reset(seed);
+    model::TransitionCounts counts(3, 1.0);
+    for (int a = 0; a < env.spec().num_cells(); ++a) counts.AddCounts(env.Step({a}).info.cell_transitions);
+    stay_table += counts.Probability(0, 0) / seeds;
+    stay_green += counts.Probability(1, 1) / seeds;
+    dirt_to_table += counts.Probability(2, 0) / seeds;
+  }
+  EXPECT_GE(stay_table, 0.89);
+  EXPECT_GE(stay_green, 0.77);
+  EXPECT_GE(dirt_to_table, 0.6);
+  EXPECT_LT(stay_table, 1.0);  // noise keeps the diagonal below 1, as in the paper
+}
+
+TEST(GridEnvTest, RejectsAnInvalidScenario) {
+  Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_grid_fidelity()->set_pixels_per_cell(0);
+  EXPECT_THROW(GridEnv env(s), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace cleanarena::env
