@@ -71,7 +71,7 @@ GridEnv::GridEnv(const core::Scenario& scenario)
     }
   }
   noise_sampler_ = AddSampler(scenario.grid_fidelity().observation_noise());
-  for (int r = 0; r + 2 < k_; ++r) split_samplers_.push_back(AddSampler(1.0 / (k_ - 1 - r)));
+  SelectKernels();
 
   // pixel sub-grid: side columns, ceil(m / side) rows
   const int side = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(m_))));
@@ -85,6 +85,27 @@ GridEnv::GridEnv(const core::Scenario& scenario)
   pixel_class_.resize(static_cast<size_t>(n_ * m_));
   joint_.resize(static_cast<size_t>(n_ * k_ * k_));
   dirt_pixels_.resize(static_cast<size_t>(n_));
+}
+
+// The hot loops are compiled for each k in [2, 8], so that they unroll fully.
+void GridEnv::SelectKernels() {
+  switch (k_) {
+#define CLEANARENA_GRID_KERNELS(K)   \
+  case K:                            \
+    step_ = &GridEnv::StepK<K>;      \
+    reobserve_ = &GridEnv::ReobserveK<K>; \
+    publish_ = &GridEnv::PublishK<K>; \
+    return;
+    CLEANARENA_GRID_KERNELS(2)
+    CLEANARENA_GRID_KERNELS(3)
+    CLEANARENA_GRID_KERNELS(4)
+    CLEANARENA_GRID_KERNELS(5)
+    CLEANARENA_GRID_KERNELS(6)
+    CLEANARENA_GRID_KERNELS(7)
+    CLEANARENA_GRID_KERNELS(8)
+#undef CLEANARENA_GRID_KERNELS
+  }
+  CLEANARENA_CHECK(false && "k outside [2, 8]");
 }
 
 int GridEnv::AddSampler(double p) {
@@ -167,40 +188,57 @@ void GridEnv::PaintTruth() {
   }
 }
 
-void GridEnv::Observe(int t, int count, uint16_t* joint, int from_observed,
-                      int32_t* transitions) {
-  int flips = samplers_[static_cast<size_t>(noise_sampler_)].Sample(rng_, count);
-  const int stay = count - flips;
-  joint[t * k_ + t] = static_cast<uint16_t>(joint[t * k_ + t] + stay);
-  if (from_observed >= 0) transitions[from_observed * k_ + t] += stay;
-  // spread the flips uniformly over the other k-1 classes
-  int r = 0;
-  for (int o = 0; o < k_ && flips > 0; ++o) {
-    if (o == t) continue;
-    const bool last = r + 2 >= k_;
-    const int x =
-        last ? flips
-             : samplers_[static_cast<size_t>(split_samplers_[static_cast<size_t>(r)])].Sample(rng_, flips);
-    ++r;
-    flips -= x;
-    joint[t * k_ + o] = static_cast<uint16_t>(joint[t * k_ + o] + x);
-    if (from_observed >= 0) transitions[from_observed * k_ + o] += x;
+template <int K>
+void GridEnv::ReobserveK(uint16_t* joint, int32_t* transitions) {
+  constexpr int groups = K * K;  // group g = (true class g / k, previous observed class g % k)
+  int cum[groups];  // pixels of groups 0..g not chosen to flip (inclusive prefix)
+  int next[groups];
+  int running = 0;
+  for (int g = 0; g < groups; ++g) {
+    running += joint[g];
+    cum[g] = running;
+    next[g] = 0;
   }
+  // which pixels flip: Binomial(m, noise) of them, a uniform subset drawn without
+  // replacement over the groups; each flips to a uniform one of the k-1 other classes.
+  // Branch-free group search: a step's cost is its random draws, not mispredictions.
+  const int flips = samplers_[static_cast<size_t>(noise_sampler_)].Sample(rng_, m_);
+  for (int f = 0; f < flips; ++f) {
+    uint32_t pick, shift;
+    rng_.UniformInt2(static_cast<uint32_t>(m_ - f), K - 1, pick, shift);
+    int g = 0;
+    for (int h = 0; h < groups; ++h) g += static_cast<int>(pick) >= cum[h];
+    for (int h = 0; h < groups; ++h) cum[h] -= h >= g;
+    const int t = g / K, o = g % K;
+    const int seen = static_cast<int>(shift) + (static_cast<int>(shift) >= t);
+    ++next[t * K + seen];
+    if (transitions) ++transitions[o * K + seen];
+  }
+  int below = 0;
+  for (int g = 0; g < groups; ++g) {
+    const int stay = cum[g] - below;  // pixels of group g that keep their true class's label
+    below = cum[g];
+    const int t = g / K, o = g % K;
+    next[t * K + t] += stay;
+    if (transitions) transitions[o * K + t] += stay;
+  }
+  for (int g = 0; g < groups; ++g) joint[g] = static_cast<uint16_t>(next[g]);
 }
 
-void GridEnv::Publish(int cell, StepResult& result) {
-  const uint16_t* q = &joint_[static_cast<size_t>(cell * k_ * k_)];
-  float* probs = &result.observation.class_probs[static_cast<size_t>(cell * k_)];
+template <int K>
+void GridEnv::PublishK(int cell, StepResult& result) {
+  const uint16_t* q = &joint_[static_cast<size_t>(cell * K * K)];
+  float* probs = &result.observation.class_probs[static_cast<size_t>(cell * K)];
   const float inv_m = 1.0f / static_cast<float>(m_);
   int dirt = 0;
-  for (int o = 0; o < k_; ++o) {
+  for (int o = 0; o < K; ++o) {
     int seen = 0;
-    for (int t = 0; t < k_; ++t) seen += q[t * k_ + o];
+    for (int t = 0; t < K; ++t) seen += q[t * K + o];
     probs[o] = static_cast<float>(seen) * inv_m;
   }
-  for (int t = 0; t < k_; ++t) {
+  for (int t = 0; t < K; ++t) {
     if (!dirt_class_[static_cast<size_t>(t)]) continue;
-    for (int o = 0; o < k_; ++o) dirt += q[t * k_ + o];
+    for (int o = 0; o < K; ++o) dirt += q[t * K + o];
   }
   dirt_total_ += dirt - dirt_pixels_[static_cast<size_t>(cell)];
   dirt_pixels_[static_cast<size_t>(cell)] = dirt;
@@ -238,56 +276,52 @@ void GridEnv::DoReset(uint64_t seed, StepResult& result) {
     std::fill(true_count.begin(), true_count.end(), 0);
     for (int p = 0; p < m_; ++p) ++true_count[pixel_class_[static_cast<size_t>(cell * m_ + p)]];
     uint16_t* joint = &joint_[static_cast<size_t>(cell) * k * k];
-    for (int t = 0; t < k_; ++t) {
-      if (true_count[static_cast<size_t>(t)] > 0) {
-        Observe(t, true_count[static_cast<size_t>(t)], joint, -1, nullptr);
-      }
-    }
-    Publish(cell, result);
+    for (int t = 0; t < k_; ++t) joint[t * k_ + t] = static_cast<uint16_t>(true_count[static_cast<size_t>(t)]);
+    (this->*reobserve_)(joint, nullptr);
+    (this->*publish_)(cell, result);
   }
   dirt_initial_ = dirt_total_;
   info.privileged.dirt_fraction = dirt_initial_ > 0 ? 1.0 : 0.0;
 }
 
-void GridEnv::DoStep(int cell, StepResult& result) {
+template <int K>
+void GridEnv::StepK(int cell, StepResult& result) {
   core::Info& info = result.info;
   core::Observation& obs = result.observation;
   info.travel_m = spec().grid.Distance(obs.tool_cell, cell);
   obs.tool_cell = cell;
 
-  uint16_t* joint = &joint_[static_cast<size_t>(cell * k_ * k_)];
-  uint16_t before[64];
-  std::copy(joint, joint + k_ * k_, before);
-  std::fill(joint, joint + k_ * k_, 0);
-  int32_t* transitions = info.cell_transitions.data();
-  std::fill(transitions, transitions + k_ * k_, 0);
-
-  for (int t = 0; t < k_; ++t) {
-    for (int o = 0; o < k_; ++o) {
-      int left = before[t * k_ + o];
+  // true transitions, group by group; the previous observed class stays attached
+  uint16_t* joint = &joint_[static_cast<size_t>(cell * K * K)];
+  for (int t = 0; t < K; ++t) {
+    if (immutable_[static_cast<size_t>(t)]) continue;
+    for (int o = 0; o < K; ++o) {
+      int left = joint[t * K + o];
       if (left == 0) continue;
-      if (immutable_[static_cast<size_t>(t)]) {
-        Observe(t, left, joint, o, transitions);
-        continue;
-      }
-      // true transitions of this group, then a fresh observation of each part
+      joint[t * K + o] = 0;
       for (const Stage& stage : rows_[static_cast<size_t>(t)]) {
         const int x = stage.sampler < 0
                           ? left
                           : samplers_[static_cast<size_t>(stage.sampler)].Sample(rng_, left);
-        if (x > 0) Observe(stage.to, x, joint, o, transitions);
+        joint[stage.to * K + o] = static_cast<uint16_t>(joint[stage.to * K + o] + x);
         left -= x;
         if (left == 0) break;
       }
     }
   }
+  int32_t* transitions = info.cell_transitions.data();
+  std::fill(transitions, transitions + K * K, 0);
+  ReobserveK<K>(joint, transitions);
+
   int unchanged = 0;
-  for (int j = 0; j < k_; ++j) unchanged += transitions[j * k_ + j];
+  for (int j = 0; j < K; ++j) unchanged += transitions[j * K + j];
   info.changed_fraction = static_cast<double>(m_ - unchanged) / m_;
   info.action_seconds = 0.0;
-  Publish(cell, result);
+  PublishK<K>(cell, result);
   result.reward = model::Reward(info.changed_fraction, info.travel_m, alpha_);
   result.terminated = terminate_when_clean_ && dirt_total_ == 0;
 }
+
+void GridEnv::DoStep(int cell, StepResult& result) { (this->*step_)(cell, result); }
 
 }  // namespace cleanarena::env

@@ -15,8 +15,10 @@
 /// last reading (a static scene under a fixed camera). Travel and reward follow eq. 5.
 ///
 /// Speed. A cell is held as counts of pixels per (true class, observed class), and every
-/// change is sampled as counts (binomials by table-driven inversion), never pixel by pixel:
-/// a step costs a few dozen nanoseconds plus the update of one cell of the observation.
+/// change is sampled as counts, never pixel by pixel: true transitions as binomials (by
+/// table-driven inversion) per group, observation noise as one Binomial(m, noise) number of
+/// flips placed by drawing that many pixels without replacement over the groups. A step
+/// costs O(k² + expected flips) plus the update of one cell of the observation.
 
 #include <cstdint>
 #include <vector>
@@ -50,11 +52,22 @@ class GridEnv final : public core::Env {
   int AddSampler(double p);
   // Paints the true classes of every pixel of the grid for a new episode (pixel_class_).
   void PaintTruth();
-  // Observes `count` pixels of true class t with fresh noise; adds them to the cell's joint
-  // counts and, when `from_observed` >= 0, to the observed transitions from that class.
-  void Observe(int t, int count, uint16_t* joint, int from_observed, int32_t* transitions);
+  // The hot loops, compiled for each k = K (SelectKernels picks them for the scenario's k).
+  void SelectKernels();
+  template <int K>
+  void StepK(int cell, core::StepResult& result);
+  // A fresh observation of one cell. joint: in, pixels per (true class, previous observed
+  // class); out, pixels per (true class, new observed class). Adds previous -> new observed
+  // class counts to `transitions` (k x k) unless it is null.
+  template <int K>
+  void ReobserveK(uint16_t* joint, int32_t* transitions);
   // Writes the cell's observed distribution and dirt fraction from its joint counts.
-  void Publish(int cell, core::StepResult& result);
+  template <int K>
+  void PublishK(int cell, core::StepResult& result);
+
+  void (GridEnv::*step_)(int, core::StepResult&) = nullptr;
+  void (GridEnv::*reobserve_)(uint16_t*, int32_t*) = nullptr;
+  void (GridEnv::*publish_)(int, core::StepResult&) = nullptr;
 
   core::Scenario scenario_;
   int n_ = 0;
@@ -66,8 +79,7 @@ class GridEnv final : public core::Env {
   std::vector<uint8_t> immutable_;        // k: row i of the true transition is the identity
   std::vector<std::vector<Stage>> rows_;  // k: how to draw a row of the true transition
   std::vector<core::BinomialSampler> samplers_;
-  int noise_sampler_ = -1;                // flips of a group: Binomial(c, noise)
-  std::vector<int> split_samplers_;       // spreading flips uniformly over the k-1 others
+  int noise_sampler_ = -1;                // flipped pixels of a cell: Binomial(m, noise)
   std::vector<core::Vec2> pixel_offset_;  // m: pixel position relative to its cell's centre, m
 
   core::Rng rng_;

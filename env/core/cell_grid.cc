@@ -29,6 +29,28 @@ CellGrid::CellGrid(int rows, int cols, double cell_size_m, DistanceMetric metric
   if (!(cell_size_m > 0.0 && cell_size_m <= 0.5)) {
     throw std::invalid_argument(FieldError("cell_size_m", cell_size_m, "must be in (0, 0.5]"));
   }
+  for (int i = 0; i < num_cells(); ++i) {
+    place_.push_back({static_cast<int16_t>(Row(i)), static_cast<int16_t>(Col(i))});
+  }
+  offset_distance_.resize(static_cast<size_t>(rows_ * cols_));
+  for (int dr = 0; dr < rows_; ++dr) {
+    for (int dc = 0; dc < cols_; ++dc) {
+      const double dx = dc * cell_size_m_, dy = dr * cell_size_m_;
+      double d = 0.0;
+      switch (metric_) {
+        case DistanceMetric::kEuclidean:
+          d = std::sqrt(dx * dx + dy * dy);
+          break;
+        case DistanceMetric::kManhattan:
+          d = dx + dy;
+          break;
+        case DistanceMetric::kChebyshev:
+          d = std::max(dx, dy);
+          break;
+      }
+      offset_distance_[static_cast<size_t>(dr * cols_ + dc)] = d;
+    }
+  }
 }
 
 Vec2 CellGrid::Centre(int cell) const {
@@ -42,21 +64,6 @@ int CellGrid::CellAt(Vec2 p_T) const {
   const double v = p_T.y / cell_size_m_ + rows_ / 2.0;
   if (!(u >= 0.0 && u < cols_ && v >= 0.0 && v < rows_)) return -1;
   return Index(static_cast<int>(v), static_cast<int>(u));
-}
-
-double CellGrid::Distance(int from, int to) const {
-  CLEANARENA_CHECK(from >= 0 && from < num_cells() && to >= 0 && to < num_cells());
-  const double dx = std::abs(Col(from) - Col(to)) * cell_size_m_;
-  const double dy = std::abs(Row(from) - Row(to)) * cell_size_m_;
-  switch (metric_) {
-    case DistanceMetric::kEuclidean:
-      return std::sqrt(dx * dx + dy * dy);
-    case DistanceMetric::kManhattan:
-      return dx + dy;
-    case DistanceMetric::kChebyshev:
-      return std::max(dx, dy);
-  }
-  return 0.0;
 }
 
 }  // namespace cleanarena::core

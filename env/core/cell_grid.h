@@ -8,6 +8,9 @@
 
 #include <cstdint>
 #include <string_view>
+#include <vector>
+
+#include "env/core/check.h"
 
 namespace cleanarena::core {
 
@@ -50,16 +53,29 @@ class CellGrid {
   int CellAt(Vec2 p_T) const;
 
   /// Travel distance between the centres of two cells under the grid's metric, metres.
-  double Distance(int from, int to) const;
+  double Distance(int from, int to) const {
+    CLEANARENA_CHECK(from >= 0 && from < num_cells() && to >= 0 && to < num_cells());
+    const Place a = place_[static_cast<size_t>(from)], b = place_[static_cast<size_t>(to)];
+    const int dr = a.row > b.row ? a.row - b.row : b.row - a.row;
+    const int dc = a.col > b.col ? a.col - b.col : b.col - a.col;
+    return offset_distance_[static_cast<size_t>(dr * cols_ + dc)];
+  }
 
   /// The largest Distance() between any two cells, metres.
   double MaxDistance() const { return Distance(0, num_cells() - 1); }
 
  private:
+  struct Place {
+    int16_t row;
+    int16_t col;
+  };
+
   int rows_;
   int cols_;
   double cell_size_m_;
   DistanceMetric metric_;
+  std::vector<Place> place_;               // [n]: row and column of each cell
+  std::vector<double> offset_distance_;    // [rows * cols]: distance for (|dr|, |dc|), metres
 };
 
 }  // namespace cleanarena::core

@@ -64,6 +64,8 @@ BinomialSampler::BinomialSampler(double p, int max_n) : p_(p) {
   small_p_ = flipped_ ? 1.0 - p : p;
   ratio_ = small_p_ < 1.0 ? small_p_ / (1.0 - small_p_) : 0.0;
   q_pow_.resize(static_cast<size_t>(max_n) + 1);
+  step_.resize(static_cast<size_t>(max_n) + 1);
+  for (int x = 0; x <= max_n; ++x) step_[static_cast<size_t>(x)] = ratio_ / (x + 1);
   double q_n = 1.0;
   for (int n = 0; n <= max_n; ++n) {
     q_pow_[static_cast<size_t>(n)] = q_n;
@@ -74,22 +76,6 @@ BinomialSampler::BinomialSampler(double p, int max_n) : p_(p) {
     throw std::invalid_argument(FieldError("max_n", max_n, "too large for p = " +
                                            std::to_string(p) + ": (1 - p)^max_n underflows"));
   }
-}
-
-int BinomialSampler::Sample(Rng& rng, int n) const {
-  CLEANARENA_CHECK(n >= 0 && n <= max_n());
-  int x = 0;
-  if (small_p_ > 0.0 && n > 0) {
-    // inversion: walk the pmf f(x) = C(n, x) p^x q^(n-x) until the cumulative sum passes u
-    double u = rng.Uniform01();
-    double f = q_pow_[static_cast<size_t>(n)];
-    while (u >= f && x < n) {
-      u -= f;
-      f *= ratio_ * static_cast<double>(n - x) / static_cast<double>(x + 1);
-      ++x;
-    }
-  }
-  return flipped_ ? n - x : x;
 }
 
 }  // namespace cleanarena::core

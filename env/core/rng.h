@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "env/core/check.h"
+
 namespace cleanarena::core {
 
 /// Mixes a seed with a stream id, so that one episode seed can feed several independent
@@ -42,11 +44,28 @@ class Rng {
   /// Uniform integer in [0, bound), bound > 0 (Lemire's nearly divisionless method).
   uint64_t UniformInt(uint64_t bound);
 
+  /// Two independent uniform integers in [0, a) and [0, b), 0 < a, b < 2^32, from the two
+  /// halves of one 64-bit draw (Lemire's method on each half, exact: a rejected half is
+  /// redrawn on its own).
+  void UniformInt2(uint32_t a, uint32_t b, uint32_t& ra, uint32_t& rb) {
+    const uint64_t x = NextU64();
+    if (!Lemire32(static_cast<uint32_t>(x), a, ra)) ra = static_cast<uint32_t>(UniformInt(a));
+    if (!Lemire32(static_cast<uint32_t>(x >> 32), b, rb)) rb = static_cast<uint32_t>(UniformInt(b));
+  }
+
   /// Standard normal (Marsaglia polar method).
   double Normal();
 
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  // Maps 32 random bits to [0, bound); false when Lemire's method rejects them.
+  static bool Lemire32(uint32_t bits, uint32_t bound, uint32_t& out) {
+    const uint64_t m = static_cast<uint64_t>(bits) * bound;
+    const uint32_t low = static_cast<uint32_t>(m);
+    if (low < bound && low < static_cast<uint32_t>(-bound) % bound) return false;
+    out = static_cast<uint32_t>(m >> 32);
+    return true;
+  }
   uint64_t s_[4];
 };
 
@@ -61,7 +80,21 @@ class BinomialSampler {
   int max_n() const { return static_cast<int>(q_pow_.size()) - 1; }
 
   /// A draw from Binomial(n, p); n in [0, max_n].
-  int Sample(Rng& rng, int n) const;
+  int Sample(Rng& rng, int n) const {
+    CLEANARENA_CHECK(n >= 0 && n <= max_n());
+    int x = 0;
+    if (small_p_ > 0.0 && n > 0) {
+      // inversion: walk the pmf f(x) = C(n, x) p^x q^(n-x) until the cumulative sum passes u
+      double u = rng.Uniform01();
+      double f = q_pow_[static_cast<size_t>(n)];
+      while (u >= f && x < n) {
+        u -= f;
+        f *= static_cast<double>(n - x) * step_[static_cast<size_t>(x)];
+        ++x;
+      }
+    }
+    return flipped_ ? n - x : x;
+  }
 
  private:
   double p_;
@@ -69,6 +102,7 @@ class BinomialSampler {
   double ratio_;              // small_p / (1 - small_p)
   bool flipped_;              // p > 0.5: sample failures
   std::vector<double> q_pow_; // (1 - small_p)^n for n in [0, max_n]
+  std::vector<double> step_;  // ratio / (x + 1) for x in [0, max_n): the pmf recurrence
 };
 
 }  // namespace cleanarena::core
