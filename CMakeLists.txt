@@ -30,6 +30,7 @@ include(cmake/cleanarena.cmake)
 
 find_package(Protobuf REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Eigen3 CONFIG REQUIRED)
 
 add_subdirectory(proto)
 add_subdirectory(env)

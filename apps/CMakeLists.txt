@@ -7,4 +7,4 @@ cleanarena_add_library(cleanarena_report
 
 add_executable(cleanarena main.cc)
 target_link_libraries(cleanarena PRIVATE
-  cleanarena_report cleanarena_grid_env cleanarena_agents CLI11::CLI11 cleanarena_warnings)
+  cleanarena_report cleanarena_grid_env cleanarena_sim cleanarena_agents CLI11::CLI11 cleanarena_warnings)

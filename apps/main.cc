@@ -3,6 +3,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -16,6 +19,8 @@
 #include "env/core/atomic_file.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
+#include "env/robot/cleaning_motion.h"
+#include "env/sim/sim_world.h"
 
 namespace cleanarena {
 namespace {
@@ -31,6 +36,72 @@ struct DemoOptions {
 std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::string& fidelity) {
   if (fidelity == "grid") return std::make_unique<env::GridEnv>(scenario);
   throw std::invalid_argument("--fidelity = " + fidelity + ": must be grid");
+}
+
+struct SimCleanOptions {
+  std::string scenario = core::kDefaultScenario;
+  uint64_t seed = 0;
+  std::vector<int> cells;  // empty: the three dirtiest
+  std::string out;         // "" = no file
+};
+
+// A scripted clean in the Bullet world: each cell's ToolPath executed, debris counted.
+int RunSimClean(const SimCleanOptions& opt) {
+  const core::Scenario scenario = core::LoadScenario(opt.scenario);
+  sim::SimWorld world(scenario);
+  world.Reset(opt.seed);
+  std::vector<int> cells = opt.cells;
+  const sim::SimGroundTruth start = world.GroundTruth();
+  if (cells.empty()) {
+    std::vector<int> order(start.on_table_per_cell.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+      return start.on_table_per_cell[static_cast<size_t>(a)] > start.on_table_per_cell[static_cast<size_t>(b)];
+    });
+    cells.assign(order.begin(), order.begin() + std::min<size_t>(3, order.size()));
+  }
+  for (int c : cells) {
+    if (c < 0 || c >= world.grid().num_cells()) {
+      throw std::invalid_argument("--cells: " + std::to_string(c) + " is not in [0, " +
+                                  std::to_string(world.grid().num_cells() - 1) + "]");
+    }
+  }
+  std::printf("cleanarena sim-clean: scenario %s (Bullet physics), seed %llu, %d debris on the table\n",
+              scenario.name().c_str(), static_cast<unsigned long long>(opt.seed), start.initial);
+  std::printf("%6s %14s %13s %9s %7s %9s %9s\n", "cell", "debris before", "debris after", "captured",
+              "fallen", "sim [s]", "wall [ms]");
+  const robot::CleaningMotion motion = robot::MakeCleaningMotion(scenario);
+  nlohmann::json actions = nlohmann::json::array();
+  for (int cell : cells) {
+    const sim::SimGroundTruth before = world.GroundTruth();
+    const auto t0 = std::chrono::steady_clock::now();
+    const robot::ExecStatus st = world.Execute(robot::CleanCellPath(world.X_BT(), world.grid(), cell, motion));
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (!st.ok()) throw std::runtime_error("cell " + std::to_string(cell) + ": " + st.message);
+    const sim::SimGroundTruth after = world.GroundTruth();
+    int captured = 0, fallen = 0;
+    for (size_t k = 0; k < after.captured_per_kind.size(); ++k) {
+      captured += after.captured_per_kind[k] - before.captured_per_kind[k];
+      fallen += after.fallen_per_kind[k] - before.fallen_per_kind[k];
+    }
+    const int in_before = before.on_table_per_cell[static_cast<size_t>(cell)];
+    const int in_after = after.on_table_per_cell[static_cast<size_t>(cell)];
+    std::printf("%6d %14d %13d %9d %7d %9.2f %9.1f\n", cell, in_before, in_after, captured, fallen,
+                st.seconds, wall_ms);
+    actions.push_back({{"cell", cell}, {"debris_before", in_before}, {"debris_after", in_after},
+                       {"captured", captured}, {"fallen", fallen}, {"sim_seconds", st.seconds},
+                       {"wall_ms", wall_ms}});
+  }
+  const sim::SimGroundTruth end = world.GroundTruth();
+  std::printf("removed %d of %d debris; dirt fraction %.1f%%\n", start.initial - static_cast<int>(std::lround(end.dirt_fraction * end.initial)),
+              end.initial, 100.0 * end.dirt_fraction);
+  if (!opt.out.empty()) {
+    const nlohmann::json report = {{"scenario", scenario.name()}, {"seed", opt.seed},
+                                   {"actions", actions}, {"dirt_fraction", end.dirt_fraction}};
+    core::WriteFileAtomically(opt.out, report.dump(2) + "\n");
+    std::printf("report: %s\n", opt.out.c_str());
+  }
+  return 0;
 }
 
 int RunDemo(const DemoOptions& opt) {
@@ -66,8 +137,13 @@ int RunDemo(const DemoOptions& opt) {
                 100.0 * s["final_dirt_fraction"]["stddev"].get<double>(),
                 s["actions"]["mean"].get<double>(), s["travel_m"]["mean"].get<double>());
   }
-  std::printf("report: %s/summary.json, %s/episodes.jsonl\n", opt.out.c_str(), opt.out.c_str());
-  return 0;
+  std::printf("report: %s/summary.json, %s/episodes.jsonl\n\n", opt.out.c_str(), opt.out.c_str());
+  // the physical world: a scripted clean of the dirtiest cells
+  SimCleanOptions sim_opt;
+  sim_opt.scenario = opt.scenario;
+  sim_opt.seed = opt.seed_base;
+  sim_opt.out = opt.out + "/sim_clean.json";
+  return RunSimClean(sim_opt);
 }
 
 int RunScenarios(const std::vector<std::string>& check) {
@@ -118,6 +194,16 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   demo_cmd->add_option("--out", demo.out, "Report directory")->capture_default_str();
 
+  SimCleanOptions sim_clean;
+  CLI::App* sim_cmd = app.add_subcommand(
+      "sim-clean", "Clean cells in the Bullet world with the arm and vacuum; print what was removed");
+  sim_cmd->add_option("--scenario", sim_clean.scenario, "Scenario name or .textproto path")
+      ->capture_default_str();
+  sim_cmd->add_option("--seed", sim_clean.seed, "Episode seed")->capture_default_str();
+  sim_cmd->add_option("--cells", sim_clean.cells, "Cells to clean, in order (default: the 3 dirtiest)")
+      ->delimiter(',');
+  sim_cmd->add_option("--out", sim_clean.out, "Write a JSON report to this file");
+
   std::vector<std::string> check;
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
   scen_cmd->add_option("--check", check, "Scenario names or files to validate");
@@ -126,6 +212,7 @@ int main(int argc, char** argv) {
   try {
     if (*demo_cmd) return RunDemo(demo);
     if (*scen_cmd) return RunScenarios(check);
+    if (*sim_cmd) return RunSimClean(sim_clean);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cleanarena: %s\n", e.what());
     return 2;

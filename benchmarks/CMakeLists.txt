@@ -1,3 +1,6 @@
 # Every benchmark pairs what we measure ("<name>/ours") with its floor ("<name>/floor") in the
 # same binary run; scripts/bench_summary.py turns the pairs into build/bench/summary.json.
 cleanarena_add_benchmark(bench_grid_env SOURCES grid_env_bench.cc DEPS cleanarena_grid_env)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
+cleanarena_add_benchmark(bench_sim SOURCES sim_bench.cc DEPS cleanarena_sim PkgConfig::BULLET)

@@ -1,5 +1,7 @@
 add_subdirectory(core)
 add_subdirectory(model)
+add_subdirectory(robot)
+add_subdirectory(sim)
 
 cleanarena_add_library(cleanarena_grid_env
   SOURCES grid_env.cc

@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "env/core/check.h"
+#include "env/core/scene.h"
 #include "env/model/reward.h"
 
 namespace cleanarena::env {
@@ -162,29 +163,15 @@ void GridEnv::PaintTruth() {
             return InShape(stain.shape(), u.x, u.y, stain.size_x_m(), stain.size_y_m());
           });
   }
-  const double half_x = scenario_.table().size_x_m() / 2;
-  const double half_y = scenario_.table().size_y_m() / 2;
-  for (const auto& cluster : scenario_.debris()) {
-    const v1::DebrisKind* kind = nullptr;
-    for (const auto& k : scenario_.debris_kinds()) {
-      if (k.name() == cluster.kind()) kind = &k;
-    }
-    CLEANARENA_CHECK(kind != nullptr);  // ValidateScenario guarantees it
-    const v1::Shape footprint = kind->shape() == v1::BOX ? v1::RECTANGLE : v1::ELLIPSE;
-    const double sx = kind->size_x_m();
-    const double sy = kind->shape() == v1::SPHERE ? sx : kind->size_y_m();
-    for (int i = 0; i < cluster.count(); ++i) {
-      Vec2 p;
-      do {  // redraw positions off the table; the centre is on it, so this ends
-        p = {cluster.center_x_m() + cluster.spread_m() * rng_.Normal(),
-             cluster.center_y_m() + cluster.spread_m() * rng_.Normal()};
-      } while (std::abs(p.x) > half_x || std::abs(p.y) > half_y);
-      const double yaw = rng_.Uniform(0.0, 2.0 * std::numbers::pi);
-      paint(p, std::hypot(sx, sy) / 2, static_cast<uint8_t>(kind->surface_class()), [&](Vec2 d) {
-        const Vec2 u = Unrotate(d, yaw);
-        return InShape(footprint, u.x, u.y, sx, sy);
-      });
-    }
+  for (const core::DebrisPlacement& d : core::PlaceDebris(scenario_, rng_)) {
+    const v1::DebrisKind& kind = scenario_.debris_kinds(d.kind);
+    const v1::Shape footprint = kind.shape() == v1::BOX ? v1::RECTANGLE : v1::ELLIPSE;
+    const double sx = kind.size_x_m();
+    const double sy = kind.shape() == v1::SPHERE ? sx : kind.size_y_m();
+    paint(d.p_T, std::hypot(sx, sy) / 2, static_cast<uint8_t>(kind.surface_class()), [&](Vec2 v) {
+      const Vec2 u = Unrotate(v, d.yaw_rad);
+      return InShape(footprint, u.x, u.y, sx, sy);
+    });
   }
 }
 

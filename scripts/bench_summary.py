@@ -20,7 +20,13 @@ def entries_from(path):
     for b in data.get("benchmarks", []):
         if b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
             continue
-        name = b.get("run_name", b["name"])
+        # "<base>/ours" or "<base>/floor", with Google Benchmark's suffixes
+        # (/iterations:N, /manual_time, ...) dropped
+        parts = b.get("run_name", b["name"]).split("/")
+        role = next((p for p in parts if p in ("ours", "floor")), None)
+        if role is None:
+            continue
+        name = "/".join(parts[: parts.index(role)]) + "/" + role
         runs[name] = b
     out = []
     for name, ours in runs.items():

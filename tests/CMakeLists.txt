@@ -24,9 +24,23 @@ cleanarena_add_test(agents_test
 add_test(NAME cli.demo
   COMMAND $<TARGET_FILE:cleanarena> demo --episodes 2 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
 add_test(NAME cli.scenarios COMMAND $<TARGET_FILE:cleanarena> scenarios)
+add_test(NAME cli.sim_clean
+  COMMAND $<TARGET_FILE:cleanarena> sim-clean --scenario paper-env-2 --cells 40,41)
+set_tests_properties(cli.sim_clean PROPERTIES PASS_REGULAR_EXPRESSION "removed [0-9]+ of 50 debris")
+add_test(NAME cli.sim_clean_bad_cell COMMAND $<TARGET_FILE:cleanarena> sim-clean --cells 500)
+set_tests_properties(cli.sim_clean_bad_cell PROPERTIES
+  PASS_REGULAR_EXPRESSION "--cells: 500 is not in \\[0, 134\\]")
 add_test(NAME cli.bad_flag COMMAND $<TARGET_FILE:cleanarena> demo --episodes 0)
 set_tests_properties(cli.bad_flag PROPERTIES WILL_FAIL TRUE)
 add_test(NAME cli.bad_scenario
   COMMAND $<TARGET_FILE:cleanarena> scenarios --check ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rows.textproto)
 set_tests_properties(cli.bad_scenario PROPERTIES
   PASS_REGULAR_EXPRESSION "grid.rows = 0: must be in \\[1, 200\\]")
+
+cleanarena_add_test(robot_test
+  SOURCES env/robot/cleaning_motion_test.cc
+  DEPS cleanarena_robot)
+cleanarena_add_test(sim_test
+  SOURCES env/sim/arm_model_test.cc env/sim/sim_world_test.cc
+  DEPS cleanarena_sim cleanarena_robot
+  TIMEOUT 300)

@@ -210,6 +210,34 @@ void Check(Checker& c, const Scenario& s) {
     if (!(std::abs(sum - 1.0) <= 1e-6)) c.Fail(f, "entries summing to " + std::to_string(sum), "must sum to 1");
   }
 
+  const v1::Arm& arm = s.arm();
+  if (arm.urdf().empty()) c.Fail("arm.urdf", "\"\"", "must name a URDF file");
+  if (arm.tool_link().empty()) c.Fail("arm.tool_link", "\"\"", "must name a link of the URDF");
+  c.Range("arm.base_x_m", arm.base_x_m(), -5.0, 5.0);
+  c.Range("arm.base_y_m", arm.base_y_m(), -5.0, 5.0);
+  c.Range("arm.base_z_m", arm.base_z_m(), -5.0, 5.0);
+  c.Range("arm.base_yaw_deg", arm.base_yaw_deg(), -180.0, 180.0);
+  c.Range("arm.travel_speed_mps", arm.travel_speed_mps(), 0.0, 2.0, true);
+  c.Range("arm.clean_speed_mps", arm.clean_speed_mps(), 0.0, 1.0, true);
+  c.Range("arm.approach_height_m", arm.approach_height_m(), 0.0, 0.5, true);
+  c.IntRange("arm.passes", arm.passes(), 1, 10);
+  c.Range("arm.motion_noise_m", arm.motion_noise_m(), 0.0, 0.02);
+
+  const v1::Vacuum& vac = s.vacuum();
+  c.Range("vacuum.mouth_radius_m", vac.mouth_radius_m(), 0.002, 0.1, true);
+  c.Range("vacuum.working_height_m", vac.working_height_m(), 0.0, 0.05, true);
+  c.Range("vacuum.suction_force_n", vac.suction_force_n(), 0.0, 10.0, true);
+  c.Range("vacuum.suction_range_m", vac.suction_range_m(), 0.0, 0.3, true);
+  c.Range("vacuum.capture_depth_m", vac.capture_depth_m(), 0.0, 0.05);
+  c.Range("vacuum.surface_drag_ratio", vac.surface_drag_ratio(), 0.0, 10.0);
+  if (vac.working_height_m() >= arm.approach_height_m()) {
+    c.Fail("vacuum.working_height_m", vac.working_height_m(),
+           "must be below arm.approach_height_m = " + std::to_string(arm.approach_height_m()));
+  }
+
+  c.Range("physics.time_step_s", s.physics().time_step_s(), 1e-4, 0.02);
+  c.Range("physics.settle_max_s", s.physics().settle_max_s(), 0.0, 20.0);
+
   const v1::Camera& cam = s.camera();
   c.IntRange("camera.width_px", cam.width_px(), 16, 4096);
   c.IntRange("camera.height_px", cam.height_px(), 16, 4096);
@@ -308,6 +336,12 @@ std::vector<std::string> ListScenarios() {
   }
   std::sort(names.begin(), names.end());
   return names;
+}
+
+std::string ResolveDataPath(const std::string& path) {
+  if (path.empty() || path.front() == '/') return path;
+  const char* dir = std::getenv("CLEANARENA_DATA_DIR");
+  return (fs::path(dir && *dir ? dir : CLEANARENA_SOURCE_DATA_DIR) / path).string();
 }
 
 CellGrid MakeCellGrid(const Scenario& scenario) {

@@ -35,6 +35,10 @@ std::string ScenarioDir();
 /// Names of the scenarios in ScenarioDir(), sorted.
 std::vector<std::string> ListScenarios();
 
+/// Resolves a data file named in a scenario (a URDF, say): absolute paths as they are,
+/// relative ones against $CLEANARENA_DATA_DIR, else the source tree's root.
+std::string ResolveDataPath(const std::string& path);
+
 /// The scenario's grid with its distance metric.
 CellGrid MakeCellGrid(const Scenario& scenario);
 

@@ -1,0 +1,194 @@
+#include "env/sim/sim_world.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <stdexcept>
+
+#include "env/core/scenario.h"
+#include "env/robot/cleaning_motion.h"
+
+namespace cleanarena::sim {
+namespace {
+
+using robot::ExecStatus;
+
+int DirtiestCell(const SimGroundTruth& g) {
+  return static_cast<int>(std::max_element(g.on_table_per_cell.begin(), g.on_table_per_cell.end()) -
+                          g.on_table_per_cell.begin());
+}
+
+robot::ToolPath Clean(const SimWorld& w, int cell) {
+  return robot::CleanCellPath(w.X_BT(), w.grid(), cell, robot::MakeCleaningMotion(w.scenario()));
+}
+
+TEST(SimWorldTest, DebrisSettlesOnTheTableAndStays) {
+  SimWorld w(core::LoadScenario("paper-env-1"));
+  for (uint64_t seed : {0, 1}) {
+    w.Reset(seed);
+    const std::vector<DebrisState> before = w.Debris();
+    ASSERT_EQ(before.size(), 52u);
+    w.StepIdle(2.0);
+    const std::vector<DebrisState> after = w.Debris();
+    const Eigen::Isometry3d X_TB = w.X_BT().inverse();
+    for (size_t i = 0; i < after.size(); ++i) {
+      ASSERT_EQ(after[i].status, DebrisStatus::kOnTable) << i;
+      const Eigen::Vector3d p_T = X_TB * after[i].X_BD.translation();
+      EXPECT_GT(p_T.z(), 0.0) << "below the table top: tunnelled";
+      EXPECT_LT(p_T.z(), 0.006) << "not resting on the table";
+      EXPECT_LT((after[i].X_BD.translation() - before[i].X_BD.translation()).norm(), 1e-3);
+    }
+    EXPECT_EQ(w.GroundTruth().dirt_fraction, 1.0);
+  }
+}
+
+TEST(SimWorldTest, ToolReachesEveryCellCentreInsideLimitsWithoutTouchingTheTable) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_arm()->set_motion_noise_m(0.0);
+  s.clear_debris();
+  SimWorld w(s);
+  w.Reset(0);
+  const double h = s.vacuum().working_height_m();
+  double worst = 0.0;
+  for (int cell = 0; cell < w.grid().num_cells(); ++cell) {
+    const core::Vec2 c = w.grid().Centre(cell);
+    robot::ToolPath path;
+    robot::Waypoint above, at;
+    above.p_BTool = w.X_BT() * Eigen::Vector3d(c.x, c.y, s.arm().approach_height_m());
+    above.speed_mps = 0.5;
+    at.p_BTool = w.X_BT() * Eigen::Vector3d(c.x, c.y, h);
+    at.speed_mps = 0.1;
+    path.waypoints = {above, at};
+    const ExecStatus st = w.Execute(path);
+    ASSERT_TRUE(st.ok()) << st.message;
+    w.StepIdle(0.05);
+    const double err = (w.ToolPose().translation() - at.p_BTool).norm();
+    worst = std::max(worst, err);
+    EXPECT_LT(err, 0.002) << "cell " << cell;
+    EXPECT_GT(w.ToolPose().linear().col(2).dot(Eigen::Vector3d(0, 0, -1)), 0.999) << "cell " << cell;
+  }
+  EXPECT_LT(w.max_limit_violation_rad(), 1e-3);
+  EXPECT_EQ(w.arm_table_contacts(), 0);
+  RecordProperty("worst_reach_error_mm", std::to_string(worst * 1000));
+}
+
+TEST(SimWorldTest, CleaningACellRemovesItsBeansAndLeavesFarCellsAlone) {
+  SimWorld w(core::LoadScenario("paper-env-1"));
+  int before = 0, after = 0;
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    w.Reset(seed);
+    const SimGroundTruth g0 = w.GroundTruth();
+    const int cell = DirtiestCell(g0);
+    const std::vector<DebrisState> d0 = w.Debris();
+    const ExecStatus st = w.Execute(Clean(w, cell));
+    ASSERT_TRUE(st.ok()) << st.message;
+    EXPECT_GT(st.seconds, 0.5);
+    EXPECT_NEAR(st.seconds, static_cast<double>(w.steps()) * w.scenario().physics().time_step_s(), 1e-9);
+    const SimGroundTruth g1 = w.GroundTruth();
+    before += g0.on_table_per_cell[static_cast<size_t>(cell)];
+    after += g1.on_table_per_cell[static_cast<size_t>(cell)];
+    EXPECT_EQ(g1.captured_per_kind[0] + g1.on_table_per_kind[0] + g1.fallen_per_kind[0], g1.initial);
+    // debris two or more cells away: untouched
+    const std::vector<DebrisState> d1 = w.Debris();
+    for (size_t i = 0; i < d0.size(); ++i) {
+      if (d0[i].cell < 0) continue;
+      const int dr = std::abs(w.grid().Row(d0[i].cell) - w.grid().Row(cell));
+      const int dc = std::abs(w.grid().Col(d0[i].cell) - w.grid().Col(cell));
+      if (std::max(dr, dc) < 2) continue;
+      EXPECT_EQ(d1[i].status, DebrisStatus::kOnTable) << "seed " << seed << " body " << i;
+      EXPECT_LT((d1[i].X_BD.translation() - d0[i].X_BD.translation()).norm(), 1e-3);
+    }
+  }
+  ASSERT_GT(before, 50);
+  const double removed = 1.0 - static_cast<double>(after) / before;
+  EXPECT_GE(removed, 0.8);
+  RecordProperty("removed_from_cleaned_cell", std::to_string(removed));
+}
+
+// The blanket's grip: the same layout and path on paper-env-2's surface leaves more beans on
+// the table than on paper-env-1's (the vacuum's surface drag has to beat friction).
+TEST(SimWorldTest, TheBlanketLeavesMoreBehindForTheSamePath) {
+  const core::Scenario table = core::LoadScenario("paper-env-1");
+  core::Scenario blanket = table;
+  *blanket.mutable_table()->mutable_material() = core::LoadScenario("paper-env-2").table().material();
+  SimWorld a(table), b(blanket);
+  int left_table = 0, left_blanket = 0;
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    a.Reset(seed);
+    b.Reset(seed);
+    const int cell = DirtiestCell(a.GroundTruth());
+    ASSERT_TRUE(a.Execute(Clean(a, cell)).ok());
+    ASSERT_TRUE(b.Execute(Clean(b, cell)).ok());
+    left_table += a.GroundTruth().on_table_per_kind[0];
+    left_blanket += b.GroundTruth().on_table_per_kind[0];
+  }
+  EXPECT_GT(left_blanket, left_table);
+  RecordProperty("left_on_table", std::to_string(left_table));
+  RecordProperty("left_on_blanket", std::to_string(left_blanket));
+}
+
+TEST(SimWorldTest, SameSeedAndPathsGiveTheSameWorldBitForBit) {
+  SimWorld a(core::LoadScenario("paper-env-1")), b(core::LoadScenario("paper-env-1"));
+  auto run = [](SimWorld& w, uint64_t seed) {
+    w.Reset(seed);
+    for (int cell : {60, 61, 12}) w.Execute(Clean(w, cell));
+    std::vector<double> state;
+    for (const DebrisState& d : w.Debris()) {
+      for (int i = 0; i < 3; ++i) state.push_back(d.X_BD.translation()[i]);
+      state.push_back(static_cast<double>(d.status));
+    }
+    const Eigen::VectorXd q = w.JointPositions();
+    state.insert(state.end(), q.data(), q.data() + q.size());
+    return state;
+  };
+  const std::vector<double> first = run(a, 4);
+  EXPECT_EQ(first, run(b, 4));
+  EXPECT_EQ(first, run(a, 4)) << "a reset world must replay like a new one";
+  EXPECT_NE(first, run(b, 5));
+}
+
+TEST(SimWorldTest, BadPathsAreRejectedBeforeTheArmMoves) {
+  SimWorld w(core::LoadScenario("paper-env-1"));
+  const Eigen::VectorXd q0 = w.JointPositions();
+  robot::ToolPath far;
+  far.waypoints.resize(1);
+  far.waypoints[0].p_BTool = Eigen::Vector3d(2.0, 0.0, 0.8);
+  ExecStatus st = w.Execute(far);
+  EXPECT_EQ(st.code, ExecStatus::Code::kUnreachable);
+  EXPECT_NE(st.message.find("waypoints[0]"), std::string::npos) << st.message;
+  robot::ToolPath bad = far;
+  bad.waypoints[0].speed_mps = -1;
+  EXPECT_EQ(w.Execute(bad).code, ExecStatus::Code::kInvalidPath);
+  EXPECT_EQ(w.Execute(robot::ToolPath{}).code, ExecStatus::Code::kInvalidPath);
+  EXPECT_EQ(w.JointPositions(), q0);
+  EXPECT_EQ(w.steps(), 0);
+}
+
+TEST(SimWorldTest, BadScenariosFailAtLoad) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_table()->mutable_pose()->set_x_m(1.6);
+  try {
+    SimWorld w(s);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("out of the arm's reach"), std::string::npos) << e.what();
+  }
+  s = core::LoadScenario("paper-env-1");
+  s.mutable_arm()->set_urdf("scenarios/paper-env-1.textproto");  // not a URDF
+  try {
+    SimWorld w(s);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("not a valid URDF"), std::string::npos) << e.what();
+  }
+  s = core::LoadScenario("paper-env-1");
+  s.mutable_debris_kinds(0)->set_size_x_m(-0.01);
+  EXPECT_THROW(SimWorld w(s), std::invalid_argument);
+  s = core::LoadScenario("paper-env-1");
+  s.mutable_debris(0)->set_center_x_m(0.4);
+  EXPECT_THROW(SimWorld w(s), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace cleanarena::sim
