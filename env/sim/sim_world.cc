@@ -210,6 +210,11 @@ void SimWorld::Impl::Teardown() {
 
 void SimWorld::Impl::Build(uint64_t seed) {
   Teardown();
+  // Bullet inflates every AABB by this much and unites overlapping bodies into one simulation
+  // island: its 2 cm default chains millimetre debris all over the table into one island that
+  // wakes whenever the arm comes near any of it. It is a process-wide Bullet setting; 2 mm
+  // suits the scale of everything this library simulates.
+  gContactBreakingThreshold = btScalar(0.002);
   config = std::make_unique<btDefaultCollisionConfiguration>();
   dispatcher = std::make_unique<btCollisionDispatcher>(config.get());
   // tight world bounds around arm and table: the default broadphase's 5 cm inflation would
