@@ -128,6 +128,43 @@ TEST(SimWorldTest, TheBlanketLeavesMoreBehindForTheSamePath) {
   RecordProperty("left_on_blanket", std::to_string(left_blanket));
 }
 
+// Heavier debris of the same shape: the lift has to beat more weight, so more stays behind.
+TEST(SimWorldTest, HeavierDebrisLeavesMoreBehind) {
+  const core::Scenario light = core::LoadScenario("paper-env-1");
+  core::Scenario heavy = light;
+  heavy.mutable_debris_kinds(0)->set_mass_kg(light.debris_kinds(0).mass_kg() * 6);
+  SimWorld a(light), b(heavy);
+  int left_light = 0, left_heavy = 0;
+  for (uint64_t seed = 0; seed < 6; ++seed) {
+    a.Reset(seed);
+    b.Reset(seed);
+    const int cell = DirtiestCell(a.GroundTruth());
+    ASSERT_TRUE(a.Execute(Clean(a, cell)).ok());
+    ASSERT_TRUE(b.Execute(Clean(b, cell)).ok());
+    left_light += a.GroundTruth().on_table_per_kind[0];
+    left_heavy += b.GroundTruth().on_table_per_kind[0];
+  }
+  EXPECT_GT(left_heavy, left_light);
+  RecordProperty("left_light", std::to_string(left_light));
+  RecordProperty("left_heavy", std::to_string(left_heavy));
+}
+
+TEST(SimWorldTest, SeveralDebrisKindsAreCountedApart) {
+  SimWorld w(core::LoadScenario("mixed-debris"));
+  w.Reset(0);
+  const SimGroundTruth g0 = w.GroundTruth();
+  ASSERT_EQ(g0.on_table_per_kind, (std::vector<int>{20, 25}));
+  w.StepIdle(1.0);
+  EXPECT_EQ(w.GroundTruth().on_table_per_kind, (std::vector<int>{20, 25})) << "paper bits must rest too";
+  for (int cell : {DirtiestCell(g0)}) ASSERT_TRUE(w.Execute(Clean(w, cell)).ok());
+  const SimGroundTruth g1 = w.GroundTruth();
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(g1.on_table_per_kind[k] + g1.captured_per_kind[k] + g1.fallen_per_kind[k],
+              g0.on_table_per_kind[k]);
+  }
+  EXPECT_GT(g1.captured_per_kind[0] + g1.captured_per_kind[1], 0);
+}
+
 TEST(SimWorldTest, SameSeedAndPathsGiveTheSameWorldBitForBit) {
   SimWorld a(core::LoadScenario("paper-env-1")), b(core::LoadScenario("paper-env-1"));
   auto run = [](SimWorld& w, uint64_t seed) {
