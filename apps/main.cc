@@ -15,6 +15,7 @@
 
 #include "agents/episode.h"
 #include "agents/random_agent.h"
+#include "apps/perceive.h"
 #include "apps/report.h"
 #include "env/core/atomic_file.h"
 #include "env/core/scenario.h"
@@ -204,6 +205,13 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   sim_cmd->add_option("--out", sim_clean.out, "Write a JSON report to this file");
 
+  apps::PerceiveOptions perceive;
+  CLI::App* perceive_cmd = app.add_subcommand(
+      "perceive", "Render a frame, run the paper's perception on it, write Fig. 2/3 pictures and a JSON summary");
+  perceive_cmd->add_option("--scenario", perceive.scenario, "Scenario name or .textproto path")->capture_default_str();
+  perceive_cmd->add_option("--seed", perceive.seed, "Episode seed")->capture_default_str();
+  perceive_cmd->add_option("--out", perceive.out, "Output directory")->capture_default_str();
+
   std::vector<std::string> check;
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
   scen_cmd->add_option("--check", check, "Scenario names or files to validate");
@@ -213,6 +221,7 @@ int main(int argc, char** argv) {
     if (*demo_cmd) return RunDemo(demo);
     if (*scen_cmd) return RunScenarios(check);
     if (*sim_cmd) return RunSimClean(sim_clean);
+    if (*perceive_cmd) return apps::RunPerceive(perceive);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cleanarena: %s\n", e.what());
     return 2;

@@ -1,6 +1,8 @@
 add_subdirectory(core)
 add_subdirectory(model)
 add_subdirectory(robot)
+add_subdirectory(render)
+add_subdirectory(perception)
 add_subdirectory(sim)
 
 cleanarena_add_library(cleanarena_grid_env

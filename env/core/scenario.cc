@@ -244,6 +244,7 @@ void Check(Checker& c, const Scenario& s) {
   c.Range("camera.fov_y_deg", cam.fov_y_deg(), 1.0, 170.0, true);
   c.Range("camera.pixel_noise", cam.pixel_noise(), 0.0, 64.0);
   c.Range("camera.depth_noise_m", cam.depth_noise_m(), 0.0, 0.1);
+  c.Range("camera.illumination_jitter", cam.illumination_jitter(), 0.0, 0.5);
   const double dx = cam.target_x_m() - cam.eye_x_m();
   const double dy = cam.target_y_m() - cam.eye_y_m();
   const double dz = cam.target_z_m() - cam.eye_z_m();

@@ -3,6 +3,6 @@ pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
 pkg_check_modules(URDFDOM REQUIRED IMPORTED_TARGET urdfdom)
 
 cleanarena_add_library(cleanarena_sim
-  SOURCES arm_model.cc sim_world.cc
-  DEPS cleanarena_core cleanarena_robot Eigen3::Eigen
+  SOURCES arm_model.cc sim_world.cc sim_robot.cc
+  DEPS cleanarena_core cleanarena_robot cleanarena_render Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::BULLET PkgConfig::URDFDOM)

@@ -1,0 +1,171 @@
+#include "env/perception/color_classifier.h"
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ml.hpp>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+#include "env/core/errors.h"
+#include "env/core/rng.h"
+
+namespace cleanarena::perception {
+namespace {
+
+// Lab of n interleaved sRGB bytes, as an n x 3 CV_32F matrix.
+cv::Mat LabRows(const uint8_t* rgb, int n) {
+  cv::Mat img(1, n, CV_8UC3, const_cast<uint8_t*>(rgb));
+  cv::Mat f, lab;
+  img.convertTo(f, CV_32FC3, 1.0 / 255.0);
+  cv::cvtColor(f, lab, cv::COLOR_RGB2Lab);
+  return lab.reshape(1, n).clone();
+}
+
+cv::Mat Subsample(const std::vector<uint8_t>& rgb, int max_samples, uint64_t seed, std::vector<uint8_t>& picked) {
+  const int n = static_cast<int>(rgb.size() / 3);
+  core::Rng rng(seed);
+  const int m = std::min(n, max_samples);
+  picked.resize(static_cast<size_t>(m) * 3);
+  for (int i = 0; i < m; ++i) {
+    const size_t j = n <= max_samples ? static_cast<size_t>(i) : rng.UniformInt(static_cast<uint64_t>(n));
+    std::copy_n(&rgb[j * 3], 3, &picked[static_cast<size_t>(i) * 3]);
+  }
+  return LabRows(picked.data(), m);
+}
+
+cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double* log_likelihood) {
+  cv::theRNG().state = seed | 1;  // EM's k-means start draws from OpenCV's (thread-local) RNG
+  cv::Ptr<cv::ml::EM> em = cv::ml::EM::create();
+  em->setClustersNumber(k);
+  em->setCovarianceMatrixType(cv::ml::EM::COV_MAT_GENERIC);
+  em->setTermCriteria(cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-4));
+  cv::Mat ll;
+  if (!em->trainEM(samples, ll, cv::noArray(), cv::noArray())) {
+    throw std::runtime_error("ColorClassifier: EM did not converge");
+  }
+  if (log_likelihood) *log_likelihood = cv::sum(ll)[0];
+  return em;
+}
+
+void CheckSamples(const std::vector<uint8_t>& rgb, int k) {
+  if (k < 1 || k > 16) throw std::invalid_argument(core::FieldError("k", k, "must be in [1, 16]"));
+  if (rgb.size() % 3 != 0) {
+    throw std::invalid_argument(core::FieldError("rgb_samples.size()", rgb.size(), "must be a multiple of 3"));
+  }
+  if (rgb.size() / 3 < static_cast<size_t>(10 * k)) {
+    throw std::invalid_argument(core::FieldError("rgb_samples", std::to_string(rgb.size() / 3) + " pixels",
+                                                 "need at least 10 per class"));
+  }
+}
+
+}  // namespace
+
+Eigen::Vector3d ColorClassifier::ToLab(const Eigen::Vector3f& rgb) {
+  const uint8_t px[3] = {static_cast<uint8_t>(std::lround(std::clamp(rgb.x(), 0.f, 1.f) * 255)),
+                         static_cast<uint8_t>(std::lround(std::clamp(rgb.y(), 0.f, 1.f) * 255)),
+                         static_cast<uint8_t>(std::lround(std::clamp(rgb.z(), 0.f, 1.f) * 255))};
+  const cv::Mat lab = LabRows(px, 1);
+  return {lab.at<float>(0, 0), lab.at<float>(0, 1), lab.at<float>(0, 2)};
+}
+
+ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uint64_t seed, int max_samples) {
+  CheckSamples(rgb, k);
+  std::vector<uint8_t> picked;
+  const cv::Mat samples = Subsample(rgb, max_samples, seed, picked);
+  const cv::Ptr<cv::ml::EM> em = TrainEm(samples, k, seed, nullptr);
+  const cv::Mat means = em->getMeans();
+  const cv::Mat weights = em->getWeights();
+  std::vector<cv::Mat> covs;
+  em->getCovs(covs);
+
+  // order classes by weight, commonest first
+  std::vector<int> order(static_cast<size_t>(k));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return weights.at<double>(a) > weights.at<double>(b); });
+  ColorClassifier c;
+  std::vector<Eigen::Matrix3d> inv_cov;
+  std::vector<double> log_norm;
+  for (int j : order) {
+    c.weights_.push_back(weights.at<double>(j));
+    const Eigen::Vector3d mu(means.at<double>(j, 0), means.at<double>(j, 1), means.at<double>(j, 2));
+    c.mean_lab_.push_back(mu);
+    Eigen::Matrix3d S;
+    for (int r = 0; r < 3; ++r) {
+      for (int q = 0; q < 3; ++q) S(r, q) = covs[static_cast<size_t>(j)].at<double>(r, q);
+    }
+    S += 1e-6 * Eigen::Matrix3d::Identity();
+    inv_cov.push_back(S.inverse());
+    log_norm.push_back(std::log(weights.at<double>(j)) - 0.5 * std::log(S.determinant()));
+    // the mean colour back in sRGB
+    cv::Mat lab(1, 1, CV_32FC3, cv::Scalar(mu.x(), mu.y(), mu.z())), back;
+    cv::cvtColor(lab, back, cv::COLOR_Lab2RGB);
+    const cv::Vec3f v = back.at<cv::Vec3f>(0, 0);
+    c.mean_rgb_.push_back(Eigen::Vector3f(std::clamp(v[0], 0.f, 1.f), std::clamp(v[1], 0.f, 1.f),
+                                          std::clamp(v[2], 0.f, 1.f)));
+  }
+  // the lookup table: the bin centres' Lab, then the maximum-posterior class of each
+  constexpr int kBins = 64;
+  std::vector<uint8_t> centres(static_cast<size_t>(kBins) * kBins * kBins * 3);
+  for (int r = 0; r < kBins; ++r) {
+    for (int g = 0; g < kBins; ++g) {
+      for (int b = 0; b < kBins; ++b) {
+        const size_t i = (static_cast<size_t>(r) * kBins + g) * kBins + b;
+        centres[i * 3 + 0] = static_cast<uint8_t>(r * 4 + 2);
+        centres[i * 3 + 1] = static_cast<uint8_t>(g * 4 + 2);
+        centres[i * 3 + 2] = static_cast<uint8_t>(b * 4 + 2);
+      }
+    }
+  }
+  const int bins = kBins * kBins * kBins;
+  const cv::Mat lab = LabRows(centres.data(), bins);
+  c.lut_.resize(static_cast<size_t>(bins));
+  for (int i = 0; i < bins; ++i) {
+    const Eigen::Vector3d x(lab.at<float>(i, 0), lab.at<float>(i, 1), lab.at<float>(i, 2));
+    double best = -std::numeric_limits<double>::infinity();
+    int arg = 0;
+    for (int j = 0; j < k; ++j) {
+      const Eigen::Vector3d d = x - c.mean_lab_[static_cast<size_t>(j)];
+      const double score = log_norm[static_cast<size_t>(j)] - 0.5 * d.dot(inv_cov[static_cast<size_t>(j)] * d);
+      if (score > best) {
+        best = score;
+        arg = j;
+      }
+    }
+    c.lut_[static_cast<size_t>(i)] = static_cast<uint8_t>(arg);
+  }
+  return c;
+}
+
+int ColorClassifier::SelectK(const std::vector<uint8_t>& rgb, int k_min, int k_max, uint64_t seed,
+                             int max_samples) {
+  if (k_min < 1 || k_max < k_min || k_max > 16) {
+    throw std::invalid_argument("k range [" + std::to_string(k_min) + ", " + std::to_string(k_max) +
+                                "]: must satisfy 1 <= k_min <= k_max <= 16");
+  }
+  CheckSamples(rgb, k_max);
+  std::vector<uint8_t> picked;
+  const cv::Mat samples = Subsample(rgb, max_samples, seed, picked);
+  const double n = samples.rows;
+  int best_k = k_min;
+  double best_bic = std::numeric_limits<double>::infinity();
+  for (int k = k_min; k <= k_max; ++k) {
+    double ll = 0.0;
+    TrainEm(samples, k, seed, &ll);
+    const double params = k * (3 + 6) + (k - 1);  // means, full covariances, weights
+    const double bic = -2.0 * ll + params * std::log(n);
+    if (bic < best_bic) {
+      best_bic = bic;
+      best_k = k;
+    }
+  }
+  return best_k;
+}
+
+}  // namespace cleanarena::perception

@@ -1,0 +1,48 @@
+#pragma once
+
+/// Paper §III.C: colours in CIE Lab, clustered by cv::ml::EM into k Gaussian classes, fitted
+/// once per episode on a subsample; pixels are then labelled by a lookup table over quantised
+/// RGB (6 bits a channel) filled with the Gaussians' maximum-posterior class — one load per
+/// pixel, never a per-pixel predict2.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+namespace cleanarena::perception {
+
+class ColorClassifier {
+ public:
+  /// Fits k classes (k in [1, 16]) to rgb_samples (interleaved sRGB bytes, 3 per pixel; at
+  /// least 10 * k pixels), using at most max_samples of them drawn with `seed`. Classes are
+  /// ordered by decreasing weight (the commonest first). Throws std::invalid_argument.
+  static ColorClassifier Fit(const std::vector<uint8_t>& rgb_samples, int k, uint64_t seed,
+                             int max_samples = 5000);
+
+  /// The k of lowest BIC among [k_min, k_max] on the same samples (the paper's "k could be
+  /// selected automatically").
+  static int SelectK(const std::vector<uint8_t>& rgb_samples, int k_min, int k_max, uint64_t seed,
+                     int max_samples = 5000);
+
+  int num_classes() const { return static_cast<int>(weights_.size()); }
+
+  uint8_t Classify(uint8_t r, uint8_t g, uint8_t b) const {
+    return lut_[(static_cast<size_t>(r >> 2) << 12) | (static_cast<size_t>(g >> 2) << 6) | (b >> 2)];
+  }
+
+  /// Class mean colour, sRGB in [0, 1]; and in Lab.
+  Eigen::Vector3f mean_rgb(int j) const { return mean_rgb_[static_cast<size_t>(j)]; }
+  Eigen::Vector3d mean_lab(int j) const { return mean_lab_[static_cast<size_t>(j)]; }
+  double weight(int j) const { return weights_[static_cast<size_t>(j)]; }
+
+  /// Lab of an sRGB colour in [0, 1] (OpenCV's conversion: L in [0, 100]).
+  static Eigen::Vector3d ToLab(const Eigen::Vector3f& rgb);
+
+ private:
+  std::vector<double> weights_;
+  std::vector<Eigen::Vector3d> mean_lab_;
+  std::vector<Eigen::Vector3f> mean_rgb_;
+  std::vector<uint8_t> lut_;  // 64^3
+};
+
+}  // namespace cleanarena::perception

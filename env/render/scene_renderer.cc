@@ -1,0 +1,362 @@
+#include "env/render/scene_renderer.h"
+
+#define GL_GLEXT_PROTOTYPES
+#include <GL/glcorearb.h>
+
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "env/render/egl_context.h"
+
+namespace cleanarena::render {
+namespace {
+
+const char* kVertexShader = R"(#version 330 core
+layout(location = 0) in vec3 position;
+layout(location = 1) in vec3 normal;
+uniform mat4 mvp;
+uniform mat3 normal_matrix;
+out vec3 world_normal;
+void main() {
+  world_normal = normal_matrix * normal;
+  gl_Position = mvp * vec4(position, 1.0);
+})";
+
+const char* kFragmentShader = R"(#version 330 core
+in vec3 world_normal;
+uniform vec3 albedo;
+uniform vec3 light_dir;
+uniform float ambient;
+uniform float diffuse;
+uniform uint label;
+layout(location = 0) out vec4 color;
+layout(location = 1) out uint segmentation;
+void main() {
+  vec3 n = normalize(world_normal);
+  color = vec4(albedo * (ambient + diffuse * max(dot(n, light_dir), 0.0)), 1.0);
+  segmentation = label;
+})";
+
+GLuint Compile(GLenum type, const char* source) {
+  const GLuint s = glCreateShader(type);
+  glShaderSource(s, 1, &source, nullptr);
+  glCompileShader(s);
+  GLint ok = 0;
+  glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[2048];
+    glGetShaderInfoLog(s, sizeof log, nullptr, log);
+    throw std::runtime_error(std::string("GL shader: ") + log);
+  }
+  return s;
+}
+
+struct Mesh {
+  GLuint vao = 0, vbo = 0;
+  GLsizei vertices = 0;
+};
+
+// Interleaved position + normal triangles.
+using Triangles = std::vector<float>;
+
+void Add(Triangles& t, const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+  t.insert(t.end(), {p.x(), p.y(), p.z(), n.x(), n.y(), n.z()});
+}
+
+Triangles UnitBox() {  // [-0.5, 0.5]^3
+  Triangles t;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int sign : {-1, 1}) {
+      Eigen::Vector3f n = Eigen::Vector3f::Zero();
+      n[axis] = static_cast<float>(sign);
+      const Eigen::Vector3f u = Eigen::Vector3f::Unit((axis + 1) % 3) * 0.5f;
+      const Eigen::Vector3f v = Eigen::Vector3f::Unit((axis + 2) % 3) * 0.5f * static_cast<float>(sign);
+      const Eigen::Vector3f c = n * 0.5f;
+      const Eigen::Vector3f q[4] = {c - u - v, c + u - v, c + u + v, c - u + v};
+      for (int i : {0, 1, 2, 0, 2, 3}) Add(t, q[i], n);
+    }
+  }
+  return t;
+}
+
+Triangles UnitCylinder(int segments = 20) {  // radius 1, z in [-0.5, 0.5]
+  Triangles t;
+  for (int i = 0; i < segments; ++i) {
+    const float a0 = 2.0f * std::numbers::pi_v<float> * i / segments;
+    const float a1 = 2.0f * std::numbers::pi_v<float> * (i + 1) / segments;
+    const Eigen::Vector3f r0(std::cos(a0), std::sin(a0), 0), r1(std::cos(a1), std::sin(a1), 0);
+    const Eigen::Vector3f up(0, 0, 0.5f);
+    for (const auto& [p, n] : std::array<std::pair<Eigen::Vector3f, Eigen::Vector3f>, 6>{
+             {{r0 - up, r0}, {r1 - up, r1}, {r1 + up, r1}, {r0 - up, r0}, {r1 + up, r1}, {r0 + up, r0}}}) {
+      Add(t, p, n);
+    }
+    Add(t, up, Eigen::Vector3f::UnitZ());
+    Add(t, r0 + up, Eigen::Vector3f::UnitZ());
+    Add(t, r1 + up, Eigen::Vector3f::UnitZ());
+    Add(t, -up, -Eigen::Vector3f::UnitZ());
+    Add(t, r1 - up, -Eigen::Vector3f::UnitZ());
+    Add(t, r0 - up, -Eigen::Vector3f::UnitZ());
+  }
+  return t;
+}
+
+Triangles UnitSphere(int stacks = 8, int slices = 12) {  // radius 1
+  Triangles t;
+  auto point = [&](int i, int j) {
+    const float th = std::numbers::pi_v<float> * i / stacks;
+    const float ph = 2.0f * std::numbers::pi_v<float> * j / slices;
+    return Eigen::Vector3f(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+  };
+  for (int i = 0; i < stacks; ++i) {
+    for (int j = 0; j < slices; ++j) {
+      const Eigen::Vector3f a = point(i, j), b = point(i + 1, j), c = point(i + 1, j + 1), d = point(i, j + 1);
+      for (const Eigen::Vector3f& p : {a, b, c, a, c, d}) Add(t, p, p);
+    }
+  }
+  return t;
+}
+
+Triangles UnitDisc(int segments = 24) {  // radius 1 in the xy plane, facing +z
+  Triangles t;
+  for (int i = 0; i < segments; ++i) {
+    const float a0 = 2.0f * std::numbers::pi_v<float> * i / segments;
+    const float a1 = 2.0f * std::numbers::pi_v<float> * (i + 1) / segments;
+    Add(t, Eigen::Vector3f::Zero(), Eigen::Vector3f::UnitZ());
+    Add(t, Eigen::Vector3f(std::cos(a0), std::sin(a0), 0), Eigen::Vector3f::UnitZ());
+    Add(t, Eigen::Vector3f(std::cos(a1), std::sin(a1), 0), Eigen::Vector3f::UnitZ());
+  }
+  return t;
+}
+
+Triangles UnitQuad() {  // [-0.5, 0.5]^2, facing +z
+  Triangles t;
+  const Eigen::Vector3f q[4] = {{-0.5f, -0.5f, 0}, {0.5f, -0.5f, 0}, {0.5f, 0.5f, 0}, {-0.5f, 0.5f, 0}};
+  for (int i : {0, 1, 2, 0, 2, 3}) Add(t, q[i], Eigen::Vector3f::UnitZ());
+  return t;
+}
+
+Mesh Upload(const Triangles& t) {
+  Mesh m;
+  glGenVertexArrays(1, &m.vao);
+  glGenBuffers(1, &m.vbo);
+  glBindVertexArray(m.vao);
+  glBindBuffer(GL_ARRAY_BUFFER, m.vbo);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(t.size() * sizeof(float)), t.data(), GL_STATIC_DRAW);
+  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
+  glEnableVertexAttribArray(0);
+  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
+  glEnableVertexAttribArray(1);
+  m.vertices = static_cast<GLsizei>(t.size() / 6);
+  return m;
+}
+
+// OpenGL clip matrix for a pinhole camera (C: x right, y down, z forward).
+Eigen::Matrix4f Projection(const CameraModel& cam) {
+  const auto& k = cam.intrinsics;
+  const double n = cam.near_m, f = cam.far_m, w = k.width, h = k.height;
+  Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+  // x_ndc = (2 fx x / z + 2 cx - w) / w, y_ndc = -(2 fy y / z + 2 cy - h) / h (GL's y is up)
+  P(0, 0) = 2 * k.fx / w;
+  P(0, 2) = (2 * k.cx - w) / w;
+  P(1, 1) = -2 * k.fy / h;
+  P(1, 2) = -(2 * k.cy - h) / h;
+  P(2, 2) = (f + n) / (f - n);
+  P(2, 3) = -2 * f * n / (f - n);
+  P(3, 2) = 1;
+  return P.cast<float>();
+}
+
+}  // namespace
+
+struct SceneRenderer::Impl {
+  EglContext context;
+  GLuint program = 0;
+  GLint u_mvp = -1, u_normal = -1, u_albedo = -1, u_light = -1, u_ambient = -1, u_diffuse = -1, u_label = -1;
+  Mesh box, cylinder, sphere, disc, quad;
+  GLuint fbo = 0, color_rb = 0, label_rb = 0, depth_rb = 0;
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgba;
+  std::vector<float> depth_buffer;
+  std::vector<uint8_t> label_buffer;
+
+  void Resize(int w, int h) {
+    if (w == width && h == height) return;
+    if (!(w >= 1 && h >= 1 && w <= 8192 && h <= 8192)) {
+      throw std::invalid_argument("camera size = " + std::to_string(w) + "x" + std::to_string(h) +
+                                  ": must be in [1, 8192] pixels a side");
+    }
+    if (fbo) {
+      glDeleteFramebuffers(1, &fbo);
+      GLuint rbs[3] = {color_rb, label_rb, depth_rb};
+      glDeleteRenderbuffers(3, rbs);
+    }
+    glGenFramebuffers(1, &fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    auto make_rb = [&](GLenum format, GLenum attachment) {
+      GLuint rb;
+      glGenRenderbuffers(1, &rb);
+      glBindRenderbuffer(GL_RENDERBUFFER, rb);
+      glRenderbufferStorage(GL_RENDERBUFFER, format, w, h);
+      glFramebufferRenderbuffer(GL_FRAMEBUFFER, attachment, GL_RENDERBUFFER, rb);
+      return rb;
+    };
+    color_rb = make_rb(GL_RGBA8, GL_COLOR_ATTACHMENT0);
+    label_rb = make_rb(GL_R8UI, GL_COLOR_ATTACHMENT1);
+    depth_rb = make_rb(GL_DEPTH_COMPONENT32F, GL_DEPTH_ATTACHMENT);
+    const GLenum buffers[2] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
+    glDrawBuffers(2, buffers);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+      throw std::runtime_error("GL: incomplete framebuffer");
+    }
+    width = w;
+    height = h;
+  }
+
+  void Clear(const Eigen::Vector3f& background) {
+    glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+    glViewport(0, 0, width, height);
+    const float c[4] = {background.x(), background.y(), background.z(), 1.0f};
+    glClearBufferfv(GL_COLOR, 0, c);
+    const GLuint zero[4] = {0, 0, 0, 0};
+    glClearBufferuiv(GL_COLOR, 1, zero);
+    const float one = 1.0f;
+    glClearBufferfv(GL_DEPTH, 0, &one);
+  }
+
+  void ReadBack(const CameraModel& cam, RenderOutput& out) {
+    const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
+    rgba.resize(pixels * 4);
+    depth_buffer.resize(pixels);
+    label_buffer.resize(pixels);
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glReadBuffer(GL_COLOR_ATTACHMENT0);
+    glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+    glReadBuffer(GL_COLOR_ATTACHMENT1);
+    glReadPixels(0, 0, width, height, GL_RED_INTEGER, GL_UNSIGNED_BYTE, label_buffer.data());
+    glReadPixels(0, 0, width, height, GL_DEPTH_COMPONENT, GL_FLOAT, depth_buffer.data());
+    out.rgb.width = out.depth.width = out.labels.width = width;
+    out.rgb.height = out.depth.height = out.labels.height = height;
+    out.rgb.channels = 3;
+    out.depth.channels = out.labels.channels = 1;
+    out.rgb.data.resize(pixels * 3);
+    out.depth.data.resize(pixels);
+    out.labels.data.resize(pixels);
+    const double n = cam.near_m, f = cam.far_m;
+    for (int row = 0; row < height; ++row) {
+      const size_t src = static_cast<size_t>(height - 1 - row) * static_cast<size_t>(width);  // GL is bottom-up
+      const size_t dst = static_cast<size_t>(row) * static_cast<size_t>(width);
+      for (int col = 0; col < width; ++col) {
+        const size_t s = src + static_cast<size_t>(col), d = dst + static_cast<size_t>(col);
+        out.rgb.data[d * 3 + 0] = rgba[s * 4 + 0];
+        out.rgb.data[d * 3 + 1] = rgba[s * 4 + 1];
+        out.rgb.data[d * 3 + 2] = rgba[s * 4 + 2];
+        out.labels.data[d] = label_buffer[s];
+        const float z = depth_buffer[s];
+        // window depth -> distance along the optical axis
+        out.depth.data[d] = z >= 1.0f ? 0.0f
+                                      : static_cast<float>(2 * f * n / (f + n - (2.0 * z - 1.0) * (f - n)));
+      }
+    }
+  }
+};
+
+SceneRenderer::SceneRenderer() : impl_(std::make_unique<Impl>()) {
+  Impl& r = *impl_;
+  r.program = glCreateProgram();
+  glAttachShader(r.program, Compile(GL_VERTEX_SHADER, kVertexShader));
+  glAttachShader(r.program, Compile(GL_FRAGMENT_SHADER, kFragmentShader));
+  glLinkProgram(r.program);
+  GLint ok = 0;
+  glGetProgramiv(r.program, GL_LINK_STATUS, &ok);
+  if (!ok) throw std::runtime_error("GL: shader program does not link");
+  r.u_mvp = glGetUniformLocation(r.program, "mvp");
+  r.u_normal = glGetUniformLocation(r.program, "normal_matrix");
+  r.u_albedo = glGetUniformLocation(r.program, "albedo");
+  r.u_light = glGetUniformLocation(r.program, "light_dir");
+  r.u_ambient = glGetUniformLocation(r.program, "ambient");
+  r.u_diffuse = glGetUniformLocation(r.program, "diffuse");
+  r.u_label = glGetUniformLocation(r.program, "label");
+  r.box = Upload(UnitBox());
+  r.cylinder = Upload(UnitCylinder());
+  r.sphere = Upload(UnitSphere());
+  r.disc = Upload(UnitDisc());
+  r.quad = Upload(UnitQuad());
+}
+
+SceneRenderer::~SceneRenderer() = default;
+
+const std::string& SceneRenderer::renderer_name() const { return impl_->context.renderer(); }
+const std::string& SceneRenderer::platform() const { return impl_->context.platform(); }
+
+void SceneRenderer::ClearAndRead(const CameraModel& camera, RenderOutput& out) {
+  impl_->context.MakeCurrent();
+  impl_->Resize(camera.intrinsics.width, camera.intrinsics.height);
+  impl_->Clear(Eigen::Vector3f::Zero());
+  impl_->ReadBack(camera, out);
+}
+
+void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, RenderOutput& out) {
+  Impl& r = *impl_;
+  r.context.MakeCurrent();
+  r.Resize(camera.intrinsics.width, camera.intrinsics.height);
+  r.Clear(scene.background);
+  glEnable(GL_DEPTH_TEST);
+  glDisable(GL_CULL_FACE);
+  glUseProgram(r.program);
+  const Eigen::Vector3f l = LightDirection();
+  glUniform3f(r.u_light, l.x(), l.y(), l.z());
+  glUniform1f(r.u_ambient, kAmbient);
+  glUniform1f(r.u_diffuse, kDiffuse);
+  const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
+  auto draw = [&](const Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale,
+                  const Primitive& p) {
+    Eigen::Matrix4f M = X_BP.matrix().cast<float>();
+    M.block<3, 3>(0, 0) = M.block<3, 3>(0, 0) * scale.cast<float>().asDiagonal();
+    const Eigen::Matrix4f mvp = VP * M;
+    const Eigen::Matrix3f normal = M.block<3, 3>(0, 0).inverse().transpose();
+    glUniformMatrix4fv(r.u_mvp, 1, GL_FALSE, mvp.data());
+    glUniformMatrix3fv(r.u_normal, 1, GL_FALSE, normal.data());
+    glUniform3f(r.u_albedo, p.color.x(), p.color.y(), p.color.z());
+    glUniform1ui(r.u_label, p.label);
+    glBindVertexArray(mesh.vao);
+    glDrawArrays(GL_TRIANGLES, 0, mesh.vertices);
+  };
+  for (const Primitive& p : scene.primitives) {
+    switch (p.shape) {
+      case Primitive::Shape::kBox:
+        draw(r.box, p.X_BP, p.size, p);
+        break;
+      case Primitive::Shape::kCylinder:
+        draw(r.cylinder, p.X_BP, Eigen::Vector3d(p.size.x(), p.size.y(), p.size.z()), p);
+        break;
+      case Primitive::Shape::kSphere:
+        draw(r.sphere, p.X_BP, p.size, p);
+        break;
+      case Primitive::Shape::kCapsuleX: {
+        const double radius = p.size.y(), body = std::max(0.0, p.size.x() - 2 * radius);
+        Eigen::Isometry3d X = p.X_BP;
+        X.linear() = X.linear() * Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+        draw(r.cylinder, X, Eigen::Vector3d(radius, radius, body), p);
+        for (double side : {-0.5, 0.5}) {
+          Eigen::Isometry3d Xs = p.X_BP;
+          Xs.translation() += p.X_BP.linear() * Eigen::Vector3d(side * body, 0, 0);
+          draw(r.sphere, Xs, Eigen::Vector3d::Constant(radius), p);
+        }
+        break;
+      }
+      case Primitive::Shape::kEllipse:
+        draw(r.disc, p.X_BP, Eigen::Vector3d(p.size.x() / 2, p.size.y() / 2, 1.0), p);
+        break;
+      case Primitive::Shape::kRectangle:
+        draw(r.quad, p.X_BP, Eigen::Vector3d(p.size.x(), p.size.y(), 1.0), p);
+        break;
+    }
+  }
+  r.ReadBack(camera, out);
+}
+
+}  // namespace cleanarena::render

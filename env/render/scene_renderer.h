@@ -1,0 +1,45 @@
+#pragma once
+
+/// Renders a Scene headless (EglContext) into colour, linear depth and a segmentation image,
+/// read back to memory. One renderer per thread; its context is made current on Render.
+
+#include <cstdint>
+#include <memory>
+
+#include "env/core/step.h"
+#include "env/render/camera.h"
+#include "env/render/scene.h"
+
+namespace cleanarena::render {
+
+struct RenderOutput {
+  core::Image<uint8_t> rgb;     // height x width x 3, row 0 at the top
+  core::Image<float> depth;     // metres along the camera's z; 0 where nothing was hit
+  core::Image<uint8_t> labels;  // Primitive::label of the visible surface, 0 = background
+};
+
+class SceneRenderer {
+ public:
+  /// Creates the EGL context, shaders and meshes. Throws std::runtime_error without EGL.
+  SceneRenderer();
+  ~SceneRenderer();
+  SceneRenderer(const SceneRenderer&) = delete;
+  SceneRenderer& operator=(const SceneRenderer&) = delete;
+
+  /// Draws the scene from the camera and reads back all three images into `out` (reusing
+  /// its buffers). Image size from camera.intrinsics, 1 to 8192 pixels a side.
+  void Render(const Scene& scene, const CameraModel& camera, RenderOutput& out);
+
+  /// Only a clear and the same read-back: the floor the benchmarks compare Render against.
+  void ClearAndRead(const CameraModel& camera, RenderOutput& out);
+
+  /// GL_RENDERER and how EGL was opened.
+  const std::string& renderer_name() const;
+  const std::string& platform() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cleanarena::render

@@ -1,0 +1,179 @@
+#include "env/sim/sim_robot.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cleanarena::sim {
+namespace {
+
+constexpr uint64_t kCameraStream = 13;
+constexpr size_t kGaussianTable = size_t{1} << 20;
+
+Eigen::Vector3f ClassColor(const core::Scenario& s, int cls) {
+  const auto& c = s.classes(cls).color();
+  return Eigen::Vector3f(static_cast<float>(c.r()), static_cast<float>(c.g()), static_cast<float>(c.b()));
+}
+
+uint8_t ClassLabel(int cls) { return static_cast<uint8_t>(1 + cls); }
+
+}  // namespace
+
+render::Scene MakeScene(const SimWorld& world) {
+  using render::Primitive;
+  const core::Scenario& s = world.scenario();
+  render::Scene scene;
+  // the table: a box whose top face is T's xy plane
+  Primitive table;
+  table.shape = Primitive::Shape::kBox;
+  table.size = Eigen::Vector3d(s.table().size_x_m(), s.table().size_y_m(), 0.04);
+  table.X_BP = world.X_BT() * Eigen::Translation3d(0, 0, -0.02);
+  table.color = ClassColor(s, s.table().surface_class());
+  table.label = ClassLabel(s.table().surface_class());
+  scene.primitives.push_back(table);
+  // stains: flat patches just above the top, later ones over earlier ones
+  double lift = 0.0002;
+  for (const auto& stain : s.stains()) {
+    Primitive p;
+    p.shape = stain.shape() == v1::ELLIPSE ? Primitive::Shape::kEllipse : Primitive::Shape::kRectangle;
+    p.size = Eigen::Vector3d(stain.size_x_m(), stain.size_y_m(), 0);
+    p.X_BP = world.X_BT() * Eigen::Translation3d(stain.center_x_m(), stain.center_y_m(), lift) *
+             Eigen::AngleAxisd(stain.yaw_deg() * M_PI / 180.0, Eigen::Vector3d::UnitZ());
+    p.color = ClassColor(s, stain.surface_class());
+    p.label = ClassLabel(stain.surface_class());
+    scene.primitives.push_back(p);
+    lift += 0.00002;
+  }
+  for (const DebrisState& d : world.Debris()) {
+    if (d.status != DebrisStatus::kOnTable) continue;
+    const auto& kind = s.debris_kinds(d.kind);
+    Primitive p;
+    switch (kind.shape()) {
+      case v1::BOX:
+        p.shape = Primitive::Shape::kBox;
+        p.size = Eigen::Vector3d(kind.size_x_m(), kind.size_y_m(), kind.size_z_m());
+        break;
+      case v1::SPHERE:
+        p.shape = Primitive::Shape::kSphere;
+        p.size = Eigen::Vector3d::Constant(kind.size_x_m() / 2);
+        break;
+      default: {  // as simulated: a capsule along x
+        const double r = std::min(kind.size_y_m(), kind.size_z_m()) / 2;
+        p.shape = Primitive::Shape::kCapsuleX;
+        p.size = Eigen::Vector3d(kind.size_x_m(), r, r);
+      }
+    }
+    p.X_BP = d.X_BD;
+    p.color = ClassColor(s, kind.surface_class());
+    p.label = ClassLabel(kind.surface_class());
+    scene.primitives.push_back(p);
+  }
+  // the arm, as its collision geometry
+  const std::vector<Eigen::Isometry3d> links = world.LinkPoses();
+  const auto& arm_links = world.arm().links();
+  for (size_t i = 0; i < arm_links.size(); ++i) {
+    const Eigen::Isometry3d X_BL = i == 0 ? world.X_BR() : links[i - 1];
+    for (const CollisionPrimitive& c : arm_links[i].collisions) {
+      Primitive p;
+      switch (c.type) {
+        case CollisionPrimitive::Type::kBox:
+          p.shape = Primitive::Shape::kBox;
+          break;
+        case CollisionPrimitive::Type::kCylinder:
+          p.shape = Primitive::Shape::kCylinder;
+          break;
+        case CollisionPrimitive::Type::kSphere:
+          p.shape = Primitive::Shape::kSphere;
+          break;
+      }
+      p.size = c.size;
+      p.X_BP = X_BL * c.X_LS;
+      p.color = Eigen::Vector3f(0.55f, 0.57f, 0.62f);
+      p.label = render::kArmLabel;
+      scene.primitives.push_back(p);
+    }
+  }
+  return scene;
+}
+
+SimRobot::SimRobot(const core::Scenario& scenario)
+    : world_(scenario), camera_(render::MakeCamera(scenario.camera())) {
+  core::Rng table_rng(0x6A55);
+  gaussian_.resize(kGaussianTable);
+  for (float& g : gaussian_) g = static_cast<float>(table_rng.Normal());
+  Reset(0);
+}
+
+void SimRobot::Reset(uint64_t seed) {
+  world_.Reset(seed);
+  noise_rng_.Seed(core::DeriveSeed(seed, kCameraStream));
+  estopped_ = false;
+}
+
+robot::RgbdFrame SimRobot::Capture() {
+  renderer_.Render(MakeScene(world_), camera_, render_);
+  const v1::Camera& cam = world_.scenario().camera();
+  robot::RgbdFrame frame;
+  frame.intrinsics = camera_.intrinsics;
+  frame.X_BC = camera_.X_BC;
+  frame.timestamp_s = world_.time_s();
+  frame.rgb = render_.rgb;
+  frame.depth = render_.depth;
+  // camera noise: one brightness factor per frame, Gaussian pixel and depth noise indexed from
+  // a fixed table at a seeded offset and stride (cheap, and the same for the same seed)
+  const double gain = 1.0 + cam.illumination_jitter() * (2.0 * noise_rng_.Uniform01() - 1.0);
+  const float sigma = static_cast<float>(cam.pixel_noise());
+  const size_t mask = kGaussianTable - 1;
+  size_t at = noise_rng_.NextU64() & mask;
+  const size_t stride = (noise_rng_.NextU64() & mask) | 1;  // odd: visits every entry
+  for (uint8_t& v : frame.rgb.data) {
+    const float x = static_cast<float>(v * gain) + sigma * gaussian_[at];
+    at = (at + stride) & mask;
+    v = static_cast<uint8_t>(std::clamp(std::lround(x), 0l, 255l));
+  }
+  const float depth_sigma = static_cast<float>(cam.depth_noise_m());
+  for (float& d : frame.depth.data) {
+    if (d > 0.0f) d = std::max(0.0f, d + depth_sigma * gaussian_[at]);
+    at = (at + stride) & mask;
+  }
+  return frame;
+}
+
+robot::ExecStatus SimRobot::Execute(const robot::ToolPath& path) {
+  if (estopped_) {
+    robot::ExecStatus st;
+    st.code = robot::ExecStatus::Code::kStopped;
+    st.message = "the robot is stopped (latched): Reset clears it";
+    return st;
+  }
+  return world_.Execute(path);
+}
+
+robot::ExecStatus SimRobot::Retract() {
+  const auto& arm = world_.scenario().arm();
+  robot::ToolPath path;
+  robot::Waypoint up;
+  const Eigen::Isometry3d X_TB = world_.X_BT().inverse();
+  // straight up from where the tool is, then over to the retract point
+  Eigen::Vector3d p_T = X_TB * world_.ToolPose().translation();
+  p_T.z() = std::max(p_T.z(), arm.approach_height_m());
+  up.p_BTool = world_.X_BT() * p_T;
+  up.speed_mps = arm.travel_speed_mps();
+  robot::Waypoint away;
+  away.p_BTool = Eigen::Vector3d(arm.retract_x_m(), arm.retract_y_m(), arm.retract_z_m());
+  away.speed_mps = arm.travel_speed_mps();
+  path.waypoints = {up, away};
+  return Execute(path);
+}
+
+void SimRobot::Stop() { estopped_ = true; }
+
+robot::RobotStatus SimRobot::Status() const {
+  robot::RobotStatus s;
+  s.ready = !estopped_;
+  s.estopped = estopped_;
+  s.X_BTool = world_.ToolPose();
+  s.time_s = world_.time_s();
+  return s;
+}
+
+}  // namespace cleanarena::sim

@@ -1,0 +1,54 @@
+#pragma once
+
+/// SimRobot: the Bullet world (SimWorld) and the EGL renderer behind the Robot seam. Capture
+/// renders the world as it is (table, stains, every debris body, the arm) from the scenario's
+/// head camera and adds seeded camera noise (pixel noise, illumination change, depth noise).
+
+#include <memory>
+
+#include "env/core/rng.h"
+#include "env/render/camera.h"
+#include "env/render/scene.h"
+#include "env/render/scene_renderer.h"
+#include "env/robot/robot.h"
+#include "env/sim/sim_world.h"
+
+namespace cleanarena::sim {
+
+/// The scene of a world as the renderer draws it: labels are 1 + the true surface class of
+/// each surface (table, stains, debris) and render::kArmLabel for the arm.
+render::Scene MakeScene(const SimWorld& world);
+
+class SimRobot final : public robot::Robot {
+ public:
+  /// Throws std::invalid_argument for a bad scenario, std::runtime_error without EGL.
+  explicit SimRobot(const core::Scenario& scenario);
+
+  /// A new episode: the world and the camera noise from the seed.
+  void Reset(uint64_t seed);
+
+  robot::RgbdFrame Capture() override;
+  robot::ExecStatus Execute(const robot::ToolPath& path) override;
+  robot::ExecStatus Retract() override;
+  void Stop() override;
+  robot::RobotStatus Status() const override;
+
+  SimWorld& world() { return world_; }
+  const SimWorld& world() const { return world_; }
+  const render::CameraModel& camera() const { return camera_; }
+  /// The noise-free render of the last Capture (segmentation included), for evaluation.
+  const render::RenderOutput& last_render() const { return render_; }
+  /// The renderer (its GL device name, for reports).
+  const render::SceneRenderer& renderer() const { return renderer_; }
+
+ private:
+  SimWorld world_;
+  render::CameraModel camera_;
+  render::SceneRenderer renderer_;
+  render::RenderOutput render_;
+  core::Rng noise_rng_;
+  std::vector<float> gaussian_;  // a fixed table of N(0, 1) draws the noise indexes into
+  bool estopped_ = false;
+};
+
+}  // namespace cleanarena::sim
