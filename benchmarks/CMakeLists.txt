@@ -4,3 +4,7 @@ cleanarena_add_benchmark(bench_grid_env SOURCES grid_env_bench.cc DEPS cleanaren
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
 cleanarena_add_benchmark(bench_sim SOURCES sim_bench.cc DEPS cleanarena_sim PkgConfig::BULLET)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc ml)
+cleanarena_add_benchmark(bench_render SOURCES render_bench.cc
+  DEPS cleanarena_sim cleanarena_perception cleanarena_render ${OpenCV_LIBS})
+target_include_directories(bench_render SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -44,3 +44,10 @@ cleanarena_add_test(sim_test
   SOURCES env/sim/arm_model_test.cc env/sim/sim_world_test.cc
   DEPS cleanarena_sim cleanarena_robot
   TIMEOUT 300)
+cleanarena_add_test(render_test
+  SOURCES env/render/scene_renderer_test.cc
+  DEPS cleanarena_render cleanarena_sim)
+cleanarena_add_test(perception_test
+  SOURCES env/perception/perception_test.cc
+  DEPS cleanarena_perception cleanarena_sim cleanarena_apps
+  TIMEOUT 300)

@@ -3,7 +3,10 @@
 #define GL_GLEXT_PROTOTYPES
 #include <GL/glcorearb.h>
 
+#include <algorithm>
 #include <array>
+#include <cstddef>
+#include <cstdint>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -15,24 +18,32 @@
 namespace cleanarena::render {
 namespace {
 
+// Instanced: every primitive of one mesh type is one instance (model matrix, albedo, label),
+// so a frame is a handful of draw calls however many bodies it shows.
 const char* kVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec3 normal;
-uniform mat4 mvp;
-uniform mat3 normal_matrix;
+layout(location = 2) in mat4 model;   // locations 2-5
+layout(location = 6) in vec3 albedo_in;
+layout(location = 7) in uint label_in;
+uniform mat4 view_projection;
 out vec3 world_normal;
+out vec3 albedo;
+flat out uint label;
 void main() {
-  world_normal = normal_matrix * normal;
-  gl_Position = mvp * vec4(position, 1.0);
+  world_normal = transpose(inverse(mat3(model))) * normal;
+  albedo = albedo_in;
+  label = label_in;
+  gl_Position = view_projection * model * vec4(position, 1.0);
 })";
 
 const char* kFragmentShader = R"(#version 330 core
 in vec3 world_normal;
-uniform vec3 albedo;
+in vec3 albedo;
+flat in uint label;
 uniform vec3 light_dir;
 uniform float ambient;
 uniform float diffuse;
-uniform uint label;
 layout(location = 0) out vec4 color;
 layout(location = 1) out uint segmentation;
 void main() {
@@ -55,9 +66,16 @@ GLuint Compile(GLenum type, const char* source) {
   return s;
 }
 
+struct Instance {
+  float model[16];  // column-major
+  float albedo[3];
+  uint32_t label;
+};
+
 struct Mesh {
-  GLuint vao = 0, vbo = 0;
+  GLuint vao = 0, vbo = 0, instance_vbo = 0;
   GLsizei vertices = 0;
+  std::vector<Instance> instances;  // this frame's
 };
 
 // Interleaved position + normal triangles.
@@ -83,7 +101,7 @@ Triangles UnitBox() {  // [-0.5, 0.5]^3
   return t;
 }
 
-Triangles UnitCylinder(int segments = 20) {  // radius 1, z in [-0.5, 0.5]
+Triangles UnitCylinder(int segments = 12) {  // radius 1, z in [-0.5, 0.5]
   Triangles t;
   for (int i = 0; i < segments; ++i) {
     const float a0 = 2.0f * std::numbers::pi_v<float> * i / segments;
@@ -104,7 +122,7 @@ Triangles UnitCylinder(int segments = 20) {  // radius 1, z in [-0.5, 0.5]
   return t;
 }
 
-Triangles UnitSphere(int stacks = 8, int slices = 12) {  // radius 1
+Triangles UnitSphere(int stacks = 5, int slices = 8) {  // radius 1
   Triangles t;
   auto point = [&](int i, int j) {
     const float th = std::numbers::pi_v<float> * i / stacks;
@@ -151,6 +169,20 @@ Mesh Upload(const Triangles& t) {
   glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
   glEnableVertexAttribArray(1);
   m.vertices = static_cast<GLsizei>(t.size() / 6);
+  glGenBuffers(1, &m.instance_vbo);
+  glBindBuffer(GL_ARRAY_BUFFER, m.instance_vbo);
+  for (int c = 0; c < 4; ++c) {
+    glVertexAttribPointer(2 + c, 4, GL_FLOAT, GL_FALSE, sizeof(Instance),
+                          reinterpret_cast<void*>(offsetof(Instance, model) + c * 4 * sizeof(float)));
+    glEnableVertexAttribArray(2 + c);
+    glVertexAttribDivisor(2 + c, 1);
+  }
+  glVertexAttribPointer(6, 3, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, albedo)));
+  glEnableVertexAttribArray(6);
+  glVertexAttribDivisor(6, 1);
+  glVertexAttribIPointer(7, 1, GL_UNSIGNED_INT, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, label)));
+  glEnableVertexAttribArray(7);
+  glVertexAttribDivisor(7, 1);
   return m;
 }
 
@@ -175,7 +207,7 @@ Eigen::Matrix4f Projection(const CameraModel& cam) {
 struct SceneRenderer::Impl {
   EglContext context;
   GLuint program = 0;
-  GLint u_mvp = -1, u_normal = -1, u_albedo = -1, u_light = -1, u_ambient = -1, u_diffuse = -1, u_label = -1;
+  GLint u_vp = -1, u_light = -1, u_ambient = -1, u_diffuse = -1;
   Mesh box, cylinder, sphere, disc, quad;
   GLuint fbo = 0, color_rb = 0, label_rb = 0, depth_rb = 0;
   int width = 0, height = 0;
@@ -273,13 +305,10 @@ SceneRenderer::SceneRenderer() : impl_(std::make_unique<Impl>()) {
   GLint ok = 0;
   glGetProgramiv(r.program, GL_LINK_STATUS, &ok);
   if (!ok) throw std::runtime_error("GL: shader program does not link");
-  r.u_mvp = glGetUniformLocation(r.program, "mvp");
-  r.u_normal = glGetUniformLocation(r.program, "normal_matrix");
-  r.u_albedo = glGetUniformLocation(r.program, "albedo");
+  r.u_vp = glGetUniformLocation(r.program, "view_projection");
   r.u_light = glGetUniformLocation(r.program, "light_dir");
   r.u_ambient = glGetUniformLocation(r.program, "ambient");
   r.u_diffuse = glGetUniformLocation(r.program, "diffuse");
-  r.u_label = glGetUniformLocation(r.program, "label");
   r.box = Upload(UnitBox());
   r.cylinder = Upload(UnitCylinder());
   r.sphere = Upload(UnitSphere());
@@ -312,49 +341,61 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   glUniform1f(r.u_ambient, kAmbient);
   glUniform1f(r.u_diffuse, kDiffuse);
   const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
-  auto draw = [&](const Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale,
-                  const Primitive& p) {
+  glUniformMatrix4fv(r.u_vp, 1, GL_FALSE, VP.data());
+  Mesh* meshes[] = {&r.box, &r.cylinder, &r.sphere, &r.disc, &r.quad};
+  for (Mesh* m : meshes) m->instances.clear();
+  auto add = [](Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale, const Primitive& p) {
     Eigen::Matrix4f M = X_BP.matrix().cast<float>();
     M.block<3, 3>(0, 0) = M.block<3, 3>(0, 0) * scale.cast<float>().asDiagonal();
-    const Eigen::Matrix4f mvp = VP * M;
-    const Eigen::Matrix3f normal = M.block<3, 3>(0, 0).inverse().transpose();
-    glUniformMatrix4fv(r.u_mvp, 1, GL_FALSE, mvp.data());
-    glUniformMatrix3fv(r.u_normal, 1, GL_FALSE, normal.data());
-    glUniform3f(r.u_albedo, p.color.x(), p.color.y(), p.color.z());
-    glUniform1ui(r.u_label, p.label);
-    glBindVertexArray(mesh.vao);
-    glDrawArrays(GL_TRIANGLES, 0, mesh.vertices);
+    Instance in;
+    std::copy(M.data(), M.data() + 16, in.model);
+    in.albedo[0] = p.color.x();
+    in.albedo[1] = p.color.y();
+    in.albedo[2] = p.color.z();
+    in.label = p.label;
+    mesh.instances.push_back(in);
   };
   for (const Primitive& p : scene.primitives) {
     switch (p.shape) {
       case Primitive::Shape::kBox:
-        draw(r.box, p.X_BP, p.size, p);
+        add(r.box, p.X_BP, p.size, p);
         break;
       case Primitive::Shape::kCylinder:
-        draw(r.cylinder, p.X_BP, Eigen::Vector3d(p.size.x(), p.size.y(), p.size.z()), p);
+        add(r.cylinder, p.X_BP, p.size, p);
         break;
       case Primitive::Shape::kSphere:
-        draw(r.sphere, p.X_BP, p.size, p);
+        add(r.sphere, p.X_BP, p.size, p);
         break;
       case Primitive::Shape::kCapsuleX: {
         const double radius = p.size.y(), body = std::max(0.0, p.size.x() - 2 * radius);
         Eigen::Isometry3d X = p.X_BP;
         X.linear() = X.linear() * Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
-        draw(r.cylinder, X, Eigen::Vector3d(radius, radius, body), p);
+        add(r.cylinder, X, Eigen::Vector3d(radius, radius, body), p);
         for (double side : {-0.5, 0.5}) {
           Eigen::Isometry3d Xs = p.X_BP;
           Xs.translation() += p.X_BP.linear() * Eigen::Vector3d(side * body, 0, 0);
-          draw(r.sphere, Xs, Eigen::Vector3d::Constant(radius), p);
+          add(r.sphere, Xs, Eigen::Vector3d::Constant(radius), p);
         }
         break;
       }
       case Primitive::Shape::kEllipse:
-        draw(r.disc, p.X_BP, Eigen::Vector3d(p.size.x() / 2, p.size.y() / 2, 1.0), p);
+        add(r.disc, p.X_BP, Eigen::Vector3d(p.size.x() / 2, p.size.y() / 2, 1.0), p);
         break;
       case Primitive::Shape::kRectangle:
-        draw(r.quad, p.X_BP, Eigen::Vector3d(p.size.x(), p.size.y(), 1.0), p);
+        add(r.quad, p.X_BP, Eigen::Vector3d(p.size.x(), p.size.y(), 1.0), p);
         break;
     }
+  }
+  // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
+  // in scene order, so that depth ties resolve to the later patch
+  glDepthFunc(GL_LEQUAL);
+  for (Mesh* m : meshes) {
+    if (m->instances.empty()) continue;
+    glBindBuffer(GL_ARRAY_BUFFER, m->instance_vbo);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m->instances.size() * sizeof(Instance)),
+                 m->instances.data(), GL_STREAM_DRAW);
+    glBindVertexArray(m->vao);
+    glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
   }
   r.ReadBack(camera, out);
 }

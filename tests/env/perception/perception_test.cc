@@ -1,0 +1,196 @@
+// Table detection, colour classes and cell states on simulated frames (the paper's four steps).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <stdexcept>
+
+#include "apps/perceive.h"
+#include "env/core/scenario.h"
+#include "env/perception/cell_state_estimator.h"
+#include "env/perception/color_classifier.h"
+#include "env/perception/table_detector.h"
+#include "env/sim/sim_robot.h"
+
+namespace cleanarena::perception {
+namespace {
+
+nlohmann::json Perceive(const std::string& scenario, uint64_t seed) {
+  apps::PerceiveOptions opt;
+  opt.scenario = scenario;
+  opt.seed = seed;
+  opt.out = (std::filesystem::temp_directory_path() / ("cleanarena_perceive_" + scenario + "_" + std::to_string(seed))).string();
+  testing::internal::CaptureStdout();
+  apps::RunPerceive(opt);
+  testing::internal::GetCapturedStdout();
+  std::ifstream in(opt.out + "/perceive.json");
+  nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* png : {"camera.png", "table.png", "histogram.png"}) {
+    EXPECT_GT(std::filesystem::file_size(opt.out + "/" + png), 1000u) << png;
+  }
+  std::filesystem::remove_all(opt.out);
+  return j;
+}
+
+// Over 5 seeds on both paper scenarios: corners within 1 cm, heading within 2°, the k = 3
+// classes one-to-one with the true classes, and >= 95 % of the cells' dominant class right.
+TEST(PerceptionTest, PaperScenariosTableClassesAndCells) {
+  for (const std::string scenario : {"paper-env-1", "paper-env-2"}) {
+    for (uint64_t seed = 0; seed < 5; ++seed) {
+      SCOPED_TRACE(scenario + " seed " + std::to_string(seed));
+      const nlohmann::json j = Perceive(scenario, seed);
+      EXPECT_LT(j["table_corner_error_m"].get<double>(), 0.01);
+      EXPECT_LT(j["table_angle_error_deg"].get<double>(), 2.0);
+      EXPECT_GE(j["cell_accuracy"].get<double>(), 0.95);
+      EXPECT_EQ(j["cells_observed"].get<int>(), 135) << "the retracted arm hides nothing";
+      std::set<std::string> true_classes;
+      for (const auto& c : j["classes"]) true_classes.insert(c["true_class"].get<std::string>());
+      EXPECT_EQ(true_classes.size(), 3u) << j["classes"].dump();
+    }
+  }
+}
+
+struct Pipeline {
+  TableEstimate table;
+  std::unique_ptr<CellStateEstimator> estimator;
+  std::unique_ptr<ColorClassifier> classes;
+};
+
+Pipeline Build(const robot::RgbdFrame& frame, const core::Scenario& s) {
+  Pipeline p;
+  p.table = DetectTable(frame);
+  p.estimator = std::make_unique<CellStateEstimator>(frame, p.table, core::MakeCellGrid(s));
+  std::vector<uint8_t> samples;
+  for (const auto& pixels : p.estimator->cell_pixels()) {
+    for (int32_t i : pixels) samples.insert(samples.end(), &frame.rgb.data[i * 3u], &frame.rgb.data[i * 3u] + 3);
+  }
+  p.classes = std::make_unique<ColorClassifier>(ColorClassifier::Fit(samples, s.mdp().num_classes(), 0));
+  return p;
+}
+
+TEST(PerceptionTest, CellsUnderTheArmAreUnobservedNotChanged) {
+  const core::Scenario s = core::LoadScenario("paper-env-1");
+  sim::SimRobot robot(s);
+  ASSERT_TRUE(robot.Retract().ok());
+  const robot::RgbdFrame clear = robot.Capture();
+  const Pipeline p = Build(clear, s);
+  CellObservation before;
+  p.estimator->Estimate(clear, *p.classes, before);
+  // the tool over the middle of the table at approach height: the arm hangs over it
+  const core::CellGrid grid = core::MakeCellGrid(s);
+  robot::ToolPath over;
+  over.waypoints.resize(1);
+  const core::Vec2 c = grid.Centre(67);
+  over.waypoints[0].p_BTool = robot.world().X_BT() * Eigen::Vector3d(c.x, c.y, 0.04);
+  over.waypoints[0].speed_mps = 0.5;
+  ASSERT_TRUE(robot.Execute(over).ok());
+  const robot::RgbdFrame occluded = robot.Capture();
+  CellObservation now;
+  p.estimator->Estimate(occluded, *p.classes, now);
+  const auto& labels = robot.last_render().labels.data;
+  int hidden = 0, wrongly_seen = 0, wrongly_hidden = 0;
+  for (int cell = 0; cell < grid.num_cells(); ++cell) {
+    const auto& pixels = p.estimator->cell_pixels()[static_cast<size_t>(cell)];
+    int arm = 0;
+    for (int32_t i : pixels) arm += labels[static_cast<size_t>(i)] == render::kArmLabel;
+    const double arm_fraction = static_cast<double>(arm) / static_cast<double>(pixels.size());
+    if (arm_fraction > 0.6) wrongly_seen += now.observed[static_cast<size_t>(cell)];
+    if (arm == 0) wrongly_hidden += !now.observed[static_cast<size_t>(cell)];
+    hidden += !now.observed[static_cast<size_t>(cell)];
+    // an observed cell did not "change" because of the arm
+    if (now.observed[static_cast<size_t>(cell)] && arm == 0) {
+      for (int j = 0; j < 3; ++j) {
+        EXPECT_NEAR(now.class_probs[cell * 3u + j], before.class_probs[cell * 3u + j], 0.1) << "cell " << cell;
+      }
+    }
+  }
+  EXPECT_GE(hidden, 3);
+  EXPECT_EQ(wrongly_seen, 0);
+  EXPECT_EQ(wrongly_hidden, 0);
+}
+
+TEST(PerceptionTest, SameSeedSameImageAndDistributions) {
+  const core::Scenario s = core::LoadScenario("paper-env-2");
+  sim::SimRobot a(s), b(s);
+  a.Reset(3);
+  b.Reset(3);
+  a.Retract();
+  b.Retract();
+  const robot::RgbdFrame fa = a.Capture(), fb = b.Capture();
+  EXPECT_EQ(fa.rgb.data, fb.rgb.data);
+  EXPECT_EQ(fa.depth.data, fb.depth.data);
+  const Pipeline pa = Build(fa, s), pb = Build(fb, s);
+  CellObservation oa, ob;
+  pa.estimator->Estimate(fa, *pa.classes, oa);
+  pb.estimator->Estimate(fb, *pb.classes, ob);
+  EXPECT_EQ(oa.class_probs, ob.class_probs);
+  b.Reset(4);
+  b.Retract();
+  EXPECT_NE(b.Capture().rgb.data, fa.rgb.data);
+}
+
+TEST(PerceptionTest, MalformedFramesGetClearErrors) {
+  const core::Scenario s = core::LoadScenario("paper-env-1");
+  sim::SimRobot robot(s);
+  robot.Retract();
+  const robot::RgbdFrame good = robot.Capture();
+  auto expect_error = [](const robot::RgbdFrame& f, const std::string& text) {
+    try {
+      DetectTable(f);
+      ADD_FAILURE() << "accepted; expected: " << text;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+    }
+  };
+  robot::RgbdFrame f = good;
+  f.rgb.data.clear();
+  expect_error(f, "frame: empty");
+  f = good;
+  f.depth.width = 320;
+  expect_error(f, "frame.depth = 320x480: must be 640x480");
+  f = good;
+  f.depth.data[1000] = std::nanf("");
+  expect_error(f, "frame.depth[1][360] = nan: must be finite");
+  f = good;
+  std::fill(f.depth.data.begin(), f.depth.data.end(), 0.0f);
+  expect_error(f, "no plane in view");
+  f = good;  // a wall: every point on a vertical plane
+  for (int v = 0; v < f.intrinsics.height; ++v) {
+    for (int u = 0; u < f.intrinsics.width; ++u) f.depth.data[static_cast<size_t>(v * f.intrinsics.width + u)] = 1.0f;
+  }
+  f.X_BC = Eigen::Isometry3d::Identity();  // looking along B's z... rotate: optical axis horizontal
+  f.X_BC.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  expect_error(f, "no plane in view");
+  // the estimator checks sizes too
+  const TableEstimate table = DetectTable(good);
+  const CellStateEstimator est(good, table, core::MakeCellGrid(s));
+  robot::RgbdFrame small = good;
+  small.rgb.width = 10;
+  CellObservation out;
+  std::vector<uint8_t> px(300, 128);
+  EXPECT_THROW(est.Estimate(small, ColorClassifier::Fit(px, 3, 0), out), std::invalid_argument);
+  EXPECT_THROW(ColorClassifier::Fit(std::vector<uint8_t>(9, 0), 3, 0), std::invalid_argument);
+}
+
+TEST(ColorClassifierTest, SeparatesDistinctColoursAndSelectsKByBic) {
+  core::Rng rng(1);
+  std::vector<uint8_t> px;
+  const uint8_t colours[3][3] = {{230, 230, 225}, {90, 160, 75}, {90, 55, 30}};
+  for (int i = 0; i < 3000; ++i) {
+    const auto& c = colours[i % 3 == 0 ? 0 : (i % 3 == 1 ? 1 : 2)];
+    for (int ch = 0; ch < 3; ++ch) {
+      px.push_back(static_cast<uint8_t>(std::clamp(c[ch] + 4.0 * rng.Normal(), 0.0, 255.0)));
+    }
+  }
+  const ColorClassifier c = ColorClassifier::Fit(px, 3, 7);
+  std::set<int> labels;
+  for (const auto& col : colours) labels.insert(c.Classify(col[0], col[1], col[2]));
+  EXPECT_EQ(labels.size(), 3u);
+  EXPECT_EQ(ColorClassifier::SelectK(px, 1, 5, 7), 3);
+}
+
+}  // namespace
+}  // namespace cleanarena::perception
