@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "env/core/spec.h"
 #include "env/core/step.h"
@@ -27,6 +28,9 @@ class Agent {
 
   /// True for agents that read ground truth (an upper bound, not a competitor).
   virtual bool privileged() const { return false; }
+
+  /// The transition matrix P(j | i) the agent has learned (row-major k x k), if it learns one.
+  virtual std::vector<double> LearnedTransition() const { return {}; }
 
   /// Starts an episode: `first` is what Env::Reset returned; `seed` seeds the agent's own
   /// generator (independent of the env's).

@@ -1,5 +1,7 @@
 #include "agents/episode.h"
 
+#include <algorithm>
+
 #include "env/core/rng.h"
 
 namespace cleanarena::agents {
@@ -28,6 +30,18 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
     record.truncated = result.truncated;
   }
   record.final_dirt_fraction = record.dirt_fraction.back();
+  record.cell_size_m = env.spec().grid.cell_size_m();
+  record.rows = env.spec().grid.rows();
+  record.cols = env.spec().grid.cols();
+  record.max_actions = env.spec().max_actions;
+  record.learned_transition = agent.LearnedTransition();
+  const core::Observation& obs = env.last().observation;
+  const int k = env.spec().num_classes;
+  for (int c = 0; c < env.spec().num_cells(); ++c) {
+    const float* p = &obs.class_probs[static_cast<size_t>(c * k)];
+    record.final_dominant_class.push_back(static_cast<int>(std::max_element(p, p + k) - p));
+  }
+  record.class_colors = env.class_colors();
   return record;
 }
 

@@ -26,6 +26,16 @@ struct EpisodeRecord {
   bool stopped = false;      // ended by STOP (terminated)
   bool truncated = false;    // ended by max_actions
   double final_dirt_fraction = 0.0;
+  double cell_size_m = 0.0;
+  int rows = 0;
+  int cols = 0;
+  int max_actions = 0;
+  /// The agent's learned P(j | i), row-major k x k, when it learns one (else empty).
+  std::vector<double> learned_transition;
+  /// The dominant observed class of each cell at the end, and the classes' colours [k][3]
+  /// (sRGB, [0, 1]; empty when the env has none): the executed path over the table (Fig. 4b).
+  std::vector<int> final_dominant_class;
+  std::vector<float> class_colors;
 };
 
 /// The seed an agent gets for episode `seed` (a stream independent of the env's).

@@ -4,11 +4,13 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 
 # The commands' implementations, as a library so that tests can run them in-process.
 cleanarena_add_library(cleanarena_apps
-  SOURCES report.cc perceive.cc
-  DEPS cleanarena_agents cleanarena_sim cleanarena_perception nlohmann_json::nlohmann_json
+  SOURCES report.cc perceive.cc tournament_report.cc
+  DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_cleaning_env cleanarena_grid_env
+       nlohmann_json::nlohmann_json
   PRIVATE_DEPS ${OpenCV_LIBS})
 target_include_directories(cleanarena_apps SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 add_executable(cleanarena main.cc)
+target_compile_definitions(cleanarena PRIVATE CLEANARENA_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/python/plot_report.py")
 target_link_libraries(cleanarena PRIVATE
   cleanarena_apps cleanarena_grid_env cleanarena_sim cleanarena_agents CLI11::CLI11 cleanarena_warnings)

@@ -13,13 +13,12 @@
 #include <string>
 #include <vector>
 
-#include "agents/episode.h"
-#include "agents/random_agent.h"
+#include "agents/tournament.h"
 #include "apps/perceive.h"
 #include "apps/report.h"
+#include "apps/tournament_report.h"
 #include "env/core/atomic_file.h"
 #include "env/core/scenario.h"
-#include "env/grid_env.h"
 #include "env/robot/cleaning_motion.h"
 #include "env/sim/sim_world.h"
 
@@ -28,16 +27,13 @@ namespace {
 
 struct DemoOptions {
   std::string scenario = core::kDefaultScenario;
-  std::string fidelity = "grid";
-  int episodes = 5;
+  std::string fidelity = "physics";
+  int seeds = 3;
   uint64_t seed_base = 0;
+  int max_actions = 0;
   std::string out = "cleanarena-demo";
 };
 
-std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::string& fidelity) {
-  if (fidelity == "grid") return std::make_unique<env::GridEnv>(scenario);
-  throw std::invalid_argument("--fidelity = " + fidelity + ": must be grid");
-}
 
 struct SimCleanOptions {
   std::string scenario = core::kDefaultScenario;
@@ -105,46 +101,21 @@ int RunSimClean(const SimCleanOptions& opt) {
   return 0;
 }
 
+// A short tournament on the default scenario, in about a minute.
 int RunDemo(const DemoOptions& opt) {
-  const core::Scenario scenario = core::LoadScenario(opt.scenario);
-  std::unique_ptr<core::Env> env = MakeEnv(scenario, opt.fidelity);
-  agents::RandomAgent agent;
-  std::printf("cleanarena demo: scenario %s, fidelity %s (%s), %d cells x %d classes\n",
-              scenario.name().c_str(), opt.fidelity.c_str(),
-              opt.fidelity == "grid" ? "no physics: the fast algorithm mode" : "Bullet physics",
-              env->spec().num_cells(), env->spec().num_classes);
-  std::printf("%-8s %6s %8s %11s %11s %10s\n", "agent", "seed", "actions", "dirt start",
-              "dirt final", "return");
-  std::vector<agents::EpisodeRecord> records;
-  std::string jsonl;
-  for (int e = 0; e < opt.episodes; ++e) {
-    const uint64_t seed = opt.seed_base + static_cast<uint64_t>(e);
-    agents::EpisodeRecord r = agents::RunEpisode(*env, agent, seed);
-    std::printf("%-8s %6llu %8zu %10.1f%% %10.1f%% %10.3f\n", r.agent.c_str(),
-                static_cast<unsigned long long>(seed), r.actions.size(),
-                100.0 * r.dirt_fraction.front(), 100.0 * r.final_dirt_fraction, r.total_reward);
-    jsonl += report::EpisodeJson(r).dump() + "\n";
-    records.push_back(std::move(r));
-  }
-  const nlohmann::json summary = {{"scenario", scenario.name()},
-                                  {"fidelity", opt.fidelity},
-                                  {"agents", report::SummaryJson(records)}};
-  core::WriteFileAtomically(opt.out + "/episodes.jsonl", jsonl);
-  core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");
-  for (const auto& [name, s] : summary["agents"].items()) {
-    std::printf("summary %s: %d episodes, final dirt %.1f%% +- %.1f%%, %.0f actions, travel %.2f m\n",
-                name.c_str(), s["episodes"].get<int>(),
-                100.0 * s["final_dirt_fraction"]["mean"].get<double>(),
-                100.0 * s["final_dirt_fraction"]["stddev"].get<double>(),
-                s["actions"]["mean"].get<double>(), s["travel_m"]["mean"].get<double>());
-  }
-  std::printf("report: %s/summary.json, %s/episodes.jsonl\n\n", opt.out.c_str(), opt.out.c_str());
-  // the physical world: a scripted clean of the dirtiest cells
-  SimCleanOptions sim_opt;
-  sim_opt.scenario = opt.scenario;
-  sim_opt.seed = opt.seed_base;
-  sim_opt.out = opt.out + "/sim_clean.json";
-  return RunSimClean(sim_opt);
+  apps::TournamentOptions t;
+  t.scenarios = {opt.scenario};
+  t.fidelity = opt.fidelity;
+  t.seeds = opt.seeds;
+  t.seed_base = opt.seed_base;
+  t.max_actions = opt.max_actions;
+  t.out = opt.out;
+  t.plot_script = CLEANARENA_PLOT_SCRIPT;
+  std::printf("cleanarena demo: %s, fidelity %s (%s), agents %zu x seeds %d\n", opt.scenario.c_str(),
+              opt.fidelity.c_str(),
+              opt.fidelity == "grid" ? "no physics: the fast algorithm mode" : "Bullet + EGL camera + perception",
+              t.agents.size(), opt.seeds);
+  return apps::RunTournamentCommand(t);
 }
 
 int RunScenarios(const std::vector<std::string>& check) {
@@ -181,16 +152,15 @@ int main(int argc, char** argv) {
 
   DemoOptions demo;
   CLI::App* demo_cmd = app.add_subcommand(
-      "demo", "Run a short set of episodes on the default scenario and write a report");
+      "demo", "A short tournament of the built-in agents on the default scenario, with its report");
   demo_cmd->add_option("--scenario", demo.scenario, "Scenario name or .textproto path")
       ->capture_default_str();
-  demo_cmd->add_option("--fidelity", demo.fidelity,
-                       "grid: the MDP without physics (the Bullet fidelity comes with CleaningEnv)")
-      ->check(CLI::IsMember({"grid"}))
+  demo_cmd->add_option("--fidelity", demo.fidelity, "physics (Bullet + EGL + perception) or grid (no physics)")
+      ->check(CLI::IsMember({"physics", "grid"}))
       ->capture_default_str();
-  demo_cmd->add_option("--episodes", demo.episodes, "Episodes to run")
-      ->check(CLI::Range(1, 10000))
-      ->capture_default_str();
+  demo_cmd->add_option("--seeds", demo.seeds, "Seeds per agent")->check(CLI::Range(1, 1000))->capture_default_str();
+  demo_cmd->add_option("--max-actions", demo.max_actions, "Override the action limit (0: keep)")
+      ->check(CLI::Range(0, 100000))->capture_default_str();
   demo_cmd->add_option("--seed-base", demo.seed_base, "Episode seeds are B, B+1, ...")
       ->capture_default_str();
   demo_cmd->add_option("--out", demo.out, "Report directory")->capture_default_str();
@@ -212,6 +182,27 @@ int main(int argc, char** argv) {
   perceive_cmd->add_option("--seed", perceive.seed, "Episode seed")->capture_default_str();
   perceive_cmd->add_option("--out", perceive.out, "Output directory")->capture_default_str();
 
+  apps::TournamentOptions tour;
+  tour.plot_script = CLEANARENA_PLOT_SCRIPT;
+  CLI::App* tour_cmd = app.add_subcommand(
+      "tournament", "Agents x scenarios x paired seeds; writes episodes.jsonl, summary.json and plots (resumable)");
+  tour_cmd->add_option("--scenarios", tour.scenarios, "Scenario names or files")->delimiter(',')->capture_default_str();
+  tour_cmd->add_option("--agents", tour.agents, "Agents: " + [] {
+    std::string s;
+    for (const auto& a : agents::KnownAgents()) s += (s.empty() ? "" : ", ") + a;
+    return s;
+  }())->delimiter(',')->capture_default_str();
+  tour_cmd->add_option("--seeds", tour.seeds, "Seeds per scenario and agent")->check(CLI::Range(1, 100000))->capture_default_str();
+  tour_cmd->add_option("--seed-base", tour.seed_base, "Seeds are B, B+1, ...")->capture_default_str();
+  tour_cmd->add_option("--fidelity", tour.fidelity, "physics (Bullet + EGL + perception) or grid (no physics)")
+      ->check(CLI::IsMember({"physics", "grid"}))->capture_default_str();
+  tour_cmd->add_option("--mode", tour.mode, "physics observation mode")->check(CLI::IsMember({"retract", "occluded"}))
+      ->capture_default_str();
+  tour_cmd->add_option("--max-actions", tour.max_actions, "Override the scenarios' action limit (0: keep)")
+      ->check(CLI::Range(0, 100000))->capture_default_str();
+  tour_cmd->add_option("--threads", tour.threads, "Worker threads")->check(CLI::Range(1, 64))->capture_default_str();
+  tour_cmd->add_option("--out", tour.out, "Report directory")->capture_default_str();
+
   std::vector<std::string> check;
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
   scen_cmd->add_option("--check", check, "Scenario names or files to validate");
@@ -220,6 +211,7 @@ int main(int argc, char** argv) {
   try {
     if (*demo_cmd) return RunDemo(demo);
     if (*scen_cmd) return RunScenarios(check);
+    if (*tour_cmd) return apps::RunTournamentCommand(tour);
     if (*sim_cmd) return RunSimClean(sim_clean);
     if (*perceive_cmd) return apps::RunPerceive(perceive);
   } catch (const std::exception& e) {

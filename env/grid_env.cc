@@ -117,6 +117,15 @@ int GridEnv::AddSampler(double p) {
   return static_cast<int>(samplers_.size()) - 1;
 }
 
+std::vector<float> GridEnv::class_colors() const {
+  std::vector<float> colors;
+  for (const auto& c : scenario_.classes()) {
+    colors.insert(colors.end(), {static_cast<float>(c.color().r()), static_cast<float>(c.color().g()),
+                                 static_cast<float>(c.color().b())});
+  }
+  return colors;
+}
+
 int GridEnv::TruePixels(int cell, int cls) const {
   CLEANARENA_CHECK(cell >= 0 && cell < n_ && cls >= 0 && cls < k_);
   int count = 0;

@@ -17,12 +17,17 @@ cleanarena_add_test(grid_env_test
   SOURCES env/grid_env_test.cc env/core/env_test.cc
   DEPS cleanarena_grid_env cleanarena_agents)
 cleanarena_add_test(agents_test
-  SOURCES agents/random_agent_test.cc agents/episode_test.cc
+  SOURCES agents/random_agent_test.cc agents/episode_test.cc agents/learners_test.cc
   DEPS cleanarena_agents cleanarena_grid_env)
 
 # The command-line tool, end to end.
 add_test(NAME cli.demo
-  COMMAND $<TARGET_FILE:cleanarena> demo --episodes 2 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
+  COMMAND $<TARGET_FILE:cleanarena> demo --seeds 1 --max-actions 15 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
+set_tests_properties(cli.demo PROPERTIES PASS_REGULAR_EXPRESSION "report: .*summary.json")
+add_test(NAME cli.tournament_bad_agent
+  COMMAND $<TARGET_FILE:cleanarena> tournament --agents psychic --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
+set_tests_properties(cli.tournament_bad_agent PROPERTIES
+  PASS_REGULAR_EXPRESSION "agent = psychic: must be one of transition-learner")
 add_test(NAME cli.scenarios COMMAND $<TARGET_FILE:cleanarena> scenarios)
 add_test(NAME cli.sim_clean
   COMMAND $<TARGET_FILE:cleanarena> sim-clean --scenario paper-env-2 --cells 40,41)
@@ -30,7 +35,7 @@ set_tests_properties(cli.sim_clean PROPERTIES PASS_REGULAR_EXPRESSION "removed [
 add_test(NAME cli.sim_clean_bad_cell COMMAND $<TARGET_FILE:cleanarena> sim-clean --cells 500)
 set_tests_properties(cli.sim_clean_bad_cell PROPERTIES
   PASS_REGULAR_EXPRESSION "--cells: 500 is not in \\[0, 134\\]")
-add_test(NAME cli.bad_flag COMMAND $<TARGET_FILE:cleanarena> demo --episodes 0)
+add_test(NAME cli.bad_flag COMMAND $<TARGET_FILE:cleanarena> demo --seeds 0)
 set_tests_properties(cli.bad_flag PROPERTIES WILL_FAIL TRUE)
 add_test(NAME cli.bad_scenario
   COMMAND $<TARGET_FILE:cleanarena> scenarios --check ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rows.textproto)
@@ -50,4 +55,8 @@ cleanarena_add_test(render_test
 cleanarena_add_test(perception_test
   SOURCES env/perception/perception_test.cc
   DEPS cleanarena_perception cleanarena_sim cleanarena_apps
+  TIMEOUT 300)
+cleanarena_add_test(apps_test
+  SOURCES apps/tournament_test.cc
+  DEPS cleanarena_apps cleanarena_cleaning_env
   TIMEOUT 300)

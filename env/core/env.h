@@ -12,6 +12,7 @@
 /// this env: copy it to keep it.
 
 #include <cstdint>
+#include <vector>
 
 #include "env/core/spec.h"
 #include "env/core/step.h"
@@ -38,6 +39,10 @@ class Env {
 
   /// True between a Reset and the step that terminates or truncates the episode.
   bool episode_running() const { return running_; }
+
+  /// The colours of the observation's classes, [k][3] sRGB in [0, 1], for pictures (the
+  /// perceived class means in CleaningEnv); empty when the env has none.
+  virtual std::vector<float> class_colors() const { return {}; }
 
  protected:
   explicit Env(Spec spec);

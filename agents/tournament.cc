@@ -1,0 +1,82 @@
+#include "agents/tournament.h"
+
+#include <atomic>
+#include <exception>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+#include "agents/coverage_agents.h"
+#include "agents/lookahead_planner.h"
+#include "agents/random_agent.h"
+#include "agents/transition_learner.h"
+#include "env/core/errors.h"
+
+namespace cleanarena::agents {
+
+std::vector<std::string> KnownAgents() {
+  return {"transition-learner", "lookahead", "boustrophedon", "random", "oracle"};
+}
+
+std::unique_ptr<Agent> MakeAgent(const std::string& name) {
+  if (name == "transition-learner") return std::make_unique<TransitionLearner>();
+  if (name == "lookahead") return std::make_unique<LookaheadPlanner>();
+  if (name == "boustrophedon") return std::make_unique<Boustrophedon>();
+  if (name == "random") return std::make_unique<RandomAgent>();
+  if (name == "oracle") return std::make_unique<Oracle>();
+  std::string known;
+  for (const auto& a : KnownAgents()) known += (known.empty() ? "" : ", ") + a;
+  throw std::invalid_argument(core::FieldError("agent", name, "must be one of " + known));
+}
+
+void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const AgentFactory& make_agent,
+                   const std::function<void(const EpisodeRecord&, int, int)>& on_episode) {
+  if (plan.threads < 1 || plan.threads > 64) {
+    throw std::invalid_argument(core::FieldError("threads", plan.threads, "must be in [1, 64]"));
+  }
+  struct Job {
+    std::string scenario, agent;
+    uint64_t seed;
+  };
+  std::vector<Job> jobs;
+  // scenario-major, then seed, then agent: paired seeds finish close together
+  for (const auto& s : plan.scenarios) {
+    for (uint64_t seed : plan.seeds) {
+      for (const auto& a : plan.agents) {
+        if (!plan.done.count({s, a, seed})) jobs.push_back({s, a, seed});
+      }
+    }
+  }
+  const int total = static_cast<int>(jobs.size());
+  std::atomic<size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::mutex mutex;
+  std::exception_ptr error;
+  int finished = 0;
+  auto worker = [&] {
+    std::map<std::string, std::unique_ptr<core::Env>> envs;  // this thread's, one per scenario
+    try {
+      for (size_t i; !failed && (i = next++) < jobs.size();) {
+        const Job& job = jobs[i];
+        auto& env = envs[job.scenario];
+        if (!env) env = make_env(job.scenario);
+        std::unique_ptr<Agent> agent = make_agent(job.agent);
+        EpisodeRecord record = RunEpisode(*env, *agent, job.seed);
+        std::lock_guard lock(mutex);
+        on_episode(record, ++finished, total);
+      }
+    } catch (...) {
+      std::lock_guard lock(mutex);
+      if (!error) error = std::current_exception();
+      failed = true;
+    }
+  };
+  std::vector<std::thread> threads;
+  const int n = std::min(plan.threads, std::max(1, total));
+  for (int t = 0; t < n; ++t) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+}  // namespace cleanarena::agents

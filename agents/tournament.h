@@ -1,0 +1,43 @@
+#pragma once
+
+/// Tournaments: agents × scenarios × paired seeds (every agent meets the same seeds), run on
+/// worker threads, each with envs of its own. Depends only on env/core: the envs come from a
+/// factory, so the same tournament runs on GridEnv, CleaningEnv or a remote env. Persistence
+/// and reports belong to the caller (on_episode sees each finished episode, under a lock).
+
+#include <functional>
+#include <memory>
+#include <set>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "agents/agent.h"
+#include "agents/episode.h"
+#include "env/core/env.h"
+
+namespace cleanarena::agents {
+
+using EnvFactory = std::function<std::unique_ptr<core::Env>(const std::string& scenario)>;
+using AgentFactory = std::function<std::unique_ptr<Agent>(const std::string& agent)>;
+
+struct TournamentPlan {
+  std::vector<std::string> scenarios;
+  std::vector<std::string> agents;
+  std::vector<uint64_t> seeds;
+  int threads = 1;  // worker threads, [1, 64]
+  /// (scenario, agent, seed) already done (a resumed run): skipped.
+  std::set<std::tuple<std::string, std::string, uint64_t>> done;
+};
+
+/// Runs every missing episode; on_episode(record, finished, total) is called once per
+/// episode, serialised. Throws what an env or agent throws (after the workers stop).
+void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const AgentFactory& make_agent,
+                   const std::function<void(const EpisodeRecord&, int finished, int total)>& on_episode);
+
+/// The agents every tournament knows: transition-learner, lookahead, boustrophedon, random,
+/// oracle (privileged). Throws std::invalid_argument naming the known ones.
+std::unique_ptr<Agent> MakeAgent(const std::string& name);
+std::vector<std::string> KnownAgents();
+
+}  // namespace cleanarena::agents

@@ -1,0 +1,130 @@
+#include "agents/transition_learner.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <span>
+#include <stdexcept>
+
+#include "env/core/errors.h"
+
+namespace cleanarena::agents {
+
+std::string_view StopRuleName(StopRule rule) {
+  switch (rule) {
+    case StopRule::kLambdaPrinted:
+      return "printed";
+    case StopRule::kLambdaWeighted:
+      return "weighted";
+    case StopRule::kExcess:
+      return "excess";
+  }
+  return "unknown";
+}
+
+StopRule ParseStopRule(std::string_view name) {
+  for (StopRule r : {StopRule::kLambdaPrinted, StopRule::kLambdaWeighted, StopRule::kExcess}) {
+    if (StopRuleName(r) == name) return r;
+  }
+  throw std::invalid_argument(core::FieldError("stop", std::string(name), "must be printed, weighted or excess"));
+}
+
+TransitionLearner::TransitionLearner(LearnerConfig config) : config_(config), counts_(1, 1.0) {
+  if (!(config.alpha >= 0 && config.alpha <= 1)) {
+    throw std::invalid_argument(core::FieldError("alpha", config.alpha, "must be in [0, 1]"));
+  }
+  if (!(config.prior > 0 && std::isfinite(config.prior))) {
+    throw std::invalid_argument(core::FieldError("prior", config.prior, "must be > 0"));
+  }
+  if (!(config.threshold >= 0)) throw std::invalid_argument(core::FieldError("threshold", config.threshold, "must be >= 0"));
+  if (config.min_actions < 0) throw std::invalid_argument(core::FieldError("min_actions", config.min_actions, "must be >= 0"));
+}
+
+std::string TransitionLearner::name() const { return "transition-learner"; }
+
+void TransitionLearner::DoReset(const core::StepResult& /*first*/, uint64_t /*seed*/) {
+  counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
+  actions_ = 0;
+}
+
+void TransitionLearner::DoObserve(const core::StepResult& result) {
+  ++actions_;
+  counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
+}
+
+double TransitionLearner::Value(const core::Observation& obs, int cell) const {
+  const size_t k = static_cast<size_t>(spec().num_classes);
+  return model::ExpectedReward(counts_, std::span<const float>(&obs.class_probs[static_cast<size_t>(cell) * k], k),
+                               spec().grid.Distance(obs.tool_cell, cell), config_.alpha);
+}
+
+double TransitionLearner::StopStatistic(const core::Observation& obs) const {
+  switch (config_.stop) {
+    case StopRule::kLambdaPrinted:
+      return model::StopLambda(counts_, obs.class_probs, model::LambdaForm::kPrinted);
+    case StopRule::kLambdaWeighted:
+      return model::StopLambda(counts_, obs.class_probs, model::LambdaForm::kWeighted);
+    case StopRule::kExcess: {
+      double excess = 0.0;
+      for (int a = 0; a < spec().num_cells(); ++a) excess += ExcessChange(obs, a);
+      return excess;
+    }
+  }
+  return 0.0;
+}
+
+bool TransitionLearner::ShouldStop(const core::Observation& obs) const {
+  if (config_.stop == StopRule::kExcess) {
+    return actions_ >= config_.min_actions && StopStatistic(obs) < config_.threshold;
+  }
+  return StopStatistic(obs) < 1.0;
+}
+
+core::Action TransitionLearner::DoAct(const core::StepResult& latest) {
+  const core::Observation& obs = latest.observation;
+  if (ShouldStop(obs)) return {spec().stop_action()};
+  int best = -1;
+  double best_value = -std::numeric_limits<double>::infinity();
+  for (int a = 0; a < spec().num_cells(); ++a) {
+    if (!latest.info.action_mask[static_cast<size_t>(a)]) continue;
+    const double v = Value(obs, a);
+    if (v > best_value) {  // ties: the lowest index
+      best_value = v;
+      best = a;
+    }
+  }
+  if (best < 0) return {spec().stop_action()};
+  return {config_.stop == StopRule::kExcess ? Worthwhile(latest, best) : best};
+}
+
+double TransitionLearner::ExcessChange(const core::Observation& obs, int cell) const {
+  const int k = spec().num_classes;
+  double floor = 1.0;
+  for (int j = 0; j < k; ++j) floor = std::min(floor, counts_.ChangeProbability(j));
+  double excess = 0.0;
+  for (int j = 0; j < k; ++j) {
+    excess += std::max(0.0, counts_.ChangeProbability(j) - floor) * obs.class_probs[static_cast<size_t>(cell * k + j)];
+  }
+  return excess;
+}
+
+int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice) const {
+  // eq. 6 alone re-cleans the tool's own clean cell for ever once no trip pays for its travel
+  // (a few beans far away): while the stop rule says dirt is left, go for the cell with the
+  // most excess change instead
+  const core::Observation& obs = latest.observation;
+  if (actions_ < config_.min_actions || ExcessChange(obs, choice) > 1e-3) return choice;
+  int best = -1;
+  double most = 1e-3;
+  for (int a = 0; a < spec().num_cells(); ++a) {
+    if (!latest.info.action_mask[static_cast<size_t>(a)]) continue;
+    const double e = ExcessChange(obs, a);
+    if (e > most) {
+      most = e;
+      best = a;
+    }
+  }
+  return best < 0 ? spec().stop_action() : best;
+}
+
+}  // namespace cleanarena::agents

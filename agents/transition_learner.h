@@ -1,0 +1,80 @@
+#pragma once
+
+/// The paper's agent (§III.D–E): a counting matrix with a prior, updated from the observed
+/// pixel transitions of every clean (eq. 9–10); the greedy (γ = 0) choice of eq. 6 over all
+/// cells; STOP by a criterion.
+///
+/// Stop rules:
+///   kLambdaPrinted  — eq. 11 as printed, λ = Σ_a Σ_j (1 − P(j|j)) < 1. It ignores the table's
+///                     state; with any noise it never fires on a 135-cell table.
+///   kLambdaWeighted — DESIGN §1's weighted form, λ = Σ_a Σ_j (1 − P(j|j)) P(s_a = j) < 1. With
+///                     immutable classes whose learned diagonal is ~0.8–0.95 (noise), λ stays
+///                     far above 1 on a 135-cell table.
+///   kExcess         — the working rule: subtract the change rate b = min_j (1 − P(j|j)) that
+///                     the least-changing class shows (observation noise, nothing cleanable),
+///                     λ_excess = Σ_a Σ_j max(0, (1 − P(j|j)) − b) P(s_a = j), and stop once it
+///                     is below `threshold` cells' worth of change, after min_actions actions.
+///                     While it says dirt is left but eq. 6's choice would change nothing beyond
+///                     the noise (no trip pays for its travel: greedy would re-clean its own clean
+///                     cell for ever), the agent goes for the cell of most excess change.
+///                     The default.
+
+#include <string>
+
+#include "agents/agent.h"
+#include "env/model/reward.h"
+#include "env/model/transition_counts.h"
+
+namespace cleanarena::agents {
+
+enum class StopRule { kLambdaPrinted, kLambdaWeighted, kExcess };
+
+/// "printed", "weighted", "excess".
+std::string_view StopRuleName(StopRule rule);
+/// Parses a StopRuleName; throws std::invalid_argument naming the allowed values.
+StopRule ParseStopRule(std::string_view name);
+
+struct LearnerConfig {
+  double alpha = 0.5;      // the agent's own eq. 5/6 weight, [0, 1]
+  double prior = 1.0;      // initial t_ij, > 0
+  StopRule stop = StopRule::kExcess;
+  double threshold = 0.2;  // kExcess: stop below this many cells' worth of expected change
+  int min_actions = 5;     // kExcess: never stop before this many actions
+};
+
+class TransitionLearner : public Agent {
+ public:
+  /// Throws std::invalid_argument for parameters out of range.
+  explicit TransitionLearner(LearnerConfig config = {});
+
+  std::string name() const override;
+  std::vector<double> LearnedTransition() const override { return counts_.Probabilities(); }
+
+  const model::TransitionCounts& model() const { return counts_; }
+  const LearnerConfig& config() const { return config_; }
+
+  /// The stop statistic of the configured rule for a table state (exposed for reports).
+  double StopStatistic(const core::Observation& obs) const;
+
+ protected:
+  /// Expected eq. 6 reward of cleaning `cell` from the tool's cell.
+  double Value(const core::Observation& obs, int cell) const;
+  bool ShouldStop(const core::Observation& obs) const;
+  /// Expected change of a cell beyond the noise floor b (kExcess's per-cell term).
+  double ExcessChange(const core::Observation& obs, int cell) const;
+  /// kExcess: `choice`, or the cell of most excess change when `choice` would change nothing.
+  int Worthwhile(const core::StepResult& latest, int choice) const;
+  int actions() const { return actions_; }
+
+  void DoReset(const core::StepResult& first, uint64_t seed) override;
+  core::Action DoAct(const core::StepResult& latest) override;
+  void DoObserve(const core::StepResult& result) override;
+
+ private:
+
+  LearnerConfig config_;
+  model::TransitionCounts counts_;
+  int actions_ = 0;
+};
+
+}  // namespace cleanarena::agents

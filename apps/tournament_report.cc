@@ -1,0 +1,213 @@
+// `cleanarena tournament`: runs agents × scenarios × seeds, writes episodes.jsonl (atomic,
+// resumable) and summary.json, and draws the paper's figures with python/plot_report.py.
+
+#include "apps/tournament_report.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <stdexcept>
+
+#include "agents/stats.h"
+#include "agents/tournament.h"
+#include "apps/report.h"
+#include "env/cleaning_env.h"
+#include "env/core/atomic_file.h"
+#include "env/grid_env.h"
+
+namespace cleanarena::apps {
+namespace {
+
+nlohmann::json EstimateJson(const std::vector<double>& v, uint64_t seed) {
+  const agents::Estimate e = agents::Summarize(v, seed);
+  return {{"mean", e.mean}, {"iqm", e.iqm}, {"ci95", {e.ci95_lo, e.ci95_hi}}};
+}
+
+// First action index after which the dirt fraction is at most 5 %, or the action limit.
+int ActionsTo5Pct(const nlohmann::json& ep, bool* reached) {
+  const auto& dirt = ep["dirt_fraction"];
+  for (size_t t = 0; t < dirt.size(); ++t) {
+    if (dirt[t].get<double>() <= 0.05) {
+      *reached = true;
+      return static_cast<int>(t);
+    }
+  }
+  *reached = false;
+  return ep["max_actions"].get<int>();
+}
+
+}  // namespace
+
+std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::string& fidelity,
+                                   const std::string& mode) {
+  if (fidelity == "grid") return std::make_unique<env::GridEnv>(scenario);
+  if (fidelity == "physics") {
+    if (mode != "retract" && mode != "occluded") {
+      throw std::invalid_argument("--mode = " + mode + ": must be retract or occluded");
+    }
+    return std::make_unique<env::CleaningEnv>(
+        scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract);
+  }
+  throw std::invalid_argument("--fidelity = " + fidelity + ": must be physics or grid");
+}
+
+nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
+  std::map<std::pair<std::string, std::string>, std::vector<const nlohmann::json*>> groups;
+  for (const auto& e : episodes) groups[{e["scenario"].get<std::string>(), e["agent"].get<std::string>()}].push_back(&e);
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [key, eps] : groups) {
+    const auto& [scenario, agent] = key;
+    std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay;
+    int reached = 0, stopped = 0, stopped_clean = 0, stopped_promptly = 0;
+    size_t longest = 0;
+    for (const auto* e : eps) longest = std::max(longest, (*e)["dirt_fraction"].size());
+    std::vector<double> sum(longest, 0.0), sq(longest, 0.0);
+    for (const auto* e : eps) {
+      bool hit = false;
+      const int t5 = ActionsTo5Pct(*e, &hit);
+      to5.push_back(t5);
+      reached += hit;
+      final_dirt.push_back((*e)["final_dirt_fraction"].get<double>());
+      travel.push_back((*e)["travel_m"].get<double>() / (*e)["cell_size_m"].get<double>());
+      seconds.push_back((*e)["seconds"].get<double>());
+      if ((*e)["stopped"].get<bool>()) {
+        ++stopped;
+        const double d = (*e)["final_dirt_fraction"].get<double>();
+        stop_dirt.push_back(d);
+        stopped_clean += d <= 0.05;
+        const int stop_step = static_cast<int>((*e)["actions"].size());
+        if (hit) {
+          stop_delay.push_back(stop_step - t5);
+          stopped_promptly += d <= 0.05 && stop_step - t5 <= 5;
+        }
+      }
+      const auto& dirt = (*e)["dirt_fraction"];
+      for (size_t t = 0; t < longest; ++t) {  // a finished episode stays at its last value
+        const double d = dirt[std::min(t, dirt.size() - 1)].get<double>();
+        sum[t] += d;
+        sq[t] += d * d;
+      }
+    }
+    const double n = static_cast<double>(eps.size());
+    nlohmann::json curve_mean = nlohmann::json::array(), curve_2sd = nlohmann::json::array();
+    for (size_t t = 0; t < longest; ++t) {
+      const double m = sum[t] / n;
+      curve_mean.push_back(m);
+      curve_2sd.push_back(2.0 * std::sqrt(std::max(0.0, sq[t] / n - m * m)));
+    }
+    nlohmann::json s = {{"episodes", eps.size()},
+                        {"privileged", agent == "oracle"},
+                        {"actions_to_5pct", EstimateJson(to5, 1)},
+                        {"reached_5pct_share", reached / n},
+                        {"final_dirt_fraction", EstimateJson(final_dirt, 2)},
+                        {"travel_cells", EstimateJson(travel, 3)},
+                        {"sim_seconds", EstimateJson(seconds, 4)},
+                        {"stop_dirt_fraction", EstimateJson(stop_dirt, 5)},
+                        {"stopped_share", stopped / n},
+                        {"stopped_clean_share", stopped_clean / n},
+                        {"stopped_within_5_of_clean_share", stopped_promptly / n},
+                        {"stop_delay_actions", EstimateJson(stop_delay, 6)},
+                        {"dirt_curve", {{"mean", curve_mean}, {"two_sigma", curve_2sd}}}};
+    // the learner's mean learned matrix
+    std::vector<double> matrix;
+    int learned = 0;
+    for (const auto* e : eps) {
+      const auto& m = (*e)["learned_transition"];
+      if (m.empty()) continue;
+      if (matrix.empty()) matrix.assign(m.size(), 0.0);
+      for (size_t i = 0; i < m.size(); ++i) matrix[i] += m[i].get<double>();
+      ++learned;
+    }
+    if (learned > 0) {
+      for (double& x : matrix) x /= learned;
+      s["mean_learned_transition"] = matrix;
+    }
+    out[scenario][agent] = s;
+  }
+  return out;
+}
+
+int RunTournamentCommand(const TournamentOptions& opt) {
+  namespace fs = std::filesystem;
+  if (opt.seeds < 1) throw std::invalid_argument("--seeds = " + std::to_string(opt.seeds) + ": must be >= 1");
+  std::map<std::string, core::Scenario> scenarios;
+  for (const auto& name : opt.scenarios) {
+    core::Scenario s = core::LoadScenario(name);
+    if (opt.max_actions > 0) s.mutable_mdp()->set_max_actions(opt.max_actions);
+    core::ValidateScenario(s);
+    scenarios.emplace(name, s);
+  }
+  for (const auto& a : opt.agents) agents::MakeAgent(a);  // validates the names up front
+  fs::create_directories(opt.out);
+  const std::string episodes_path = opt.out + "/episodes.jsonl";
+
+  // resume: keep every complete line of a previous run with the same fidelity
+  agents::TournamentPlan plan;
+  plan.scenarios = opt.scenarios;
+  plan.agents = opt.agents;
+  for (int i = 0; i < opt.seeds; ++i) plan.seeds.push_back(opt.seed_base + static_cast<uint64_t>(i));
+  plan.threads = opt.threads;
+  std::vector<nlohmann::json> episodes;
+  std::string jsonl;
+  if (std::ifstream in(episodes_path); in) {
+    std::string line;
+    while (std::getline(in, line)) {
+      nlohmann::json e = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+      if (e.is_discarded() || !e.contains("seed")) continue;  // a torn line: run that episode again
+      if (e["fidelity"] != opt.fidelity) continue;
+      const auto key = std::make_tuple(e["scenario"].get<std::string>(), e["agent"].get<std::string>(), e["seed"].get<uint64_t>());
+      if (plan.done.count(key)) continue;  // never counted twice
+      plan.done.insert(key);
+      jsonl += line + "\n";
+      episodes.push_back(std::move(e));
+    }
+  }
+  if (!plan.done.empty()) std::fprintf(stderr, "resuming: %zu episodes already in %s\n", plan.done.size(), episodes_path.c_str());
+
+  const bool tty = isatty(fileno(stderr));
+  const auto make_env = [&](const std::string& name) { return MakeEnv(scenarios.at(name), opt.fidelity, opt.mode); };
+  agents::RunTournament(plan, make_env, agents::MakeAgent,
+                        [&](const agents::EpisodeRecord& r, int finished, int total) {
+                          nlohmann::json e = report::EpisodeJson(r);
+                          jsonl += e.dump() + "\n";
+                          episodes.push_back(std::move(e));
+                          core::WriteFileAtomically(episodes_path, jsonl);
+                          if (tty) {
+                            const int width = 30, filled = total ? width * finished / total : width;
+                            std::fprintf(stderr, "\r[%s%s] %d/%d  %s %s seed %llu   ", std::string(static_cast<size_t>(filled), '#').c_str(),
+                                         std::string(static_cast<size_t>(width - filled), '.').c_str(), finished, total,
+                                         r.scenario.c_str(), r.agent.c_str(), static_cast<unsigned long long>(r.seed));
+                            if (finished == total) std::fprintf(stderr, "\n");
+                          }
+                        });
+  const nlohmann::json summary = {{"fidelity", opt.fidelity}, {"mode", opt.mode}, {"scenarios", Summarize(episodes)}};
+  core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");
+
+  // the table on the terminal
+  std::printf("%-14s %-20s %4s %18s %14s %12s %10s %12s\n", "scenario", "agent", "eps", "actions to 5%", "final dirt",
+              "travel", "sim [s]", "stop clean");
+  for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
+    for (const auto& [agent, s] : agents_json.items()) {
+      std::printf("%-14s %-20s %4d %8.1f [%4.0f,%4.0f] %13.1f%% %12.1f %10.1f %11.0f%%\n", scenario.c_str(),
+                  (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(), s["episodes"].get<int>(),
+                  s["actions_to_5pct"]["mean"].get<double>(), s["actions_to_5pct"]["ci95"][0].get<double>(),
+                  s["actions_to_5pct"]["ci95"][1].get<double>(), 100 * s["final_dirt_fraction"]["mean"].get<double>(),
+                  s["travel_cells"]["mean"].get<double>(), s["sim_seconds"]["mean"].get<double>(),
+                  100 * s["stopped_clean_share"].get<double>());
+    }
+  }
+  std::fflush(stdout);
+  if (!opt.plot_script.empty() && fs::exists(opt.plot_script)) {
+    const std::string cmd = "/usr/bin/python3 '" + opt.plot_script + "' '" + opt.out + "'";
+    if (std::system(cmd.c_str()) != 0) std::fprintf(stderr, "plots: %s failed (is python3-matplotlib installed?)\n", cmd.c_str());
+  }
+  std::printf("report: %s/summary.json, %s/episodes.jsonl\n", opt.out.c_str(), opt.out.c_str());
+  return 0;
+}
+
+}  // namespace cleanarena::apps

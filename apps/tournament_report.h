@@ -1,0 +1,38 @@
+#pragma once
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "env/core/env.h"
+#include "env/core/scenario.h"
+
+namespace cleanarena::apps {
+
+struct TournamentOptions {
+  std::vector<std::string> scenarios = {core::kDefaultScenario};
+  std::vector<std::string> agents = {"transition-learner", "boustrophedon", "random", "lookahead", "oracle"};
+  int seeds = 10;
+  uint64_t seed_base = 0;
+  std::string fidelity = "physics";  // physics (CleaningEnv) or grid (GridEnv)
+  std::string mode = "retract";      // physics observation mode: retract or occluded
+  int max_actions = 0;               // > 0 overrides the scenarios' mdp.max_actions
+  int threads = 2;
+  std::string out = "cleanarena-tournament";
+  std::string plot_script;           // python/plot_report.py, run when it exists
+};
+
+/// The env of a fidelity: "physics" → CleaningEnv (mode retract|occluded), "grid" → GridEnv.
+/// Throws std::invalid_argument naming the flag for anything else.
+std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::string& fidelity,
+                                   const std::string& mode = "retract");
+
+/// summary.json's per-scenario, per-agent statistics from episodes.jsonl lines.
+nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes);
+
+/// Runs (or resumes) the tournament, writes DIR/episodes.jsonl and DIR/summary.json atomically,
+/// prints the table and draws the plots.
+int RunTournamentCommand(const TournamentOptions& opt);
+
+}  // namespace cleanarena::apps
