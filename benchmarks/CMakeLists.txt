@@ -8,3 +8,5 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc ml)
 cleanarena_add_benchmark(bench_render SOURCES render_bench.cc
   DEPS cleanarena_sim cleanarena_perception cleanarena_render ${OpenCV_LIBS})
 target_include_directories(bench_render SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+cleanarena_add_benchmark(bench_cleaning_env SOURCES cleaning_env_bench.cc
+  DEPS cleanarena_cleaning_env cleanarena_sim cleanarena_perception)
