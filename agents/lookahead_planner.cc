@@ -50,7 +50,10 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
   int best_first = greedy;
   std::vector<uint8_t> used(cand.size(), 0);
   // depth-first over ordered sequences without repetition
-  auto search = [&](auto&& self, int from, int level, double score, int first) -> void {
+  // discounted (γ = 0.9): a plan that idles now and cleans later scores below the one that
+  // cleans now, so the receding horizon does not postpone the same work for ever
+  constexpr double kDiscount = 0.9;
+  auto search = [&](auto&& self, int from, int level, double score, int first, double weight) -> void {
     if (level == depth) {
       if (score > best) {
         best = score;
@@ -63,11 +66,11 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
       const int c = cand[i];
       used[i] = 1;
       const double step = alpha * gain[static_cast<size_t>(c)] - (1.0 - alpha) * grid.Distance(from, c);
-      self(self, c, level + 1, score + step, level == 0 ? c : first);
+      self(self, c, level + 1, score + weight * step, level == 0 ? c : first, weight * kDiscount);
       used[i] = 0;
     }
   };
-  search(search, obs.tool_cell, 0, 0.0, greedy);
+  search(search, obs.tool_cell, 0, 0.0, greedy, 1.0);
   return {config().stop == StopRule::kExcess ? Worthwhile(latest, best_first) : best_first};
 }
 

@@ -4,7 +4,8 @@
 /// learner's model, but instead of the greedy one-step choice of eq. 6 it plans `horizon`
 /// cleans ahead (receding horizon): over the `beam` cells of highest expected change it
 /// searches every ordered sequence, scoring α·(expected change) − (1 − α)·travel per step
-/// with each cell's change counted once, and executes the first cell of the best sequence.
+/// (discounted by 0.9 a step) with each cell's change counted once, and executes the first
+/// cell of the best sequence.
 
 #include "agents/transition_learner.h"
 

@@ -113,9 +113,9 @@ int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice) co
   // (a few beans far away): while the stop rule says dirt is left, go for the cell with the
   // most excess change instead
   const core::Observation& obs = latest.observation;
-  if (actions_ < config_.min_actions || ExcessChange(obs, choice) > 1e-3) return choice;
+  if (actions_ < config_.min_actions) return choice;
   int best = -1;
-  double most = 1e-3;
+  double most = 0.0;
   for (int a = 0; a < spec().num_cells(); ++a) {
     if (!latest.info.action_mask[static_cast<size_t>(a)]) continue;
     const double e = ExcessChange(obs, a);
@@ -124,7 +124,9 @@ int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice) co
       best = a;
     }
   }
-  return best < 0 ? spec().stop_action() : best;
+  // the choice is "nearly useless" when it promises under a tenth of the best cell's change
+  if (best < 0) return spec().stop_action();
+  return ExcessChange(obs, choice) >= 0.1 * most ? choice : best;
 }
 
 }  // namespace cleanarena::agents

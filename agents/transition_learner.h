@@ -14,9 +14,9 @@
 ///                     the least-changing class shows (observation noise, nothing cleanable),
 ///                     λ_excess = Σ_a Σ_j max(0, (1 − P(j|j)) − b) P(s_a = j), and stop once it
 ///                     is below `threshold` cells' worth of change, after min_actions actions.
-///                     While it says dirt is left but eq. 6's choice would change nothing beyond
-///                     the noise (no trip pays for its travel: greedy would re-clean its own clean
-///                     cell for ever), the agent goes for the cell of most excess change.
+///                     While it says dirt is left but eq. 6's choice promises under a tenth of the
+///                     best cell's excess change (no trip pays for its travel: greedy would
+///                     re-clean its own clean cell for ever), the agent goes for that best cell.
 ///                     The default.
 
 #include <string>
@@ -38,7 +38,7 @@ struct LearnerConfig {
   double alpha = 0.5;      // the agent's own eq. 5/6 weight, [0, 1]
   double prior = 1.0;      // initial t_ij, > 0
   StopRule stop = StopRule::kExcess;
-  double threshold = 0.2;  // kExcess: stop below this many cells' worth of expected change
+  double threshold = 0.05;  // kExcess: stop below this many cells' worth of expected change (one bean ≈ 0.04)
   int min_actions = 5;     // kExcess: never stop before this many actions
 };
 

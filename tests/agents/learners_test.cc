@@ -150,8 +150,9 @@ TEST(LookaheadPlannerTest, PlansAShorterTourThanGreedyWhenTravelMatters) {
   RecordProperty("lookahead_travel_m", std::to_string(plan_travel));
   RecordProperty("greedy_final_dirt", std::to_string(greedy_dirt / 6));
   RecordProperty("lookahead_final_dirt", std::to_string(plan_dirt / 6));
-  EXPECT_LE(plan_dirt, greedy_dirt + 0.3);  // about as clean
-  EXPECT_GT(plan_travel, 0.0);
+  // the plan travels less for about the same cleaning
+  EXPECT_LT(plan_travel, 0.9 * greedy_travel);
+  EXPECT_LE(plan_dirt / 6, greedy_dirt / 6 + 0.03);
 }
 
 }  // namespace
