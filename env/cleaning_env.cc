@@ -136,8 +136,6 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   }
 
   const size_t n = static_cast<size_t>(e.grid.num_cells()), k = static_cast<size_t>(e.k);
-  result.observation.class_probs.assign(n * k, 0.0f);
-  result.observation.observed.assign(n, 0);
   result.observation.tool_cell = e.scenario.mdp().start_cell();
   e.last_seen.assign(e.now.labels.size(), perception::kNoLabel);
   e.pending.assign(n, 0);
@@ -146,13 +144,6 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
     for (size_t j = 0; j < k; ++j) result.observation.class_probs[c * k + j] = 1.0f / static_cast<float>(k);
   }
   e.Publish(result);
-  core::Info& info = result.info;
-  info.action_mask.assign(n + 1, 1);
-  info.cell_transitions.assign(k * k, 0);
-  info.changed_fraction = 0.0;
-  info.travel_m = 0.0;
-  info.action_seconds = 0.0;
-  info.privileged.dirt_per_cell.assign(n, 0.0f);
   e.FillTruth(result);
   if (e.mode == ObservationMode::kOccluded) {
     // the episode starts with the arm back over the table, as it will be from now on

@@ -249,18 +249,9 @@ void GridEnv::DoReset(uint64_t seed, StepResult& result) {
   rng_.Seed(core::DeriveSeed(seed, kTruthStream));
   PaintTruth();
 
-  const size_t n = static_cast<size_t>(n_), k = static_cast<size_t>(k_);
-  core::Observation& obs = result.observation;
-  obs.class_probs.assign(n * k, 0.0f);
-  obs.observed.assign(n, 1);
-  obs.tool_cell = scenario_.mdp().start_cell();
+  const size_t k = static_cast<size_t>(k_);
+  result.observation.tool_cell = scenario_.mdp().start_cell();
   core::Info& info = result.info;
-  info.action_mask.assign(n + 1, 1);
-  info.cell_transitions.assign(k * k, 0);
-  info.changed_fraction = 0.0;
-  info.travel_m = 0.0;
-  info.action_seconds = 0.0;
-  info.privileged.dirt_per_cell.assign(n, 0.0f);
   info.privileged.dirt_classes = dirt_class_;
 
   std::fill(joint_.begin(), joint_.end(), 0);

@@ -13,12 +13,27 @@ namespace cleanarena::core {
 Env::Env(Spec spec) : spec_(std::move(spec)) {}
 
 const StepResult& Env::Reset(uint64_t seed) {
+  // every buffer sized by the spec and cleared; the env fills in what it observes
+  const size_t n = static_cast<size_t>(spec_.num_cells());
+  const size_t k = static_cast<size_t>(spec_.num_classes);
   result_.reward = 0.0;
   result_.terminated = false;
   result_.truncated = false;
+  Observation& obs = result_.observation;
+  obs.class_probs.assign(n * k, 0.0f);
+  obs.observed.assign(n, 1);
+  obs.tool_cell = 0;
+  Info& info = result_.info;
+  info.action_mask.assign(n + 1, 1);
+  info.cell_transitions.assign(k * k, 0);
+  info.changed_fraction = 0.0;
+  info.travel_m = 0.0;
+  info.action_seconds = 0.0;
+  info.privileged.dirt_fraction = 0.0;
+  info.privileged.dirt_per_cell.assign(n, 0.0f);
+  info.privileged.dirt_classes.assign(k, 0);
+  info.privileged.table_clean = false;
   DoReset(seed, result_);
-  const size_t n = static_cast<size_t>(spec_.num_cells());
-  const size_t k = static_cast<size_t>(spec_.num_classes);
   CLEANARENA_CHECK(result_.info.action_mask.size() == n + 1);
   CLEANARENA_CHECK(result_.info.cell_transitions.size() == k * k);
   result_.info.action_mask[n] = 1;

@@ -48,8 +48,9 @@ class Env {
   explicit Env(Spec spec);
 
  private:
-  /// Fills the whole result for a new episode: observation, info (action_mask sized n + 1,
-  /// cell_transitions sized k * k, privileged). Reward and flags are reset by the base.
+  /// Fills the result for a new episode. The base has sized every buffer by the spec and
+  /// cleared it (class_probs 0, observed 1, action_mask 1, transitions 0, privileged 0);
+  /// the env writes the observation, tool cell, its action mask and the privileged truth.
   virtual void DoReset(uint64_t seed, StepResult& result) = 0;
 
   /// Moves the tool to `cell` (in [0, n), allowed by the mask), cleans it and observes.
