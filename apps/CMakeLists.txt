@@ -13,4 +13,4 @@ target_include_directories(cleanarena_apps SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS}
 add_executable(cleanarena main.cc)
 target_compile_definitions(cleanarena PRIVATE CLEANARENA_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/python/plot_report.py")
 target_link_libraries(cleanarena PRIVATE
-  cleanarena_apps cleanarena_grid_env cleanarena_sim cleanarena_agents CLI11::CLI11 cleanarena_warnings)
+  cleanarena_apps cleanarena_grid_env cleanarena_sim cleanarena_agents cleanarena_server CLI11::CLI11 cleanarena_warnings)

@@ -3,7 +3,13 @@
 
 #include <CLI/CLI.hpp>
 
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <pthread.h>
+
 #include <algorithm>
+#include <csignal>
+#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -17,6 +23,7 @@
 #include "apps/perceive.h"
 #include "apps/report.h"
 #include "apps/tournament_report.h"
+#include "server/env_server.h"
 #include "env/core/atomic_file.h"
 #include "env/core/scenario.h"
 #include "env/robot/cleaning_motion.h"
@@ -118,6 +125,43 @@ int RunDemo(const DemoOptions& opt) {
   return apps::RunTournamentCommand(t);
 }
 
+struct ServeOptions {
+  std::string address = "127.0.0.1:50051";
+  server::EnvServerOptions server;
+  int idle_timeout_s = 300;
+  int max_message_mb = 64;
+};
+
+// Serves EnvService until SIGINT or SIGTERM, then shuts down gracefully (in-flight calls get
+// 5 s). Loopback by default: gRPC 1.51 carries unfixed HTTP/2 CVEs.
+int RunServe(ServeOptions opt) {
+  if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) opt.server.token = token;
+  opt.server.idle_timeout = std::chrono::seconds(opt.idle_timeout_s);
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);  // before any thread starts: only sigwait sees them
+  server::EnvServiceImpl service(opt.server);
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(opt.address, grpc::InsecureServerCredentials(), &port);
+  builder.SetMaxReceiveMessageSize(opt.max_message_mb * 1024 * 1024);
+  builder.SetMaxSendMessageSize(opt.max_message_mb * 1024 * 1024);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> srv = builder.BuildAndStart();
+  if (!srv || port == 0) throw std::runtime_error("--address = " + opt.address + ": cannot listen there");
+  std::printf("cleanarena serve: listening on %s (port %d)%s\n", opt.address.c_str(), port,
+              opt.server.token.empty() ? "" : ", bearer token required");
+  std::fflush(stdout);
+  int sig = 0;
+  sigwait(&signals, &sig);
+  std::printf("cleanarena serve: %s, shutting down\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+  srv->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  return 0;
+}
+
 int RunScenarios(const std::vector<std::string>& check) {
   if (check.empty()) {
     std::printf("scenarios in %s:\n", core::ScenarioDir().c_str());
@@ -203,6 +247,18 @@ int main(int argc, char** argv) {
   tour_cmd->add_option("--threads", tour.threads, "Worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   tour_cmd->add_option("--out", tour.out, "Report directory")->capture_default_str();
 
+  ServeOptions serve;
+  CLI::App* serve_cmd = app.add_subcommand(
+      "serve", "Serve environments over gRPC (EnvService). Loopback by default: gRPC 1.51 has unfixed HTTP/2 "
+               "CVEs, expose it only behind a trusted network. CLEANARENA_TOKEN=... requires a bearer token.");
+  serve_cmd->add_option("--address", serve.address, "host:port to listen on")->capture_default_str();
+  serve_cmd->add_option("--max-sessions", serve.server.max_sessions, "Sessions at once")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  serve_cmd->add_option("--idle-timeout-s", serve.idle_timeout_s, "Close sessions idle this long")
+      ->check(CLI::Range(1, 86400))->capture_default_str();
+  serve_cmd->add_option("--max-message-mb", serve.max_message_mb, "Largest request or reply")
+      ->check(CLI::Range(1, 1024))->capture_default_str();
+
   std::vector<std::string> check;
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
   scen_cmd->add_option("--check", check, "Scenario names or files to validate");
@@ -212,6 +268,7 @@ int main(int argc, char** argv) {
     if (*demo_cmd) return RunDemo(demo);
     if (*scen_cmd) return RunScenarios(check);
     if (*tour_cmd) return apps::RunTournamentCommand(tour);
+    if (*serve_cmd) return RunServe(serve);
     if (*sim_cmd) return RunSimClean(sim_clean);
     if (*perceive_cmd) return apps::RunPerceive(perceive);
   } catch (const std::exception& e) {

@@ -60,3 +60,6 @@ cleanarena_add_test(apps_test
   SOURCES apps/tournament_test.cc
   DEPS cleanarena_apps cleanarena_cleaning_env
   TIMEOUT 300)
+cleanarena_add_test(server_test
+  SOURCES server/env_server_test.cc
+  DEPS cleanarena_server)

@@ -151,6 +151,8 @@ void EglContext::MakeCurrent() {
   }
 }
 
+void EglContext::Release() { eglMakeCurrent(impl_->display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT); }
+
 const std::string& EglContext::renderer() const { return impl_->renderer; }
 const std::string& EglContext::platform() const { return impl_->platform; }
 bool EglContext::software() const {

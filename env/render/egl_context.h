@@ -21,6 +21,8 @@ class EglContext {
 
   /// Makes the context current on the calling thread.
   void MakeCurrent();
+  /// Releases it from the calling thread, so that another thread may make it current.
+  void Release();
 
   /// GL_RENDERER, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)" or an NVIDIA GPU's name.
   const std::string& renderer() const;

@@ -326,6 +326,7 @@ void SceneRenderer::ClearAndRead(const CameraModel& camera, RenderOutput& out) {
   impl_->Resize(camera.intrinsics.width, camera.intrinsics.height);
   impl_->Clear(Eigen::Vector3f::Zero());
   impl_->ReadBack(camera, out);
+  impl_->context.Release();
 }
 
 void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, RenderOutput& out) {
@@ -398,6 +399,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
     glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
   }
   r.ReadBack(camera, out);
+  r.context.Release();  // requests of one session may come on different threads (gRPC)
 }
 
 }  // namespace cleanarena::render

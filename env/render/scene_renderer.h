@@ -1,7 +1,8 @@
 #pragma once
 
 /// Renders a Scene headless (EglContext) into colour, linear depth and a segmentation image,
-/// read back to memory. One renderer per thread; its context is made current on Render.
+/// read back to memory. Its context is made current for each Render and released after it,
+/// so a renderer may be used from any thread, one thread at a time.
 
 #include <cstdint>
 #include <memory>

@@ -1,0 +1,24 @@
+"""cleanarena's Python client: Gymnasium-style environments served by `cleanarena serve`.
+
+    import cleanarena
+    with cleanarena.make("paper-env-1", address="127.0.0.1:50051", fidelity="grid") as env:
+        obs, info = env.reset(seed=0)
+        obs, reward, terminated, truncated, info = env.step(env.action_space.n - 1)  # STOP
+
+Observations are dicts of numpy arrays mapped straight from the reply's bytes:
+  class_probs (n, k) float32, P(s_i = j); tool_cell () int32; observed (n,) uint8.
+info carries action_mask (n + 1,) uint8, cell_transitions (k, k) int32 (the acted cell's
+observed pixel transitions), changed_fraction, travel_m, action_seconds, and the privileged
+ground truth under info["privileged"] (evaluation only).
+
+Needs Debian's python3-grpcio, python3-protobuf and python3-numpy (/usr/bin/python3) and the
+stubs `scripts/dev build` generates into build/python (put it on PYTHONPATH). When gymnasium is
+importable the env subclasses gymnasium.Env and uses its spaces; otherwise light equivalents.
+"""
+import pkgutil
+
+__path__ = pkgutil.extend_path(__path__, __name__)  # the generated stubs live in build/python
+
+from cleanarena.client import CleanArenaEnv, CleanArenaVectorEnv, make  # noqa: E402
+
+__all__ = ["CleanArenaEnv", "CleanArenaVectorEnv", "make"]

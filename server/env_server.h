@@ -1,0 +1,51 @@
+#pragma once
+
+/// EnvServer: cleanarena envs behind the gRPC EnvService (proto/cleanarena/v1/env_service.proto).
+/// Sessions hold N envs each (a vector session); every request is validated and answered with
+/// a status code and a message naming the field; a request never takes the server down, and a
+/// failing session does not disturb the others. Idle sessions are reaped.
+
+#include <chrono>
+#include <memory>
+#include <string>
+
+#include "cleanarena/v1/env_service.grpc.pb.h"
+
+namespace cleanarena::server {
+
+struct EnvServerOptions {
+  int max_sessions = 64;                        // more: RESOURCE_EXHAUSTED
+  int max_envs_per_session = 1024;
+  std::chrono::seconds idle_timeout{300};       // sessions unused this long are closed
+  std::string token;                            // non-empty: "authorization: Bearer <token>" required
+};
+
+class EnvServiceImpl final : public v1::EnvService::Service {
+ public:
+  explicit EnvServiceImpl(EnvServerOptions options);
+  ~EnvServiceImpl() override;
+
+  grpc::Status ListScenarios(grpc::ServerContext* ctx, const v1::ListScenariosRequest* req,
+                             v1::ListScenariosResponse* resp) override;
+  grpc::Status CreateSession(grpc::ServerContext* ctx, const v1::CreateSessionRequest* req,
+                             v1::CreateSessionResponse* resp) override;
+  grpc::Status GetSpec(grpc::ServerContext* ctx, const v1::SessionRequest* req,
+                       v1::CreateSessionResponse* resp) override;
+  grpc::Status Reset(grpc::ServerContext* ctx, const v1::ResetRequest* req, v1::ResetResponse* resp) override;
+  grpc::Status Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepResponse* resp) override;
+  grpc::Status StepStream(grpc::ServerContext* ctx,
+                          grpc::ServerReaderWriter<v1::StepResponse, v1::StepRequest>* stream) override;
+  grpc::Status CloseSession(grpc::ServerContext* ctx, const v1::SessionRequest* req,
+                            v1::CloseSessionResponse* resp) override;
+
+  /// Closes sessions idle longer than the timeout; returns how many. Called by a reaper thread
+  /// every few seconds, and by tests.
+  int ReapIdle();
+  int num_sessions() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cleanarena::server
