@@ -6,6 +6,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 cleanarena_add_library(cleanarena_apps
   SOURCES report.cc perceive.cc tournament_report.cc
   DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_cleaning_env cleanarena_grid_env
+       cleanarena_server
        nlohmann_json::nlohmann_json
   PRIVATE_DEPS ${OpenCV_LIBS})
 target_include_directories(cleanarena_apps SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

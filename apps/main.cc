@@ -246,6 +246,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 100000))->capture_default_str();
   tour_cmd->add_option("--threads", tour.threads, "Worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   tour_cmd->add_option("--out", tour.out, "Report directory")->capture_default_str();
+  tour_cmd->add_option("--remote", tour.remote, "host:port of a `cleanarena serve` to run the envs on");
 
   ServeOptions serve;
   CLI::App* serve_cmd = app.add_subcommand(

@@ -19,6 +19,7 @@
 #include "env/cleaning_env.h"
 #include "env/core/atomic_file.h"
 #include "env/grid_env.h"
+#include "server/remote_env.h"
 
 namespace cleanarena::apps {
 namespace {
@@ -170,7 +171,11 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   if (!plan.done.empty()) std::fprintf(stderr, "resuming: %zu episodes already in %s\n", plan.done.size(), episodes_path.c_str());
 
   const bool tty = isatty(fileno(stderr));
-  const auto make_env = [&](const std::string& name) { return MakeEnv(scenarios.at(name), opt.fidelity, opt.mode); };
+  std::shared_ptr<grpc::Channel> channel = opt.remote.empty() ? nullptr : server::MakeChannel(opt.remote);
+  const auto make_env = [&](const std::string& name) -> std::unique_ptr<core::Env> {
+    if (channel) return std::make_unique<server::RemoteEnv>(channel, name, opt.fidelity);
+    return MakeEnv(scenarios.at(name), opt.fidelity, opt.mode);
+  };
   agents::RunTournament(plan, make_env, agents::MakeAgent,
                         [&](const agents::EpisodeRecord& r, int finished, int total) {
                           nlohmann::json e = report::EpisodeJson(r);

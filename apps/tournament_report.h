@@ -21,6 +21,7 @@ struct TournamentOptions {
   int threads = 2;
   std::string out = "cleanarena-tournament";
   std::string plot_script;           // python/plot_report.py, run when it exists
+  std::string remote;                // host:port of a `cleanarena serve`: envs run there
 };
 
 /// The env of a fidelity: "physics" → CleaningEnv (mode retract|occluded), "grid" → GridEnv.

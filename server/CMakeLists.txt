@@ -1,3 +1,3 @@
 cleanarena_add_library(cleanarena_server
-  SOURCES env_server.cc
+  SOURCES env_server.cc remote_env.cc
   DEPS cleanarena_env_service_proto cleanarena_grid_env cleanarena_cleaning_env)

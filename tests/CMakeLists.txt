@@ -62,4 +62,4 @@ cleanarena_add_test(apps_test
   TIMEOUT 300)
 cleanarena_add_test(server_test
   SOURCES server/env_server_test.cc
-  DEPS cleanarena_server)
+  DEPS cleanarena_server cleanarena_agents)

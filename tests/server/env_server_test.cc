@@ -2,6 +2,12 @@
 // while the server stays healthy; sessions, limits, reaping, streaming, auth.
 #include "server/env_server.h"
 
+#include "agents/episode.h"
+#include "agents/transition_learner.h"
+#include "env/core/scenario.h"
+#include "env/grid_env.h"
+#include "server/remote_env.h"
+
 #include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
@@ -207,6 +213,20 @@ TEST_F(EnvServerTest, BearerTokenIsRequiredWhenConfigured) {
   grpc::ClientContext authed;
   authed.AddMetadata("authorization", "Bearer s3cret");
   EXPECT_TRUE(stub_->ListScenarios(&authed, {}, &resp).ok());
+}
+
+// The same agent on a RemoteEnv and on the local env: the same episode, bit for bit.
+TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
+  Start();
+  RemoteEnv remote(channel_, "paper-env-1", "grid");
+  env::GridEnv local(core::LoadScenario("paper-env-1"));
+  agents::TransitionLearner a, b;
+  const agents::EpisodeRecord r = agents::RunEpisode(remote, a, 7), l = agents::RunEpisode(local, b, 7);
+  EXPECT_EQ(r.actions, l.actions);
+  EXPECT_EQ(r.dirt_fraction, l.dirt_fraction);
+  EXPECT_EQ(r.total_reward, l.total_reward);
+  EXPECT_EQ(remote.spec().num_cells(), 135);
+  EXPECT_THROW(RemoteEnv(channel_, "no-such-scenario", "grid"), std::runtime_error);
 }
 
 }  // namespace
