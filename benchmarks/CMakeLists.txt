@@ -10,3 +10,14 @@ cleanarena_add_benchmark(bench_render SOURCES render_bench.cc
 target_include_directories(bench_render SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 cleanarena_add_benchmark(bench_cleaning_env SOURCES cleaning_env_bench.cc
   DEPS cleanarena_cleaning_env cleanarena_sim cleanarena_perception)
+# the floor of the serving benchmarks: a bare gRPC echo service
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.pb.cc ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.grpc.pb.cc
+  COMMAND protobuf::protoc --cpp_out=${CMAKE_CURRENT_BINARY_DIR} --grpc_out=${CMAKE_CURRENT_BINARY_DIR}
+          --plugin=protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin> -I ${PROJECT_SOURCE_DIR}
+          ${PROJECT_SOURCE_DIR}/benchmarks/echo.proto
+  DEPENDS echo.proto protobuf::protoc)
+cleanarena_add_benchmark(bench_grpc
+  SOURCES grpc_bench.cc ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.pb.cc ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.grpc.pb.cc
+  DEPS cleanarena_server cleanarena_grid_env)
+target_include_directories(bench_grpc SYSTEM PRIVATE ${CMAKE_CURRENT_BINARY_DIR})

@@ -11,7 +11,7 @@ target_include_directories(cleanarena_scenario_proto SYSTEM PUBLIC ${_gen})
 target_link_libraries(cleanarena_scenario_proto PUBLIC protobuf::libprotobuf)
 
 # The gRPC services.
-find_package(gRPC CONFIG REQUIRED)
+
 add_custom_command(
   OUTPUT ${_gen}/cleanarena/v1/env_service.pb.cc ${_gen}/cleanarena/v1/env_service.pb.h
          ${_gen}/cleanarena/v1/env_service.grpc.pb.cc ${_gen}/cleanarena/v1/env_service.grpc.pb.h

@@ -1,0 +1,203 @@
+// Serving costs against their floors, measured in the same run over loopback TCP:
+//  step_unary: one GridEnv Step round trip vs a bare unary ping-pong with the same request and
+//    reply sizes; step_stream: the same on a bidirectional stream, lock-step.
+//  vector_N: one Step of a vector session of N GridEnvs over gRPC vs the same N envs stepped
+//    in-process.
+#include <benchmark/benchmark.h>
+#include <grpcpp/grpcpp.h>
+
+#include <memory>
+
+#include "benchmarks/echo.grpc.pb.h"
+#include "env/core/scenario.h"
+#include "env/grid_env.h"
+#include "server/env_server.h"
+
+namespace cleanarena {
+namespace {
+
+// Replies with a blob of the size it was built with, whatever the request.
+class EchoService final : public bench::Echo::Service {
+ public:
+  explicit EchoService(size_t reply_bytes) { reply_.set_data(std::string(reply_bytes, 'x')); }
+  grpc::Status Ping(grpc::ServerContext*, const bench::Blob*, bench::Blob* out) override {
+    *out = reply_;
+    return grpc::Status::OK;
+  }
+  grpc::Status PingStream(grpc::ServerContext*, grpc::ServerReaderWriter<bench::Blob, bench::Blob>* s) override {
+    bench::Blob in;
+    while (s->Read(&in)) {
+      if (!s->Write(reply_)) break;
+    }
+    return grpc::Status::OK;
+  }
+
+ private:
+  bench::Blob reply_;
+};
+
+// An in-process EnvService on loopback TCP with one GridEnv session of num_envs envs.
+struct Fixture {
+  server::EnvServiceImpl env_service{server::EnvServerOptions{}};
+  std::unique_ptr<grpc::Server> server;
+  std::unique_ptr<v1::EnvService::Stub> env_stub;
+  std::string session;
+
+  explicit Fixture(int num_envs) {
+    grpc::ServerBuilder builder;
+    int port = 0;
+    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+    builder.RegisterService(&env_service);
+    server = builder.BuildAndStart();
+    env_stub = v1::EnvService::NewStub(
+        grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_scenario_name(core::kDefaultScenario);
+    req.set_fidelity(v1::GRID);
+    req.set_num_envs(num_envs);
+    req.set_autoreset(v1::NEXT_STEP);
+    v1::CreateSessionResponse resp;
+    env_stub->CreateSession(&ctx, req, &resp);
+    session = resp.session_id();
+    grpc::ClientContext rctx;
+    v1::ResetRequest reset;
+    reset.set_session_id(session);
+    v1::ResetResponse rresp;
+    env_stub->Reset(&rctx, reset, &rresp);
+  }
+  ~Fixture() { server->Shutdown(); }
+
+  v1::StepRequest StepReq(int i, int num_envs) const {
+    v1::StepRequest r;
+    r.set_session_id(session);
+    for (int e = 0; e < num_envs; ++e) r.add_actions((i * 37 + e * 11) % 135);
+    return r;
+  }
+};
+
+void StepUnaryOurs(benchmark::State& state) {
+  Fixture f(1);
+  int i = 0;
+  for (auto _ : state) {
+    grpc::ClientContext ctx;
+    v1::StepResponse resp;
+    if (!f.env_stub->Step(&ctx, f.StepReq(i++, 1), &resp).ok()) state.SkipWithError("step failed");
+  }
+}
+
+// The sizes of one step's request and reply, bytes.
+std::pair<size_t, size_t> StepSizes() {
+  Fixture f(1);
+  grpc::ClientContext ctx;
+  v1::StepResponse resp;
+  f.env_stub->Step(&ctx, f.StepReq(0, 1), &resp);
+  return {f.StepReq(0, 1).ByteSizeLong(), resp.ByteSizeLong()};
+}
+
+// A bare echo server replying with `reply_bytes`, and a request blob of `request_bytes`.
+struct EchoFixture {
+  EchoService echo;
+  std::unique_ptr<grpc::Server> server;
+  std::unique_ptr<bench::Echo::Stub> stub;
+  bench::Blob request;
+  EchoFixture() : echo(StepSizes().second) {
+    grpc::ServerBuilder builder;
+    int port = 0;
+    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+    builder.RegisterService(&echo);
+    server = builder.BuildAndStart();
+    stub = bench::Echo::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+    request.set_data(std::string(StepSizes().first, 'q'));
+  }
+  ~EchoFixture() { server->Shutdown(); }
+};
+
+void StepUnaryFloor(benchmark::State& state) {
+  EchoFixture f;
+  for (auto _ : state) {
+    grpc::ClientContext ctx;
+    bench::Blob resp;
+    f.stub->Ping(&ctx, f.request, &resp);
+  }
+}
+
+void StepStreamOurs(benchmark::State& state) {
+  Fixture f(1);
+  grpc::ClientContext ctx;
+  auto stream = f.env_stub->StepStream(&ctx);
+  int i = 0;
+  v1::StepResponse resp;
+  for (auto _ : state) {
+    stream->Write(f.StepReq(i++, 1));
+    stream->Read(&resp);
+  }
+  stream->WritesDone();
+  stream->Finish();
+}
+
+void StepStreamFloor(benchmark::State& state) {
+  EchoFixture f;
+  grpc::ClientContext ctx;
+  auto stream = f.stub->PingStream(&ctx);
+  bench::Blob resp;
+  for (auto _ : state) {
+    stream->Write(f.request);
+    stream->Read(&resp);
+  }
+  stream->WritesDone();
+  stream->Finish();
+}
+
+void VectorOurs(benchmark::State& state, int n) {
+  Fixture f(n);
+  int i = 0;
+  for (auto _ : state) {
+    grpc::ClientContext ctx;
+    v1::StepResponse resp;
+    if (!f.env_stub->Step(&ctx, f.StepReq(i++, n), &resp).ok()) state.SkipWithError("step failed");
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+
+void VectorFloor(benchmark::State& state, int n) {
+  std::vector<std::unique_ptr<env::GridEnv>> envs;
+  const core::Scenario s = core::LoadScenario(core::kDefaultScenario);
+  for (int e = 0; e < n; ++e) {
+    envs.push_back(std::make_unique<env::GridEnv>(s));
+    envs.back()->Reset(static_cast<uint64_t>(e));
+  }
+  int i = 0;
+  for (auto _ : state) {
+    for (int e = 0; e < n; ++e) {
+      env::GridEnv& env = *envs[static_cast<size_t>(e)];
+      if (!env.episode_running()) env.Reset(static_cast<uint64_t>(i));
+      benchmark::DoNotOptimize(env.Step({(i * 37 + e * 11) % 135}).reward);
+    }
+    ++i;
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+
+}  // namespace
+}  // namespace cleanarena
+
+int main(int argc, char** argv) {
+  using namespace cleanarena;
+  benchmark::RegisterBenchmark("step_unary/ours", StepUnaryOurs)->Unit(benchmark::kMicrosecond)->UseRealTime();
+  benchmark::RegisterBenchmark("step_unary/floor", StepUnaryFloor)->Unit(benchmark::kMicrosecond)->UseRealTime();
+  benchmark::RegisterBenchmark("step_stream/ours", StepStreamOurs)->Unit(benchmark::kMicrosecond)->UseRealTime();
+  benchmark::RegisterBenchmark("step_stream/floor", StepStreamFloor)->Unit(benchmark::kMicrosecond)->UseRealTime();
+  for (int n : {64, 256}) {
+    const std::string name = "vector_" + std::to_string(n);
+    benchmark::RegisterBenchmark((name + "/ours").c_str(), [n](benchmark::State& s) { VectorOurs(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "/floor").c_str(), [n](benchmark::State& s) { VectorFloor(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
