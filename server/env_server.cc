@@ -76,7 +76,8 @@ struct Session {
   std::vector<std::unique_ptr<core::Env>> envs;
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
   uint64_t seed = 0;
-  uint64_t resets = 0;
+  bool parallel = false;               // step the envs on worker threads (physics)
+  std::vector<uint64_t> resets;        // per env: resets so far (seeds seed + i + N * resets)
   bool ever_reset = false;
   std::vector<uint8_t> pending_reset;  // NEXT_STEP: this env resets on its next step
   std::chrono::steady_clock::time_point last_used = std::chrono::steady_clock::now();
@@ -136,21 +137,27 @@ struct EnvServiceImpl::Impl {
       }
     }
     const int n = spec.num_cells(), k = spec.num_classes;
-    for (int i = 0; i < n_envs; ++i) {
+    for (int i = 0; i < n_envs; ++i) resp->add_results();
+    std::vector<Status> status(static_cast<size_t>(n_envs));
+    auto step_env = [&](int i) {
       core::Env& env = *s.envs[static_cast<size_t>(i)];
-      v1::EnvResult* out = resp->add_results();
-      if (s.pending_reset[static_cast<size_t>(i)]) {  // NEXT_STEP: this step is the reset
-        s.pending_reset[static_cast<size_t>(i)] = 0;
-        Convert(env.Reset(s.seed + static_cast<uint64_t>(i) + static_cast<uint64_t>(n_envs) * ++s.resets), n, k, true, out);
-        continue;
-      }
+      v1::EnvResult* out = resp->mutable_results(i);
+      const uint64_t next_seed = s.seed + static_cast<uint64_t>(i) +
+                                 static_cast<uint64_t>(n_envs) * s.resets[static_cast<size_t>(i)];
       try {
+        if (s.pending_reset[static_cast<size_t>(i)]) {  // NEXT_STEP: this step is the reset
+          s.pending_reset[static_cast<size_t>(i)] = 0;
+          ++s.resets[static_cast<size_t>(i)];
+          Convert(env.Reset(next_seed), n, k, true, out);
+          return;
+        }
         const core::StepResult& r = env.Step({req.actions(i)});
         if (r.done() && s.autoreset == v1::SAME_STEP) {
           // Gymnasium's same-step autoreset: the reset observation with this step's reward and flags
           const bool terminated = r.terminated, truncated = r.truncated;
           const double reward = r.reward;
-          Convert(env.Reset(s.seed + static_cast<uint64_t>(i) + static_cast<uint64_t>(n_envs) * ++s.resets), n, k, true, out);
+          ++s.resets[static_cast<size_t>(i)];
+          Convert(env.Reset(next_seed), n, k, true, out);
           out->set_reward(reward);
           out->set_terminated(terminated);
           out->set_truncated(truncated);
@@ -159,12 +166,29 @@ struct EnvServiceImpl::Impl {
           if (r.done() && s.autoreset == v1::NEXT_STEP) s.pending_reset[static_cast<size_t>(i)] = 1;
         }
       } catch (const std::invalid_argument& e) {
-        return Status(StatusCode::INVALID_ARGUMENT, e.what());
+        status[static_cast<size_t>(i)] = Status(StatusCode::INVALID_ARGUMENT, e.what());
       } catch (const core::FailedPrecondition& e) {
-        return Status(StatusCode::FAILED_PRECONDITION, e.what());
+        status[static_cast<size_t>(i)] = Status(StatusCode::FAILED_PRECONDITION, e.what());
       } catch (const std::exception& e) {
-        return Status(StatusCode::INTERNAL, std::string("env ") + std::to_string(i) + ": " + e.what());
+        status[static_cast<size_t>(i)] = Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what());
       }
+    };
+    // physics envs take milliseconds a step: spread them over the cores (each env is touched
+    // by one thread; renderers release their contexts); grid envs are faster than a thread start
+    const int workers = s.parallel ? std::min<int>(n_envs, static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))) : 1;
+    if (workers <= 1) {
+      for (int i = 0; i < n_envs; ++i) step_env(i);
+    } else {
+      std::vector<std::thread> threads;
+      for (int w = 0; w < workers; ++w) {
+        threads.emplace_back([&, w] {
+          for (int i = w; i < n_envs; i += workers) step_env(i);
+        });
+      }
+      for (auto& t : threads) t.join();
+    }
+    for (const Status& st : status) {
+      if (!st.ok()) return st;
     }
     s.last_used = std::chrono::steady_clock::now();
     return Status::OK;
@@ -277,7 +301,9 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   }
   session->autoreset = req->autoreset();
   session->seed = req->seed();
+  session->parallel = req->fidelity() != v1::GRID;
   session->pending_reset.assign(static_cast<size_t>(n_envs), 0);
+  session->resets.assign(static_cast<size_t>(n_envs), 0);
   std::ostringstream id;
   {
     std::lock_guard lock(impl_->mutex);
@@ -318,14 +344,15 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
   try {
     for (int i = 0; i < n_envs; ++i) {
       const uint64_t seed = req->seeds_size() ? req->seeds(i)
-                                              : s->seed + static_cast<uint64_t>(i) + static_cast<uint64_t>(n_envs) * s->resets;
+                                              : s->seed + static_cast<uint64_t>(i) +
+                                                    static_cast<uint64_t>(n_envs) * s->resets[static_cast<size_t>(i)];
       Convert(s->envs[static_cast<size_t>(i)]->Reset(seed), spec.num_cells(), spec.num_classes, true, resp->add_results());
       s->pending_reset[static_cast<size_t>(i)] = 0;
+      ++s->resets[static_cast<size_t>(i)];
     }
   } catch (const std::exception& e) {
     return Status(StatusCode::INTERNAL, e.what());
   }
-  ++s->resets;
   s->ever_reset = true;
   s->last_used = std::chrono::steady_clock::now();
   return Status::OK;

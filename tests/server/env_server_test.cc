@@ -215,6 +215,26 @@ TEST_F(EnvServerTest, BearerTokenIsRequiredWhenConfigured) {
   EXPECT_TRUE(stub_->ListScenarios(&authed, {}, &resp).ok());
 }
 
+// A physics vector session steps its envs on worker threads, each env with its own renderer.
+TEST_F(EnvServerTest, PhysicsVectorSessionStepsInParallel) {
+  Start();
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.set_scenario_name("paper-env-1");
+  req.set_fidelity(v1::PHYSICS);
+  req.set_num_envs(2);
+  v1::CreateSessionResponse resp;
+  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &resp).ok());
+  ASSERT_TRUE(Reset(resp.session_id()).ok());
+  v1::StepResponse a, b;
+  ASSERT_TRUE(Step(resp.session_id(), {60, 61}, &a).ok());
+  ASSERT_TRUE(Step(resp.session_id(), {74, 74}, &b).ok());
+  ASSERT_EQ(b.results_size(), 2);
+  EXPECT_EQ(b.results(0).tool_cell(), 74);
+  EXPECT_EQ(b.results(1).tool_cell(), 74);
+  EXPECT_LT(b.results(0).privileged_dirt_fraction(), 1.0);
+}
+
 // The same agent on a RemoteEnv and on the local env: the same episode, bit for bit.
 TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
   Start();
