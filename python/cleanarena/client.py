@@ -124,7 +124,21 @@ class _Session:
             self.channel = None
 
 
-class CleanArenaEnv(_Base):
+class _SessionOwner:
+    """close() ends the server session; usable as a context manager."""
+
+    def close(self):
+        self._session.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+class CleanArenaEnv(_SessionOwner, _Base):
     """One remote env with Gymnasium's API (reset, step, spaces, render, close)."""
 
     metadata = {"render_modes": []}
@@ -156,18 +170,8 @@ class CleanArenaEnv(_Base):
     def render(self):
         return None  # images are not served by EnvService v1
 
-    def close(self):
-        self._session.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
-
-
-class CleanArenaVectorEnv:
+class CleanArenaVectorEnv(_SessionOwner):
     """N remote envs of one vector session, stepped in one call; arrays gain a leading N axis."""
 
     def __init__(self, session):
@@ -194,15 +198,6 @@ class CleanArenaVectorEnv:
         return (obs, np.array([r.reward for r in results]), np.array([r.terminated for r in results]),
                 np.array([r.truncated for r in results]))
 
-    def close(self):
-        self._session.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
 
 def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", seed=0, num_envs=1,
