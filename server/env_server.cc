@@ -60,6 +60,7 @@ void FillSpec(const core::Spec& spec, v1::EnvSpec* out) {
   out->set_rows(spec.grid.rows());
   out->set_cols(spec.grid.cols());
   out->set_cell_size_m(spec.grid.cell_size_m());
+  out->set_distance_metric(std::string(core::DistanceMetricName(spec.grid.metric())));
   out->set_num_classes(spec.num_classes);
   out->set_max_actions(spec.max_actions);
   out->set_reward_alpha(spec.reward_alpha);

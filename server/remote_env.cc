@@ -54,6 +54,23 @@ void Fill(const v1::EnvResult& r, const core::Spec& spec, core::StepResult& out)
   out.info.action_mask[n] = 1;
 }
 
+// A one-env session's reply holds exactly one result.
+void FillOnly(const google::protobuf::RepeatedPtrField<v1::EnvResult>& results, const char* rpc,
+              const core::Spec& spec, core::StepResult& out) {
+  if (results.size() != 1) {
+    throw std::runtime_error(std::string("server reply: ") + rpc + " returned " + std::to_string(results.size()) +
+                             " results, expected 1");
+  }
+  Fill(results[0], spec, out);
+}
+
+core::DistanceMetric Metric(const std::string& name) {
+  for (auto m : {core::DistanceMetric::kEuclidean, core::DistanceMetric::kManhattan, core::DistanceMetric::kChebyshev}) {
+    if (core::DistanceMetricName(m) == name) return m;
+  }
+  throw std::runtime_error("server reply: spec.distance_metric = \"" + name + "\" is unknown");
+}
+
 }  // namespace
 
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& target) {
@@ -61,7 +78,8 @@ std::shared_ptr<grpc::Channel> MakeChannel(const std::string& target) {
 }
 
 core::Spec RemoteEnv::SpecFrom(const v1::EnvSpec& s) {
-  return core::MakeSpec(s.scenario(), s.fidelity(), core::CellGrid(s.rows(), s.cols(), s.cell_size_m()),
+  return core::MakeSpec(s.scenario(), s.fidelity(),
+                        core::CellGrid(s.rows(), s.cols(), s.cell_size_m(), Metric(s.distance_metric())),
                         s.num_classes(), s.max_actions(), s.reward_alpha());
 }
 
@@ -111,8 +129,7 @@ void RemoteEnv::DoReset(uint64_t seed, core::StepResult& result) {
   req.add_seeds(seed);
   v1::ResetResponse resp;
   if (const grpc::Status st = stub_->Reset(&ctx, req, &resp); !st.ok()) Throw(st);
-  if (resp.results_size() != 1) throw std::runtime_error("server reply: Reset returned " + std::to_string(resp.results_size()) + " results");
-  Fill(resp.results(0), spec(), result);
+  FillOnly(resp.results(), "Reset", spec(), result);
 }
 
 void RemoteEnv::DoStep(int cell, core::StepResult& result) {
@@ -123,8 +140,7 @@ void RemoteEnv::DoStep(int cell, core::StepResult& result) {
   req.add_actions(cell);
   v1::StepResponse resp;
   if (const grpc::Status st = stub_->Step(&ctx, req, &resp); !st.ok()) Throw(st);
-  if (resp.results_size() != 1) throw std::runtime_error("server reply: Step returned " + std::to_string(resp.results_size()) + " results");
-  Fill(resp.results(0), spec(), result);
+  FillOnly(resp.results(), "Step", spec(), result);
 }
 
 }  // namespace cleanarena::server

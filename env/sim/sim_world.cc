@@ -604,11 +604,6 @@ int64_t SimWorld::arm_table_contacts() const { return impl_->arm_table_contacts;
 double SimWorld::max_limit_violation_rad() const { return impl_->max_limit_violation; }
 double SimWorld::bullet_wall_s() const { return impl_->bullet_wall_s; }
 
-int SimWorld::awake_debris() const {
-  int awake = 0;
-  for (const Impl::Body& b : impl_->debris) awake += b.status == DebrisStatus::kOnTable && b.body->isActive();
-  return awake;
-}
 
 Eigen::VectorXd SimWorld::JointPositions() const {
   Eigen::VectorXd q(impl_->arm.num_joints());

@@ -89,8 +89,6 @@ class SimWorld {
   /// Wall-clock seconds spent inside Bullet's stepSimulation since Reset: the bare cost of
   /// stepping these bodies, against which the benchmarks measure the world's own overhead.
   double bullet_wall_s() const;
-  /// Debris bodies Bullet simulates now (awake); the others sleep until disturbed.
-  int awake_debris() const;
 
  private:
   struct Impl;

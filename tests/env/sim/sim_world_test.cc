@@ -106,23 +106,30 @@ TEST(SimWorldTest, CleaningACellRemovesItsBeansAndLeavesFarCellsAlone) {
   RecordProperty("removed_from_cleaned_cell", std::to_string(removed));
 }
 
+// Beans left on the table after cleaning the dirtiest cell of each seed, in two worlds that
+// share their layout (the same seeds), summed over seeds: {left in a, left in b}.
+std::pair<int, int> LeftAfterTheSamePath(const core::Scenario& sa, const core::Scenario& sb, int seeds) {
+  SimWorld a(sa), b(sb);
+  int left_a = 0, left_b = 0;
+  for (uint64_t seed = 0; seed < static_cast<uint64_t>(seeds); ++seed) {
+    a.Reset(seed);
+    b.Reset(seed);
+    const int cell = DirtiestCell(a.GroundTruth());
+    EXPECT_TRUE(a.Execute(Clean(a, cell)).ok());
+    EXPECT_TRUE(b.Execute(Clean(b, cell)).ok());
+    left_a += a.GroundTruth().on_table_per_kind[0];
+    left_b += b.GroundTruth().on_table_per_kind[0];
+  }
+  return {left_a, left_b};
+}
+
 // The blanket's grip: the same layout and path on paper-env-2's surface leaves more beans on
 // the table than on paper-env-1's (the vacuum's surface drag has to beat friction).
 TEST(SimWorldTest, TheBlanketLeavesMoreBehindForTheSamePath) {
   const core::Scenario table = core::LoadScenario("paper-env-1");
   core::Scenario blanket = table;
   *blanket.mutable_table()->mutable_material() = core::LoadScenario("paper-env-2").table().material();
-  SimWorld a(table), b(blanket);
-  int left_table = 0, left_blanket = 0;
-  for (uint64_t seed = 0; seed < 10; ++seed) {
-    a.Reset(seed);
-    b.Reset(seed);
-    const int cell = DirtiestCell(a.GroundTruth());
-    ASSERT_TRUE(a.Execute(Clean(a, cell)).ok());
-    ASSERT_TRUE(b.Execute(Clean(b, cell)).ok());
-    left_table += a.GroundTruth().on_table_per_kind[0];
-    left_blanket += b.GroundTruth().on_table_per_kind[0];
-  }
+  const auto [left_table, left_blanket] = LeftAfterTheSamePath(table, blanket, 10);
   EXPECT_GT(left_blanket, left_table);
   RecordProperty("left_on_table", std::to_string(left_table));
   RecordProperty("left_on_blanket", std::to_string(left_blanket));
@@ -133,17 +140,7 @@ TEST(SimWorldTest, HeavierDebrisLeavesMoreBehind) {
   const core::Scenario light = core::LoadScenario("paper-env-1");
   core::Scenario heavy = light;
   heavy.mutable_debris_kinds(0)->set_mass_kg(light.debris_kinds(0).mass_kg() * 6);
-  SimWorld a(light), b(heavy);
-  int left_light = 0, left_heavy = 0;
-  for (uint64_t seed = 0; seed < 6; ++seed) {
-    a.Reset(seed);
-    b.Reset(seed);
-    const int cell = DirtiestCell(a.GroundTruth());
-    ASSERT_TRUE(a.Execute(Clean(a, cell)).ok());
-    ASSERT_TRUE(b.Execute(Clean(b, cell)).ok());
-    left_light += a.GroundTruth().on_table_per_kind[0];
-    left_heavy += b.GroundTruth().on_table_per_kind[0];
-  }
+  const auto [left_light, left_heavy] = LeftAfterTheSamePath(light, heavy, 6);
   EXPECT_GT(left_heavy, left_light);
   RecordProperty("left_light", std::to_string(left_light));
   RecordProperty("left_heavy", std::to_string(left_heavy));
