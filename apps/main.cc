@@ -4,7 +4,6 @@
 #include <CLI/CLI.hpp>
 
 #include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <pthread.h>
 
 #include <algorithm>
@@ -24,6 +23,7 @@
 #include "apps/report.h"
 #include "apps/tournament_report.h"
 #include "server/env_server.h"
+#include "server/serve.h"
 #include "env/core/atomic_file.h"
 #include "env/core/scenario.h"
 #include "env/robot/cleaning_motion.h"
@@ -125,35 +125,32 @@ int RunDemo(const DemoOptions& opt) {
   return apps::RunTournamentCommand(t);
 }
 
-struct ServeOptions {
-  std::string address = "127.0.0.1:50051";
+struct ServeCommand {
+  server::ServeOptions serve;
   server::EnvServerOptions server;
   int idle_timeout_s = 300;
-  int max_message_mb = 64;
+  std::string tls_cert, tls_key, tls_client_ca;  // PEM file paths
 };
 
 // Serves EnvService until SIGINT or SIGTERM, then shuts down gracefully (in-flight calls get
 // 5 s). Loopback by default: gRPC 1.51 carries unfixed HTTP/2 CVEs.
-int RunServe(ServeOptions opt) {
+int RunServe(ServeCommand opt) {
   if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) opt.server.token = token;
   opt.server.idle_timeout = std::chrono::seconds(opt.idle_timeout_s);
+  if (!opt.tls_cert.empty()) opt.serve.tls_cert = core::ReadFile(opt.tls_cert, "--tls-cert");
+  if (!opt.tls_key.empty()) opt.serve.tls_key = core::ReadFile(opt.tls_key, "--tls-key");
+  if (!opt.tls_client_ca.empty()) opt.serve.tls_client_ca = core::ReadFile(opt.tls_client_ca, "--tls-client-ca");
   sigset_t signals;
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);  // before any thread starts: only sigwait sees them
   server::EnvServiceImpl service(opt.server);
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::ServerBuilder builder;
   int port = 0;
-  builder.AddListeningPort(opt.address, grpc::InsecureServerCredentials(), &port);
-  builder.SetMaxReceiveMessageSize(opt.max_message_mb * 1024 * 1024);
-  builder.SetMaxSendMessageSize(opt.max_message_mb * 1024 * 1024);
-  builder.RegisterService(&service);
-  std::unique_ptr<grpc::Server> srv = builder.BuildAndStart();
-  if (!srv || port == 0) throw std::runtime_error("--address = " + opt.address + ": cannot listen there");
-  std::printf("cleanarena serve: listening on %s (port %d)%s\n", opt.address.c_str(), port,
-              opt.server.token.empty() ? "" : ", bearer token required");
+  const std::unique_ptr<grpc::Server> srv = server::StartServer(opt.serve, service, &port);
+  std::printf("cleanarena serve: listening on %s (port %d)%s%s%s\n", opt.serve.address.c_str(), port,
+              opt.serve.tls_cert.empty() ? "" : (opt.serve.tls_client_ca.empty() ? ", TLS" : ", mutual TLS"),
+              opt.server.token.empty() ? "" : ", bearer token required", opt.serve.reflection ? ", reflection on" : "");
   std::fflush(stdout);
   int sig = 0;
   sigwait(&signals, &sig);
@@ -246,19 +243,31 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 100000))->capture_default_str();
   tour_cmd->add_option("--threads", tour.threads, "Worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   tour_cmd->add_option("--out", tour.out, "Report directory")->capture_default_str();
-  tour_cmd->add_option("--remote", tour.remote, "host:port of a `cleanarena serve` to run the envs on");
+  tour_cmd->add_option("--remote", tour.remote,
+                       "Run the envs on `cleanarena serve` servers: host:port, a gRPC target (dns:///svc:50051) or "
+                       "ip:port,ip:port,... (sessions spread by round_robin)");
+  tour_cmd->add_option("--tls-ca", tour.tls_ca, "PEM CA file: talk TLS to --remote, checking its certificate");
+  tour_cmd->add_option("--tls-server-name", tour.tls_server_name, "Name the servers' certificates carry (default: the host)");
 
-  ServeOptions serve;
+  ServeCommand serve;
   CLI::App* serve_cmd = app.add_subcommand(
       "serve", "Serve environments over gRPC (EnvService). Loopback by default: gRPC 1.51 has unfixed HTTP/2 "
                "CVEs, expose it only behind a trusted network. CLEANARENA_TOKEN=... requires a bearer token.");
-  serve_cmd->add_option("--address", serve.address, "host:port to listen on")->capture_default_str();
+  serve_cmd->add_option("--address", serve.serve.address, "host:port to listen on (port 0: any free one)")
+      ->capture_default_str();
   serve_cmd->add_option("--max-sessions", serve.server.max_sessions, "Sessions at once")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   serve_cmd->add_option("--idle-timeout-s", serve.idle_timeout_s, "Close sessions idle this long")
       ->check(CLI::Range(1, 86400))->capture_default_str();
-  serve_cmd->add_option("--max-message-mb", serve.max_message_mb, "Largest request or reply")
+  serve_cmd->add_option("--max-message-mb", serve.serve.max_message_mb, "Largest request or reply")
       ->check(CLI::Range(1, 1024))->capture_default_str();
+  serve_cmd->add_option("--worker-threads", serve.server.worker_threads,
+                        "Threads stepping the envs of vector sessions (0: one per core)")
+      ->check(CLI::Range(0, 1024))->capture_default_str();
+  serve_cmd->add_option("--tls-cert", serve.tls_cert, "PEM certificate chain: serve TLS (with --tls-key)");
+  serve_cmd->add_option("--tls-key", serve.tls_key, "PEM private key of --tls-cert");
+  serve_cmd->add_option("--tls-client-ca", serve.tls_client_ca, "PEM CA: require client certificates it signed");
+  serve_cmd->add_flag("--reflection", serve.serve.reflection, "Serve gRPC server reflection (grpcurl, grpc_cli)");
 
   std::vector<std::string> check;
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");

@@ -171,9 +171,16 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   if (!plan.done.empty()) std::fprintf(stderr, "resuming: %zu episodes already in %s\n", plan.done.size(), episodes_path.c_str());
 
   const bool tty = isatty(fileno(stderr));
-  std::shared_ptr<grpc::Channel> channel = opt.remote.empty() ? nullptr : server::MakeChannel(opt.remote);
+  std::shared_ptr<server::Remote> remote;
+  if (!opt.remote.empty()) {
+    server::RemoteOptions ro;
+    if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) ro.token = token;
+    if (!opt.tls_ca.empty()) ro.tls_root_certs = core::ReadFile(opt.tls_ca, "--tls-ca");
+    ro.tls_server_name = opt.tls_server_name;
+    remote = std::make_shared<server::Remote>(opt.remote, ro);
+  }
   const auto make_env = [&](const std::string& name) -> std::unique_ptr<core::Env> {
-    if (channel) return std::make_unique<server::RemoteEnv>(channel, name, opt.fidelity);
+    if (remote) return std::make_unique<server::RemoteEnv>(remote, scenarios.at(name), opt.fidelity, opt.mode);
     return MakeEnv(scenarios.at(name), opt.fidelity, opt.mode);
   };
   agents::RunTournament(plan, make_env, agents::MakeAgent,

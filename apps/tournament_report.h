@@ -21,7 +21,9 @@ struct TournamentOptions {
   int threads = 2;
   std::string out = "cleanarena-tournament";
   std::string plot_script;           // python/plot_report.py, run when it exists
-  std::string remote;                // host:port of a `cleanarena serve`: envs run there
+  std::string remote;                // servers the envs run on (server::Remote's targets); "" = here
+  std::string tls_ca;                // PEM file: talk TLS to the servers, checked against it
+  std::string tls_server_name;       // the name the servers' certificates carry ("" = the host)
 };
 
 /// The env of a fidelity: "physics" → CleaningEnv (mode retract|occluded), "grid" → GridEnv.

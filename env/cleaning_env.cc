@@ -77,12 +77,21 @@ struct CleaningEnv::Impl {
   }
 };
 
+namespace {
+
+// The MDP's spec plus the camera frame every observation is perceived from.
+core::Spec PhysicsSpec(const core::Scenario& scenario) {
+  core::ValidateScenario(scenario);
+  core::Spec spec = core::MakeSpec(scenario.name(), "physics", core::MakeCellGrid(scenario),
+                                   scenario.mdp().num_classes(), scenario.mdp().max_actions(), scenario.mdp().alpha());
+  spec.rgb = core::BoxSpace{core::DType::kUInt8, {scenario.camera().height_px(), scenario.camera().width_px(), 3}, 0, 255};
+  return spec;
+}
+
+}  // namespace
+
 CleaningEnv::CleaningEnv(const core::Scenario& scenario, ObservationMode mode)
-    : core::Env((core::ValidateScenario(scenario),
-                 core::MakeSpec(scenario.name(), "physics", core::MakeCellGrid(scenario),
-                                scenario.mdp().num_classes(), scenario.mdp().max_actions(),
-                                scenario.mdp().alpha()))),
-      impl_(std::make_unique<Impl>(scenario, mode)) {}
+    : core::Env(PhysicsSpec(scenario)), impl_(std::make_unique<Impl>(scenario, mode)) {}
 
 CleaningEnv::~CleaningEnv() = default;
 
@@ -117,6 +126,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   }
   e.classes = std::make_unique<perception::ColorClassifier>(perception::ColorClassifier::Fit(samples, e.k, seed));
   e.estimator->Estimate(frame, *e.classes, e.now);
+  result.observation.rgb = frame.rgb;
 
   // which perceived classes look like dirt (privileged, for evaluation): nearest true class
   e.dirt_class.assign(static_cast<size_t>(e.k), 0);
@@ -166,6 +176,7 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
   const robot::RgbdFrame frame = e.Observe();
   info.action_seconds = e.robot.world().time_s() - t0;
   e.estimator->Estimate(frame, *e.classes, e.now);
+  result.observation.rgb = frame.rgb;
 
   // transitions of every cleaned cell seen now, against its labels before the clean
   const size_t k = static_cast<size_t>(e.k);

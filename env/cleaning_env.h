@@ -4,7 +4,8 @@
 /// from the scenario and seed, captures, detects the table and fits the colour classes. A step
 /// turns "clean cell a" into a ToolPath from the *detected* table pose, executes it, captures,
 /// and updates the cell distributions; the reward is eq. 5 of the acted cell's observed pixel
-/// class change. The default environment of every command.
+/// class change. The default environment of every command. observation.rgb is the camera
+/// frame (sRGB, the scenario's camera size) the observation was perceived from.
 ///
 /// Observation modes:
 ///   retract  — the arm leaves the camera's view before each capture (the paper's statistics

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -14,6 +15,7 @@
 #include "env/core/rng.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
+#include "server/work_pool.h"
 
 namespace cleanarena::server {
 namespace {
@@ -21,31 +23,96 @@ namespace {
 using grpc::Status;
 using grpc::StatusCode;
 
-template <typename T>
-void Fill(v1::Tensor* t, const std::string& dtype, std::vector<int64_t> shape, const std::vector<T>& data) {
-  t->set_dtype(dtype);
-  t->clear_shape();
-  for (int64_t d : shape) t->add_shape(d);
-  t->set_data(reinterpret_cast<const char*>(data.data()), data.size() * sizeof(T));  // little-endian hosts
-}
+// Writes the N results of a reply straight into its tensors, one per field with a leading N
+// axis: env i fills slice i, so envs stepped on different threads write disjoint bytes.
+class ResultsWriter {
+ public:
+  ResultsWriter(v1::Results* out, int num_envs, const core::Spec& spec, bool images)
+      : n_(static_cast<size_t>(spec.num_cells())), k_(static_cast<size_t>(spec.num_classes)) {
+    out->set_num_envs(num_envs);
+    const int64_t N = num_envs, n = spec.num_cells(), k = spec.num_classes;
+    class_probs_ = Shape(out->mutable_class_probs(), "float32", {N, n, k}, sizeof(float));
+    tool_cell_ = Shape(out->mutable_tool_cell(), "int32", {N}, sizeof(int32_t));
+    observed_ = Shape(out->mutable_observed(), "uint8", {N, n}, 1);
+    reward_ = Shape(out->mutable_reward(), "float64", {N}, sizeof(double));
+    terminated_ = Shape(out->mutable_terminated(), "uint8", {N}, 1);
+    truncated_ = Shape(out->mutable_truncated(), "uint8", {N}, 1);
+    reset_ = Shape(out->mutable_reset(), "uint8", {N}, 1);
+    action_mask_ = Shape(out->mutable_action_mask(), "uint8", {N, n + 1}, 1);
+    cell_transitions_ = Shape(out->mutable_cell_transitions(), "int32", {N, k, k}, sizeof(int32_t));
+    changed_fraction_ = Shape(out->mutable_changed_fraction(), "float64", {N}, sizeof(double));
+    travel_m_ = Shape(out->mutable_travel_m(), "float64", {N}, sizeof(double));
+    action_seconds_ = Shape(out->mutable_action_seconds(), "float64", {N}, sizeof(double));
+    actions_taken_ = Shape(out->mutable_actions_taken(), "int32", {N}, sizeof(int32_t));
+    dirt_fraction_ = Shape(out->mutable_privileged_dirt_fraction(), "float64", {N}, sizeof(double));
+    table_clean_ = Shape(out->mutable_privileged_table_clean(), "uint8", {N}, 1);
+    if (images && spec.rgb) {
+      image_bytes_ = static_cast<size_t>(spec.rgb->num_elements());
+      image_ = Shape(out->mutable_image(), "uint8", {N, spec.rgb->shape[0], spec.rgb->shape[1], 3}, 1);
+    }
+  }
 
-void Convert(const core::StepResult& r, int n, int k, bool reset, v1::EnvResult* out) {
-  Fill(out->mutable_class_probs(), "float32", {n, k}, r.observation.class_probs);
-  out->set_tool_cell(r.observation.tool_cell);
-  Fill(out->mutable_observed(), "uint8", {n}, r.observation.observed);
-  out->set_reward(r.reward);
-  out->set_terminated(r.terminated);
-  out->set_truncated(r.truncated);
-  Fill(out->mutable_action_mask(), "uint8", {n + 1}, r.info.action_mask);
-  Fill(out->mutable_cell_transitions(), "int32", {k, k}, r.info.cell_transitions);
-  out->set_changed_fraction(r.info.changed_fraction);
-  out->set_travel_m(r.info.travel_m);
-  out->set_action_seconds(r.info.action_seconds);
-  out->set_actions_taken(r.info.actions_taken);
-  out->set_privileged_dirt_fraction(r.info.privileged.dirt_fraction);
-  out->set_privileged_table_clean(r.info.privileged.table_clean);
-  out->set_reset(reset);
-}
+  // Env i's result; `reset` marks the first observation of an episode.
+  void Put(int i, const core::StepResult& r, bool reset) {
+    const size_t e = static_cast<size_t>(i);
+    Slot(class_probs_, e, r.observation.class_probs.data(), n_ * k_);
+    Slot(tool_cell_, e, &r.observation.tool_cell, 1);
+    Slot(observed_, e, r.observation.observed.data(), n_);
+    Slot(action_mask_, e, r.info.action_mask.data(), n_ + 1);
+    Slot(cell_transitions_, e, r.info.cell_transitions.data(), k_ * k_);
+    const uint8_t flag = reset, clean = r.info.privileged.table_clean;
+    const int32_t taken = r.info.actions_taken;
+    Slot(reset_, e, &flag, 1);
+    Slot(changed_fraction_, e, &r.info.changed_fraction, 1);
+    Slot(travel_m_, e, &r.info.travel_m, 1);
+    Slot(action_seconds_, e, &r.info.action_seconds, 1);
+    Slot(actions_taken_, e, &taken, 1);
+    Slot(dirt_fraction_, e, &r.info.privileged.dirt_fraction, 1);
+    Slot(table_clean_, e, &clean, 1);
+    if (image_) {
+      if (r.observation.rgb.data.size() != image_bytes_) {
+        throw std::runtime_error("env " + std::to_string(i) + ": camera frame of " +
+                                 std::to_string(r.observation.rgb.data.size()) + " bytes, the spec says " +
+                                 std::to_string(image_bytes_));
+      }
+      Slot(image_, e, r.observation.rgb.data.data(), image_bytes_);
+    }
+    Outcome(i, r.reward, r.terminated, r.truncated);
+  }
+
+  // Env i's reward and flags (SAME_STEP autoreset: the ending step's, with the reset's observation).
+  void Outcome(int i, double reward, bool terminated, bool truncated) {
+    const size_t e = static_cast<size_t>(i);
+    const uint8_t term = terminated, trunc = truncated;
+    Slot(reward_, e, &reward, 1);
+    Slot(terminated_, e, &term, 1);
+    Slot(truncated_, e, &trunc, 1);
+  }
+
+ private:
+  // Sizes the tensor and returns its bytes (they stay put: nothing resizes them afterwards).
+  static char* Shape(v1::Tensor* t, const char* dtype, std::initializer_list<int64_t> shape, size_t itemsize) {
+    t->set_dtype(dtype);
+    size_t count = 1;
+    for (int64_t d : shape) {
+      t->add_shape(d);
+      count *= static_cast<size_t>(d);
+    }
+    std::string* data = t->mutable_data();
+    data->resize(count * itemsize);
+    return data->data();
+  }
+  template <typename T>
+  static void Slot(char* base, size_t env, const T* src, size_t count) {  // little-endian hosts
+    std::memcpy(base + env * count * sizeof(T), src, count * sizeof(T));
+  }
+
+  size_t n_, k_;
+  size_t image_bytes_ = 0;
+  char *class_probs_, *tool_cell_, *observed_, *reward_, *terminated_, *truncated_, *reset_, *action_mask_,
+      *cell_transitions_, *changed_fraction_, *travel_m_, *action_seconds_, *actions_taken_, *dirt_fraction_,
+      *table_clean_, *image_ = nullptr;
+};
 
 void FillSpace(v1::Space* s, const core::BoxSpace& b) {
   s->set_dtype(std::string(core::DTypeName(b.dtype)));
@@ -54,7 +121,7 @@ void FillSpace(v1::Space* s, const core::BoxSpace& b) {
   s->set_high(b.high);
 }
 
-void FillSpec(const core::Spec& spec, v1::EnvSpec* out) {
+void FillSpec(const core::Spec& spec, bool images, v1::EnvSpec* out) {
   out->set_scenario(spec.scenario);
   out->set_fidelity(spec.fidelity);
   out->set_rows(spec.grid.rows());
@@ -70,6 +137,7 @@ void FillSpec(const core::Spec& spec, v1::EnvSpec* out) {
   FillSpace(out->mutable_observed(), spec.observed);
   out->set_reward_low(spec.reward_low);
   out->set_reward_high(spec.reward_high);
+  if (images && spec.rgb) FillSpace(out->mutable_image(), *spec.rgb);
 }
 
 struct Session {
@@ -77,7 +145,8 @@ struct Session {
   std::vector<std::unique_ptr<core::Env>> envs;
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
   uint64_t seed = 0;
-  bool parallel = false;               // step the envs on worker threads (physics)
+  bool images = false;                 // results carry the camera frames
+  int grain = 1;                       // envs per work-pool task
   std::vector<uint64_t> resets;        // per env: resets so far (seeds seed + i + N * resets)
   bool ever_reset = false;
   std::vector<uint8_t> pending_reset;  // NEXT_STEP: this env resets on its next step
@@ -95,6 +164,34 @@ struct EnvServiceImpl::Impl {
   std::mutex reaper_mutex;
   std::condition_variable reaper_cv;
   std::thread reaper;
+  std::unique_ptr<WorkPool> pool;  // steps the envs of vector sessions
+
+  // Calls fn(i) for each env of the session on the pool; exceptions become the status of the
+  // first env that failed (INVALID_ARGUMENT, FAILED_PRECONDITION, else INTERNAL).
+  Status ForEachEnv(const Session& s, const std::function<void(int)>& fn) {
+    const int n_envs = static_cast<int>(s.envs.size());
+    std::vector<Status> status(static_cast<size_t>(n_envs));
+    pool->ParallelFor(n_envs, s.grain, [&](int i) {
+      try {
+        fn(i);
+      } catch (const std::invalid_argument& e) {
+        status[static_cast<size_t>(i)] = Status(StatusCode::INVALID_ARGUMENT, e.what());
+      } catch (const core::FailedPrecondition& e) {
+        status[static_cast<size_t>(i)] = Status(StatusCode::FAILED_PRECONDITION, e.what());
+      } catch (const std::exception& e) {
+        status[static_cast<size_t>(i)] = Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what());
+      }
+    });
+    for (const Status& st : status) {
+      if (!st.ok()) return st;
+    }
+    return Status::OK;
+  }
+
+  // The seed of env i's next reset: seed + i + N * (its resets so far).
+  static uint64_t NextSeed(const Session& s, int i) {
+    return s.seed + static_cast<uint64_t>(i) + static_cast<uint64_t>(s.envs.size()) * s.resets[static_cast<size_t>(i)];
+  }
 
   Status Authorize(grpc::ServerContext* ctx) const {
     if (options.token.empty()) return Status::OK;
@@ -124,7 +221,7 @@ struct EnvServiceImpl::Impl {
     }
     if (!s.ever_reset) return Status(StatusCode::FAILED_PRECONDITION, "Step before Reset: call Reset first");
     const core::Spec& spec = s.envs.front()->spec();
-    for (int i = 0; i < n_envs; ++i) {
+    for (int i = 0; i < n_envs; ++i) {  // validate all before stepping any: a bad request changes nothing
       const int a = req.actions(i);
       if (a < 0 || a > spec.stop_action()) {
         return Status(StatusCode::INVALID_ARGUMENT,
@@ -132,65 +229,43 @@ struct EnvServiceImpl::Impl {
                                        "must be in [0, " + std::to_string(spec.stop_action()) + "] (" +
                                            std::to_string(spec.stop_action()) + " = STOP)"));
       }
-      if (!s.envs[static_cast<size_t>(i)]->episode_running() && !s.pending_reset[static_cast<size_t>(i)]) {
+      const core::Env& env = *s.envs[static_cast<size_t>(i)];
+      if (s.pending_reset[static_cast<size_t>(i)]) continue;  // its action is ignored
+      if (!env.episode_running()) {
         return Status(StatusCode::FAILED_PRECONDITION,
                       "env " + std::to_string(i) + ": the episode has ended and autoreset is disabled: call Reset");
       }
-    }
-    const int n = spec.num_cells(), k = spec.num_classes;
-    for (int i = 0; i < n_envs; ++i) resp->add_results();
-    std::vector<Status> status(static_cast<size_t>(n_envs));
-    auto step_env = [&](int i) {
-      core::Env& env = *s.envs[static_cast<size_t>(i)];
-      v1::EnvResult* out = resp->mutable_results(i);
-      const uint64_t next_seed = s.seed + static_cast<uint64_t>(i) +
-                                 static_cast<uint64_t>(n_envs) * s.resets[static_cast<size_t>(i)];
-      try {
-        if (s.pending_reset[static_cast<size_t>(i)]) {  // NEXT_STEP: this step is the reset
-          s.pending_reset[static_cast<size_t>(i)] = 0;
-          ++s.resets[static_cast<size_t>(i)];
-          Convert(env.Reset(next_seed), n, k, true, out);
-          return;
-        }
-        const core::StepResult& r = env.Step({req.actions(i)});
-        if (r.done() && s.autoreset == v1::SAME_STEP) {
-          // Gymnasium's same-step autoreset: the reset observation with this step's reward and flags
-          const bool terminated = r.terminated, truncated = r.truncated;
-          const double reward = r.reward;
-          ++s.resets[static_cast<size_t>(i)];
-          Convert(env.Reset(next_seed), n, k, true, out);
-          out->set_reward(reward);
-          out->set_terminated(terminated);
-          out->set_truncated(truncated);
-        } else {
-          Convert(r, n, k, false, out);
-          if (r.done() && s.autoreset == v1::NEXT_STEP) s.pending_reset[static_cast<size_t>(i)] = 1;
-        }
-      } catch (const std::invalid_argument& e) {
-        status[static_cast<size_t>(i)] = Status(StatusCode::INVALID_ARGUMENT, e.what());
-      } catch (const core::FailedPrecondition& e) {
-        status[static_cast<size_t>(i)] = Status(StatusCode::FAILED_PRECONDITION, e.what());
-      } catch (const std::exception& e) {
-        status[static_cast<size_t>(i)] = Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what());
+      if (!env.last().info.action_mask[static_cast<size_t>(a)]) {
+        return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("actions[" + std::to_string(i) + "]", a,
+                                                                     "is masked out (info.action_mask) at this step"));
       }
-    };
-    // physics envs take milliseconds a step: spread them over the cores (each env is touched
-    // by one thread; renderers release their contexts); grid envs are faster than a thread start
-    const int workers = s.parallel ? std::min<int>(n_envs, static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))) : 1;
-    if (workers <= 1) {
-      for (int i = 0; i < n_envs; ++i) step_env(i);
-    } else {
-      std::vector<std::thread> threads;
-      for (int w = 0; w < workers; ++w) {
-        threads.emplace_back([&, w] {
-          for (int i = w; i < n_envs; i += workers) step_env(i);
-        });
+    }
+    ResultsWriter out(resp->mutable_results(), n_envs, spec, s.images);
+    const Status st = ForEachEnv(s, [&](int i) {
+      const size_t e = static_cast<size_t>(i);
+      core::Env& env = *s.envs[e];
+      if (s.pending_reset[e]) {  // NEXT_STEP: this step is the reset, its action ignored
+        s.pending_reset[e] = 0;
+        const uint64_t seed = NextSeed(s, i);
+        ++s.resets[e];
+        out.Put(i, env.Reset(seed), true);
+        return;
       }
-      for (auto& t : threads) t.join();
-    }
-    for (const Status& st : status) {
-      if (!st.ok()) return st;
-    }
+      const core::StepResult& r = env.Step({req.actions(i)});
+      if (r.done() && s.autoreset == v1::SAME_STEP) {
+        // Gymnasium's same-step autoreset: the reset observation with this step's reward and flags
+        const bool terminated = r.terminated, truncated = r.truncated;
+        const double reward = r.reward;
+        const uint64_t seed = NextSeed(s, i);
+        ++s.resets[e];
+        out.Put(i, env.Reset(seed), true);
+        out.Outcome(i, reward, terminated, truncated);
+      } else {
+        out.Put(i, r, false);
+        if (r.done() && s.autoreset == v1::NEXT_STEP) s.pending_reset[e] = 1;
+      }
+    });
+    if (!st.ok()) return st;
     s.last_used = std::chrono::steady_clock::now();
     return Status::OK;
   }
@@ -198,6 +273,9 @@ struct EnvServiceImpl::Impl {
 
 EnvServiceImpl::EnvServiceImpl(EnvServerOptions options) : impl_(std::make_unique<Impl>()) {
   impl_->options = std::move(options);
+  const int threads = impl_->options.worker_threads > 0 ? impl_->options.worker_threads
+                                                        : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  impl_->pool = std::make_unique<WorkPool>(threads);
   impl_->reaper = std::thread([this] {
     std::unique_lock lock(impl_->reaper_mutex);
     while (!impl_->stopping) {
@@ -259,8 +337,8 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("num_envs", req->num_envs(),
                                                                  "must be in [1, " + std::to_string(impl_->options.max_envs_per_session) + "]"));
   }
-  if (req->send_images()) {
-    return Status(StatusCode::INVALID_ARGUMENT, "send_images = true: images are not served by this version");
+  if (req->send_images() && req->fidelity() == v1::GRID) {
+    return Status(StatusCode::INVALID_ARGUMENT, "send_images = true: fidelity GRID has no camera (use PHYSICS)");
   }
   const std::string mode = req->observation_mode().empty() ? "retract" : req->observation_mode();
   if (mode != "retract" && mode != "occluded") {
@@ -302,7 +380,9 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   }
   session->autoreset = req->autoreset();
   session->seed = req->seed();
-  session->parallel = req->fidelity() != v1::GRID;
+  session->images = req->send_images();
+  // a physics step takes milliseconds: one env per task; a grid step ~0.1 µs: batches of envs
+  session->grain = req->fidelity() == v1::GRID ? 64 : 1;
   session->pending_reset.assign(static_cast<size_t>(n_envs), 0);
   session->resets.assign(static_cast<size_t>(n_envs), 0);
   std::ostringstream id;
@@ -316,7 +396,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   }
   resp->set_session_id(id.str());
   resp->set_num_envs(n_envs);
-  FillSpec(session->envs.front()->spec(), resp->mutable_spec());
+  FillSpec(session->envs.front()->spec(), session->images, resp->mutable_spec());
   return Status::OK;
 }
 
@@ -327,7 +407,7 @@ Status EnvServiceImpl::GetSpec(grpc::ServerContext* ctx, const v1::SessionReques
   std::lock_guard lock(s->mutex);
   resp->set_session_id(req->session_id());
   resp->set_num_envs(static_cast<int>(s->envs.size()));
-  FillSpec(s->envs.front()->spec(), resp->mutable_spec());
+  FillSpec(s->envs.front()->spec(), s->images, resp->mutable_spec());
   return Status::OK;
 }
 
@@ -341,19 +421,15 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("seeds", std::to_string(req->seeds_size()) + " seeds",
                                                                  "must be empty or one per env: " + std::to_string(n_envs)));
   }
-  const core::Spec& spec = s->envs.front()->spec();
-  try {
-    for (int i = 0; i < n_envs; ++i) {
-      const uint64_t seed = req->seeds_size() ? req->seeds(i)
-                                              : s->seed + static_cast<uint64_t>(i) +
-                                                    static_cast<uint64_t>(n_envs) * s->resets[static_cast<size_t>(i)];
-      Convert(s->envs[static_cast<size_t>(i)]->Reset(seed), spec.num_cells(), spec.num_classes, true, resp->add_results());
-      s->pending_reset[static_cast<size_t>(i)] = 0;
-      ++s->resets[static_cast<size_t>(i)];
-    }
-  } catch (const std::exception& e) {
-    return Status(StatusCode::INTERNAL, e.what());
-  }
+  ResultsWriter out(resp->mutable_results(), n_envs, s->envs.front()->spec(), s->images);
+  const Status st = impl_->ForEachEnv(*s, [&](int i) {
+    const size_t e = static_cast<size_t>(i);
+    const uint64_t seed = req->seeds_size() ? req->seeds(i) : Impl::NextSeed(*s, i);
+    out.Put(i, s->envs[e]->Reset(seed), true);
+    s->pending_reset[e] = 0;
+    ++s->resets[e];
+  });
+  if (!st.ok()) return st;
   s->ever_reset = true;
   s->last_used = std::chrono::steady_clock::now();
   return Status::OK;

@@ -18,6 +18,7 @@ struct EnvServerOptions {
   int max_envs_per_session = 1024;
   std::chrono::seconds idle_timeout{300};       // sessions unused this long are closed
   std::string token;                            // non-empty: "authorization: Bearer <token>" required
+  int worker_threads = 0;                       // threads stepping vector sessions; 0: the cores
 };
 
 class EnvServiceImpl final : public v1::EnvService::Service {

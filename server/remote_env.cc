@@ -1,7 +1,10 @@
 #include "server/remote_env.h"
 
+#include <arpa/inet.h>
+
 #include <cstring>
 #include <stdexcept>
+#include <vector>
 
 #include "env/core/errors.h"
 
@@ -23,45 +26,45 @@ void Throw(const grpc::Status& st) {
   }
 }
 
+// Copies env 0's slice of a one-env reply's tensor after checking its dtype and size.
 template <typename T>
-void Decode(const v1::Tensor& t, const char* dtype, size_t count, const char* field, std::vector<T>& out) {
+void Decode(const v1::Tensor& t, const char* dtype, size_t count, const char* field, T* out) {
   if (t.dtype() != dtype || t.data().size() != count * sizeof(T)) {
     throw std::runtime_error(std::string("server reply: ") + field + " is " + t.dtype() + " of " +
                              std::to_string(t.data().size()) + " bytes, expected " + dtype + " of " +
                              std::to_string(count * sizeof(T)));
   }
-  out.resize(count);
-  std::memcpy(out.data(), t.data().data(), t.data().size());
+  std::memcpy(out, t.data().data(), t.data().size());
 }
 
-void Fill(const v1::EnvResult& r, const core::Spec& spec, core::StepResult& out) {
-  const size_t n = static_cast<size_t>(spec.num_cells()), k = static_cast<size_t>(spec.num_classes);
-  Decode(r.class_probs(), "float32", n * k, "class_probs", out.observation.class_probs);
-  Decode(r.observed(), "uint8", n, "observed", out.observation.observed);
-  Decode(r.action_mask(), "uint8", n + 1, "action_mask", out.info.action_mask);
-  Decode(r.cell_transitions(), "int32", k * k, "cell_transitions", out.info.cell_transitions);
-  if (r.tool_cell() < 0 || r.tool_cell() >= spec.num_cells()) {
-    throw std::runtime_error("server reply: tool_cell = " + std::to_string(r.tool_cell()) + " outside the grid");
-  }
-  out.observation.tool_cell = r.tool_cell();
-  out.reward = r.reward();
-  out.terminated = r.terminated();
-  out.info.changed_fraction = r.changed_fraction();
-  out.info.travel_m = r.travel_m();
-  out.info.action_seconds = r.action_seconds();
-  out.info.privileged.dirt_fraction = r.privileged_dirt_fraction();
-  out.info.privileged.table_clean = r.privileged_table_clean();
-  out.info.action_mask[n] = 1;
-}
-
-// A one-env session's reply holds exactly one result.
-void FillOnly(const google::protobuf::RepeatedPtrField<v1::EnvResult>& results, const char* rpc,
-              const core::Spec& spec, core::StepResult& out) {
-  if (results.size() != 1) {
-    throw std::runtime_error(std::string("server reply: ") + rpc + " returned " + std::to_string(results.size()) +
+void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, core::StepResult& out) {
+  if (r.num_envs() != 1) {
+    throw std::runtime_error(std::string("server reply: ") + rpc + " returned " + std::to_string(r.num_envs()) +
                              " results, expected 1");
   }
-  Fill(results[0], spec, out);
+  const size_t n = static_cast<size_t>(spec.num_cells()), k = static_cast<size_t>(spec.num_classes);
+  Decode(r.class_probs(), "float32", n * k, "class_probs", out.observation.class_probs.data());
+  Decode(r.observed(), "uint8", n, "observed", out.observation.observed.data());
+  Decode(r.action_mask(), "uint8", n + 1, "action_mask", out.info.action_mask.data());
+  Decode(r.cell_transitions(), "int32", k * k, "cell_transitions", out.info.cell_transitions.data());
+  int32_t tool = 0, taken = 0;
+  uint8_t terminated = 0, clean = 0;
+  Decode(r.tool_cell(), "int32", 1, "tool_cell", &tool);
+  Decode(r.actions_taken(), "int32", 1, "actions_taken", &taken);
+  Decode(r.reward(), "float64", 1, "reward", &out.reward);
+  Decode(r.terminated(), "uint8", 1, "terminated", &terminated);
+  Decode(r.changed_fraction(), "float64", 1, "changed_fraction", &out.info.changed_fraction);
+  Decode(r.travel_m(), "float64", 1, "travel_m", &out.info.travel_m);
+  Decode(r.action_seconds(), "float64", 1, "action_seconds", &out.info.action_seconds);
+  Decode(r.privileged_dirt_fraction(), "float64", 1, "privileged_dirt_fraction", &out.info.privileged.dirt_fraction);
+  Decode(r.privileged_table_clean(), "uint8", 1, "privileged_table_clean", &clean);
+  if (tool < 0 || tool >= spec.num_cells()) {
+    throw std::runtime_error("server reply: tool_cell = " + std::to_string(tool) + " outside the grid");
+  }
+  out.observation.tool_cell = tool;
+  out.terminated = terminated != 0;  // the base class sets truncated and actions_taken itself
+  out.info.privileged.table_clean = clean != 0;
+  out.info.action_mask[n] = 1;
 }
 
 core::DistanceMetric Metric(const std::string& name) {
@@ -71,10 +74,84 @@ core::DistanceMetric Metric(const std::string& name) {
   throw std::runtime_error("server reply: spec.distance_metric = \"" + name + "\" is unknown");
 }
 
+// "ipv4:a:p,b:p" (or ipv6:) for a list of IP literals; a single target as given.
+std::string ResolveTargets(const std::string& targets) {
+  if (targets.empty()) throw std::invalid_argument("--remote = \"\": give host:port, a gRPC target or ip:port,ip:port,...");
+  if (targets.find(',') == std::string::npos) return targets;
+  std::string scheme, list;
+  size_t begin = 0;
+  while (begin <= targets.size()) {
+    const size_t end = std::min(targets.find(',', begin), targets.size());
+    const std::string item = targets.substr(begin, end - begin);
+    const size_t colon = item.rfind(':');
+    std::string host = colon == std::string::npos ? "" : item.substr(0, colon);
+    const std::string port = colon == std::string::npos ? "" : item.substr(colon + 1);
+    const bool v6 = host.size() > 2 && host.front() == '[' && host.back() == ']';
+    if (v6) host = host.substr(1, host.size() - 2);
+    unsigned char addr[16];
+    const bool ip = inet_pton(v6 ? AF_INET6 : AF_INET, host.c_str(), addr) == 1;
+    char* rest = nullptr;
+    const long p = port.empty() ? 0 : std::strtol(port.c_str(), &rest, 10);
+    if (!ip || p < 1 || p > 65535 || *rest != '\0') {
+      throw std::invalid_argument("--remote: \"" + item + "\" in a list must be ip:port (IPv4, or [IPv6]:port) with a "
+                                  "port in [1, 65535]; for host names give one dns:/// target resolving to them all");
+    }
+    const std::string this_scheme = v6 ? "ipv6:" : "ipv4:";
+    if (!scheme.empty() && scheme != this_scheme) {
+      throw std::invalid_argument("--remote = \"" + targets + "\": a list must be all IPv4 or all IPv6");
+    }
+    scheme = this_scheme;
+    list += (list.empty() ? "" : ",") + item;
+    begin = end + 1;
+  }
+  return scheme + list;
+}
+
+// The host part of a target, for checking a TLS certificate: "dns:///svc.ns:50051" → svc.ns,
+// "ipv4:10.0.0.7:50051,10.0.0.8:50051" → 10.0.0.7, "[::1]:50051" → ::1.
+std::string HostOf(const std::string& target) {
+  std::string t = target.substr(0, target.find(','));
+  if (const size_t slash = t.rfind('/'); slash != std::string::npos) t = t.substr(slash + 1);
+  for (const char* scheme : {"ipv4:", "ipv6:", "dns:"}) {
+    if (t.rfind(scheme, 0) == 0) t = t.substr(std::strlen(scheme));
+  }
+  if (!t.empty() && t.front() == '[') return t.substr(1, t.find(']') - 1);
+  return t.substr(0, t.rfind(':'));
+}
+
 }  // namespace
 
-std::shared_ptr<grpc::Channel> MakeChannel(const std::string& target) {
-  return grpc::CreateChannel(target, grpc::InsecureChannelCredentials());
+Remote::Remote(const std::string& targets, RemoteOptions options) : options_(std::move(options)) {
+  const std::string target = ResolveTargets(targets);
+  if (options_.tls_root_certs.empty()) {
+    credentials_ = grpc::InsecureChannelCredentials();
+  } else {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = options_.tls_root_certs;
+    credentials_ = grpc::SslCredentials(ssl);
+    server_name_ = options_.tls_server_name.empty() ? HostOf(target) : options_.tls_server_name;
+  }
+  balancer_ = Make(target, true);
+}
+
+std::shared_ptr<grpc::Channel> Remote::Make(const std::string& target, bool round_robin) const {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(-1);  // image replies of vector sessions are large
+  if (round_robin) args.SetLoadBalancingPolicyName("round_robin");
+  if (!server_name_.empty()) args.SetSslTargetNameOverride(server_name_);
+  return grpc::CreateCustomChannel(target, credentials_, args);
+}
+
+std::shared_ptr<grpc::Channel> Remote::ChannelTo(const std::string& peer) {
+  std::lock_guard lock(mutex_);
+  std::shared_ptr<grpc::Channel>& channel = servers_[peer];
+  if (!channel) channel = Make(peer, false);
+  return channel;
+}
+
+void Remote::Prepare(grpc::ClientContext& ctx) const {
+  if (!options_.token.empty()) ctx.AddMetadata("authorization", "Bearer " + options_.token);
+  ctx.set_deadline(std::chrono::system_clock::now() + options_.deadline);
 }
 
 core::Spec RemoteEnv::SpecFrom(const v1::EnvSpec& s) {
@@ -83,38 +160,36 @@ core::Spec RemoteEnv::SpecFrom(const v1::EnvSpec& s) {
                         s.num_classes(), s.max_actions(), s.reward_alpha());
 }
 
-void RemoteEnv::Context(grpc::ClientContext& ctx) const {
-  if (!token_.empty()) ctx.AddMetadata("authorization", "Bearer " + token_);
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
-}
-
-RemoteEnv::Connection RemoteEnv::Connect(std::shared_ptr<grpc::Channel> channel, const std::string& scenario,
-                                         const std::string& fidelity, const std::string& token) {
+RemoteEnv::Connection RemoteEnv::Connect(Remote& remote, const core::Scenario& scenario, const std::string& fidelity,
+                                         const std::string& mode) {
   if (fidelity != "physics" && fidelity != "grid") {
     throw std::invalid_argument(core::FieldError("fidelity", fidelity, "must be physics or grid"));
   }
   Connection c;
-  c.stub = v1::EnvService::NewStub(channel);
   grpc::ClientContext ctx;
-  if (!token.empty()) ctx.AddMetadata("authorization", "Bearer " + token);
+  remote.Prepare(ctx);
   v1::CreateSessionRequest req;
-  req.set_scenario_name(scenario);
+  *req.mutable_scenario() = scenario;
   req.set_fidelity(fidelity == "grid" ? v1::GRID : v1::PHYSICS);
-  if (const grpc::Status st = c.stub->CreateSession(&ctx, req, &c.session); !st.ok()) Throw(st);
+  req.set_observation_mode(mode);
+  const auto stub = v1::EnvService::NewStub(remote.balancer());
+  if (const grpc::Status st = stub->CreateSession(&ctx, req, &c.session); !st.ok()) Throw(st);
+  c.peer = ctx.peer();  // the server round_robin picked: the session lives there
+  if (c.peer.empty()) throw std::runtime_error("EnvService: the created session's server is unknown (no peer)");
   return c;
 }
 
-RemoteEnv::RemoteEnv(std::shared_ptr<grpc::Channel> channel, const std::string& scenario, const std::string& fidelity,
-                     const std::string& token)
-    : RemoteEnv(Connect(std::move(channel), scenario, fidelity, token), token) {}
+RemoteEnv::RemoteEnv(std::shared_ptr<Remote> remote, const core::Scenario& scenario, const std::string& fidelity,
+                     const std::string& mode)
+    : RemoteEnv(remote, Connect(*remote, scenario, fidelity, mode)) {}
 
-RemoteEnv::RemoteEnv(Connection c, std::string token)
-    : core::Env(SpecFrom(c.session.spec())), stub_(std::move(c.stub)), session_(c.session.session_id()),
-      token_(std::move(token)) {}
+RemoteEnv::RemoteEnv(std::shared_ptr<Remote> remote, Connection c)
+    : core::Env(SpecFrom(c.session.spec())), remote_(std::move(remote)), peer_(c.peer),
+      stub_(v1::EnvService::NewStub(remote_->ChannelTo(c.peer))), session_(c.session.session_id()) {}
 
 RemoteEnv::~RemoteEnv() {
   grpc::ClientContext ctx;
-  Context(ctx);
+  remote_->Prepare(ctx);
   v1::SessionRequest req;
   req.set_session_id(session_);
   v1::CloseSessionResponse resp;
@@ -123,24 +198,24 @@ RemoteEnv::~RemoteEnv() {
 
 void RemoteEnv::DoReset(uint64_t seed, core::StepResult& result) {
   grpc::ClientContext ctx;
-  Context(ctx);
+  remote_->Prepare(ctx);
   v1::ResetRequest req;
   req.set_session_id(session_);
   req.add_seeds(seed);
   v1::ResetResponse resp;
   if (const grpc::Status st = stub_->Reset(&ctx, req, &resp); !st.ok()) Throw(st);
-  FillOnly(resp.results(), "Reset", spec(), result);
+  Fill(resp.results(), "Reset", spec(), result);
 }
 
 void RemoteEnv::DoStep(int cell, core::StepResult& result) {
   grpc::ClientContext ctx;
-  Context(ctx);
+  remote_->Prepare(ctx);
   v1::StepRequest req;
   req.set_session_id(session_);
   req.add_actions(cell);
   v1::StepResponse resp;
   if (const grpc::Status st = stub_->Step(&ctx, req, &resp); !st.ok()) Throw(st);
-  FillOnly(resp.results(), "Step", spec(), result);
+  Fill(resp.results(), "Step", spec(), result);
 }
 
 }  // namespace cleanarena::server

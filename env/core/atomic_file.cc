@@ -7,6 +7,8 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 namespace cleanarena::core {
@@ -48,6 +50,14 @@ void WriteFileAtomically(const std::string& path, std::string_view contents) {
     ::unlink(tmp.c_str());
     throw std::runtime_error("cannot rename into " + path + ": " + reason);
   }
+}
+
+std::string ReadFile(const std::string& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument(what + " = " + path + ": cannot read it: " + std::strerror(errno));
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
 }
 
 }  // namespace cleanarena::core

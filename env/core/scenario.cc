@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "env/core/atomic_file.h"
 #include "env/core/errors.h"
 
 namespace cleanarena::core {
@@ -271,13 +272,6 @@ class CollectErrors : public google::protobuf::io::ErrorCollector {
   std::ostringstream errors_;
 };
 
-std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::invalid_argument("cannot read scenario file " + path.string());
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 }  // namespace
 
@@ -326,7 +320,7 @@ Scenario LoadScenario(const std::string& name_or_path) {
                                 (is_path ? "file" : "scenario in " + ScenarioDir()) +
                                 "; known scenarios: " + known);
   }
-  return Parse(ReadFile(path), path.string(), path.stem().string());
+  return Parse(ReadFile(path.string(), "scenario file"), path.string(), path.stem().string());
 }
 
 std::vector<std::string> ListScenarios() {

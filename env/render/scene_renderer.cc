@@ -314,6 +314,7 @@ SceneRenderer::SceneRenderer() : impl_(std::make_unique<Impl>()) {
   r.sphere = Upload(UnitSphere());
   r.disc = Upload(UnitDisc());
   r.quad = Upload(UnitQuad());
+  r.context.Release();  // the first frame may be rendered on another thread (a server's pool)
 }
 
 SceneRenderer::~SceneRenderer() = default;

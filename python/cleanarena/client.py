@@ -59,6 +59,7 @@ class DictSpace(dict):
 
 
 def _array(t):
+    """A read-only numpy view of a Tensor's bytes (no per-element copy)."""
     return np.frombuffer(t.data, dtype=np.dtype(t.dtype).newbyteorder("<")).reshape(tuple(t.shape))
 
 
@@ -68,24 +69,35 @@ def _space(s):
     return Box(s.low, s.high, s.shape, s.dtype)
 
 
-def _observation(r):
-    return {
-        "class_probs": _array(r.class_probs),
-        "tool_cell": np.asarray(r.tool_cell, dtype=np.int32),
-        "observed": _array(r.observed),
-    }
+_OBSERVATION = ("class_probs", "tool_cell", "observed")
+_INFO = ("action_mask", "cell_transitions", "changed_fraction", "travel_m", "action_seconds", "actions_taken", "reset")
 
 
-def _info(r):
-    return {
-        "action_mask": _array(r.action_mask),
-        "cell_transitions": _array(r.cell_transitions),
-        "changed_fraction": r.changed_fraction,
-        "travel_m": r.travel_m,
-        "action_seconds": r.action_seconds,
-        "actions_taken": r.actions_taken,
-        "privileged": {"dirt_fraction": r.privileged_dirt_fraction, "table_clean": r.privileged_table_clean},
-    }
+class _Batch:
+    """A Results message as arrays with a leading N axis."""
+
+    def __init__(self, r):
+        self.n = r.num_envs
+        self.obs = {k: _array(getattr(r, k)) for k in _OBSERVATION}
+        self.reward = _array(r.reward)
+        self.terminated = _array(r.terminated).astype(bool)
+        self.truncated = _array(r.truncated).astype(bool)
+        self.info = {k: _array(getattr(r, k)) for k in _INFO}
+        self.info["reset"] = self.info["reset"].astype(bool)
+        self.info["privileged"] = {"dirt_fraction": _array(r.privileged_dirt_fraction),
+                                   "table_clean": _array(r.privileged_table_clean).astype(bool)}
+        self.image = _array(r.image) if r.HasField("image") else None
+
+    def env(self, i):
+        """Env i's observation and info, Gymnasium's single-env types."""
+        obs = {k: v[i, ...] for k, v in self.obs.items()}  # [i, ...]: tool_cell stays a 0-d array
+        info = {k: v[i, ...] for k, v in self.info.items() if k != "privileged"}
+        for k in ("changed_fraction", "travel_m", "action_seconds"):
+            info[k] = float(info[k])
+        info["actions_taken"] = int(info["actions_taken"])
+        info["reset"] = bool(info["reset"])
+        info["privileged"] = {k: v[i].item() for k, v in self.info["privileged"].items()}
+        return obs, info
 
 
 _FIDELITY = {"physics": pb.PHYSICS, "grid": pb.GRID}
@@ -93,17 +105,26 @@ _AUTORESET = {"disabled": pb.AUTORESET_DISABLED, "next_step": pb.NEXT_STEP, "sam
 
 
 class _Session:
-    def __init__(self, scenario, address, fidelity, seed, num_envs, autoreset, mode, token, timeout):
+    def __init__(self, scenario, address, fidelity, seed, num_envs, autoreset, mode, token, timeout,
+                 send_images=False, root_certificates=None, server_name=None):
         if fidelity not in _FIDELITY:
             raise ValueError(f"fidelity = {fidelity!r}: must be one of {sorted(_FIDELITY)}")
         if autoreset not in _AUTORESET:
             raise ValueError(f"autoreset = {autoreset!r}: must be one of {sorted(_AUTORESET)}")
-        self.channel = grpc.insecure_channel(address)
+        options = [("grpc.max_receive_message_length", -1)]  # image replies are large
+        if root_certificates is not None:
+            if server_name:
+                options.append(("grpc.ssl_target_name_override", server_name))
+            credentials = grpc.ssl_channel_credentials(root_certificates=root_certificates)
+            self.channel = grpc.secure_channel(address, credentials, options=options)
+        else:
+            self.channel = grpc.insecure_channel(address, options=options)
         self.stub = pb_grpc.EnvServiceStub(self.channel)
         self.metadata = (("authorization", f"Bearer {token}"),) if token else None
         self.timeout = timeout
         req = pb.CreateSessionRequest(seed=seed, fidelity=_FIDELITY[fidelity], num_envs=num_envs,
-                                      autoreset=_AUTORESET[autoreset], observation_mode=mode)
+                                      autoreset=_AUTORESET[autoreset], observation_mode=mode,
+                                      send_images=send_images)
         if isinstance(scenario, str):
             req.scenario_name = scenario
         else:
@@ -113,6 +134,12 @@ class _Session:
 
     def call(self, method, req):
         return getattr(self.stub, method)(req, timeout=self.timeout, metadata=self.metadata)
+
+    def reset(self, seeds):
+        return _Batch(self.call("Reset", pb.ResetRequest(session_id=self.id, seeds=seeds)).results)
+
+    def step(self, actions):
+        return _Batch(self.call("Step", pb.StepRequest(session_id=self.id, actions=actions)).results)
 
     def close(self):
         if self.channel is not None:
@@ -141,11 +168,11 @@ class _SessionOwner:
 class CleanArenaEnv(_SessionOwner, _Base):
     """One remote env with Gymnasium's API (reset, step, spaces, render, close)."""
 
-    metadata = {"render_modes": []}
-    render_mode = None
+    metadata = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, session):
+    def __init__(self, session, render_mode=None):
         self._session = session
+        self.render_mode = render_mode
         spec = session.spec
         self.action_space = _spaces.Discrete(spec.num_actions) if _spaces is not None else Discrete(spec.num_actions)
         parts = {"class_probs": _space(spec.class_probs), "tool_cell": _space(spec.tool_cell),
@@ -153,57 +180,72 @@ class CleanArenaEnv(_SessionOwner, _Base):
         self.observation_space = _spaces.Dict(parts) if _spaces is not None else DictSpace(parts)
         self.stop_action = spec.num_actions - 1
         self.spec_proto = spec
+        self._image = None
 
     def reset(self, *, seed=None, options=None):
         if _Base is not object:
             super().reset(seed=seed)
-        req = pb.ResetRequest(session_id=self._session.id)
-        if seed is not None:
-            req.seeds.append(int(seed))
-        r = self._session.call("Reset", req).results[0]
-        return _observation(r), _info(r)
+        b = self._session.reset([] if seed is None else [int(seed)])
+        self._image = b.image
+        return b.env(0)
 
     def step(self, action):
-        r = self._session.call("Step", pb.StepRequest(session_id=self._session.id, actions=[int(action)])).results[0]
-        return _observation(r), r.reward, r.terminated, r.truncated, _info(r)
+        b = self._session.step([int(action)])
+        self._image = b.image
+        obs, info = b.env(0)
+        return obs, float(b.reward[0]), bool(b.terminated[0]), bool(b.truncated[0]), info
 
     def render(self):
-        return None  # images are not served by EnvService v1
+        """The camera frame the latest observation was perceived from, uint8 [H, W, 3] sRGB
+        (render_mode "rgb_array", physics fidelity); None without a render mode."""
+        return None if self._image is None else self._image[0]
 
 
 class CleanArenaVectorEnv(_SessionOwner):
-    """N remote envs of one vector session, stepped in one call; arrays gain a leading N axis."""
+    """N remote envs of one vector session, stepped in one call (the server spreads them over
+    its cores). Like Gymnasium's vector envs: arrays gain a leading N axis, infos are a dict of
+    arrays, and finished envs reset by the session's autoreset mode."""
 
-    def __init__(self, session):
+    def __init__(self, session, render_mode=None):
         self._session = session
+        self.render_mode = render_mode
         self.num_envs = session.num_envs
-        self.single_action_space = Discrete(session.spec.num_actions)
+        spec = session.spec
+        self.single_action_space = _spaces.Discrete(spec.num_actions) if _spaces is not None else Discrete(spec.num_actions)
+        self._image = None
 
     def reset(self, *, seed=None, options=None):
-        req = pb.ResetRequest(session_id=self._session.id)
-        if seed is not None:
-            req.seeds.extend(int(seed) + i for i in range(self.num_envs))
-        results = self._session.call("Reset", req).results
-        return self._stack(results)[0], [_info(r) for r in results]
+        b = self._session.reset([] if seed is None else [int(seed) + i for i in range(self.num_envs)])
+        self._image = b.image
+        return b.obs, b.info
 
     def step(self, actions):
-        results = self._session.call("Step", pb.StepRequest(session_id=self._session.id,
-                                                            actions=[int(a) for a in actions])).results
-        obs, rewards, terminated, truncated = self._stack(results)
-        return obs, rewards, terminated, truncated, [_info(r) for r in results]
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,):
+            raise ValueError(f"actions: shape {actions.shape}, expected ({self.num_envs},)")
+        b = self._session.step(actions.astype(np.int64).tolist())
+        self._image = b.image
+        return b.obs, b.reward, b.terminated, b.truncated, b.info
 
-    @staticmethod
-    def _stack(results):
-        obs = {k: np.stack([_observation(r)[k] for r in results]) for k in ("class_probs", "tool_cell", "observed")}
-        return (obs, np.array([r.reward for r in results]), np.array([r.terminated for r in results]),
-                np.array([r.truncated for r in results]))
-
+    def render(self):
+        """The N camera frames, uint8 [N, H, W, 3] (render_mode "rgb_array"), else None."""
+        return self._image
 
 
 def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", seed=0, num_envs=1,
-         autoreset="disabled", observation_mode="retract", token=None, timeout=60.0):
-    """An env (num_envs = 1) or a vector env over a server session. scenario: a shipped
-    scenario's name or a cleanarena.v1.Scenario message. Raises grpc.RpcError with the
-    server's status (INVALID_ARGUMENT, NOT_FOUND, ...) and message."""
-    session = _Session(scenario, address, fidelity, seed, num_envs, autoreset, observation_mode, token, timeout)
-    return CleanArenaEnv(session) if num_envs == 1 else CleanArenaVectorEnv(session)
+         autoreset="disabled", observation_mode="retract", token=None, timeout=60.0, render_mode=None,
+         root_certificates=None, server_name=None):
+    """An env (num_envs = 1) or a vector env over a server session.
+
+    scenario: a shipped scenario's name or a cleanarena.v1.Scenario message. render_mode
+    "rgb_array" (physics only) has the server send camera frames for render(). TLS: pass the
+    server's CA as root_certificates (PEM bytes), and server_name when its certificate names
+    another host. Raises grpc.RpcError with the server's status (INVALID_ARGUMENT, NOT_FOUND,
+    ...) and message, ValueError for bad arguments here."""
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
+    session = _Session(scenario, address, fidelity, seed, num_envs, autoreset, observation_mode, token, timeout,
+                       send_images=render_mode == "rgb_array", root_certificates=root_certificates,
+                       server_name=server_name)
+    cls = CleanArenaEnv if num_envs == 1 else CleanArenaVectorEnv
+    return cls(session, render_mode=render_mode)

@@ -10,17 +10,29 @@ import pytest
 import cleanarena
 
 
-@pytest.fixture(scope="module")
-def server():
-    binary = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
-    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0", "--idle-timeout-s", "60"],
+BINARY = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
+
+
+def serve(*flags):
+    """Starts `cleanarena serve` on a free loopback port; returns (process, address)."""
+    proc = subprocess.Popen([BINARY, "serve", "--address", "127.0.0.1:0", "--idle-timeout-s", "60", *flags],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     m = re.search(r"port (\d+)", line)
     assert m, f"server did not start: {line!r} {proc.stderr.read() if proc.poll() is not None else ''}"
-    yield f"127.0.0.1:{m.group(1)}"
+    return proc, f"127.0.0.1:{m.group(1)}"
+
+
+def stop(proc):
     proc.terminate()
     assert proc.wait(timeout=10) == 0, "graceful shutdown on SIGTERM"
+
+
+@pytest.fixture(scope="module")
+def server():
+    proc, address = serve()
+    yield address
+    stop(proc)
 
 
 def test_episode_to_the_end_and_close(server):
@@ -72,7 +84,11 @@ def test_vector_session(server):
         obs, rewards, terminated, truncated, infos = venv.step([0, 1, 2, 135])
         assert rewards.shape == (4,) and terminated[3] and not terminated[0]
         obs, rewards, terminated, truncated, infos = venv.step([0, 1, 2, 3])  # env 3 autoresets
-        assert infos[3]["actions_taken"] == 0
+        assert infos["actions_taken"].tolist() == [2, 2, 2, 0]
+        assert infos["reset"].tolist() == [False, False, False, True]
+        assert obs["tool_cell"].tolist() == [0, 1, 2, 0]
+        with pytest.raises(ValueError):
+            venv.step([0, 1])
 
 
 def test_gymnasium_env_checker(server):
@@ -80,3 +96,63 @@ def test_gymnasium_env_checker(server):
     from gymnasium.utils.env_checker import check_env
     with cleanarena.make("paper-env-1", address=server, fidelity="grid") as env:
         check_env(env, skip_render_check=True)
+
+
+def test_physics_env_renders_its_camera_frame(server):
+    with cleanarena.make("paper-env-1", address=server, fidelity="physics", render_mode="rgb_array") as env:
+        obs, info = env.reset(seed=1)
+        frame = env.render()
+        assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+        assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 100  # a picture, not a blank
+        env.step(60)
+        assert not np.array_equal(env.render(), frame)  # the arm moved, the beans went
+    with pytest.raises(grpc.RpcError) as e:
+        cleanarena.make("paper-env-1", address=server, fidelity="grid", render_mode="rgb_array")
+    assert e.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    with pytest.raises(ValueError):
+        cleanarena.make("paper-env-1", address=server, render_mode="human")
+
+
+def test_tls(tmp_path):
+    for name in ("a", "b"):
+        subprocess.run(["openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1",
+                        "-nodes", "-days", "2", "-subj", "/CN=localhost",
+                        "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1",
+                        "-keyout", str(tmp_path / f"{name}.key"), "-out", str(tmp_path / f"{name}.crt")],
+                       check=True, capture_output=True)
+    proc, address = serve("--tls-cert", str(tmp_path / "a.crt"), "--tls-key", str(tmp_path / "a.key"))
+    try:
+        ca = (tmp_path / "a.crt").read_bytes()
+        with cleanarena.make("paper-env-1", address=address, fidelity="grid", root_certificates=ca) as env:
+            env.reset(seed=0)
+            env.step(3)
+        with pytest.raises(grpc.RpcError):  # a plaintext client gets nowhere
+            cleanarena.make("paper-env-1", address=address, fidelity="grid", timeout=5)
+        with pytest.raises(grpc.RpcError):  # nor one that trusts another CA
+            cleanarena.make("paper-env-1", address=address, fidelity="grid", timeout=5,
+                            root_certificates=(tmp_path / "b.crt").read_bytes())
+    finally:
+        stop(proc)
+    bad = subprocess.run([BINARY, "serve", "--tls-cert", str(tmp_path / "a.crt")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--tls-cert and --tls-key: give both or neither" in bad.stderr
+
+
+def _reflection_services(address):
+    """The services a server lists over grpc.reflection.v1alpha, speaking its protobuf by hand
+    (Debian has no grpcio-reflection): ServerReflectionRequest{list_services: ""} is 3a 00."""
+    with grpc.insecure_channel(address) as channel:
+        call = channel.stream_stream("/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo")
+        replies = list(call(iter([b"\x3a\x00"]), timeout=5))
+    return replies[0]
+
+
+def test_reflection_only_behind_its_flag(server):
+    with pytest.raises(grpc.RpcError) as e:
+        _reflection_services(server)
+    assert e.value.code() == grpc.StatusCode.UNIMPLEMENTED
+    proc, address = serve("--reflection")
+    try:
+        listing = _reflection_services(address)
+        assert b"cleanarena.v1.EnvService" in listing and b"grpc.health.v1.Health" in listing
+    finally:
+        stop(proc)

@@ -1,5 +1,6 @@
 // EnvService in-process over loopback: a table of malformed requests, each with its status,
-// while the server stays healthy; sessions, limits, reaping, streaming, auth.
+// while the server stays healthy; sessions, limits, reaping, streaming, auth, images, TLS,
+// and sessions spread over two servers by round_robin.
 #include "server/env_server.h"
 
 #include "agents/episode.h"
@@ -7,30 +8,36 @@
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
 #include "server/remote_env.h"
+#include "server/serve.h"
 
 #include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
-#include <grpcpp/health_check_service_interface.h>
 
+#include <cstdlib>
+#include <cstring>
+#include <set>
+#include <filesystem>
 #include <thread>
+
+#include "env/core/atomic_file.h"
 
 namespace cleanarena::server {
 namespace {
 
 class EnvServerTest : public ::testing::Test {
  protected:
-  void Start(EnvServerOptions options = {}) {
+  void Start(EnvServerOptions options = {}, ServeOptions serve = Loopback()) {
     service_ = std::make_unique<EnvServiceImpl>(options);
-    grpc::EnableDefaultHealthCheckService(true);
-    grpc::ServerBuilder builder;
-    int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-    builder.RegisterService(service_.get());
-    server_ = builder.BuildAndStart();
-    ASSERT_GT(port, 0);
-    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials());
+    server_ = StartServer(serve, *service_, &port_);
+    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port_), grpc::InsecureChannelCredentials());
     stub_ = v1::EnvService::NewStub(channel_);
   }
+  static ServeOptions Loopback() {
+    ServeOptions s;
+    s.address = "127.0.0.1:0";
+    return s;
+  }
+  std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   void TearDown() override {
     if (server_) server_->Shutdown();
   }
@@ -59,7 +66,9 @@ class EnvServerTest : public ::testing::Test {
     v1::ResetRequest req;
     req.set_session_id(id);
     v1::ResetResponse resp;
-    return stub_->Reset(&ctx, req, &resp);
+    const grpc::Status st = stub_->Reset(&ctx, req, &resp);
+    EXPECT_TRUE(st.ok() || st.error_code() == grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
+    return st;
   }
   // still serving: a fresh call succeeds
   bool Healthy() {
@@ -72,7 +81,21 @@ class EnvServerTest : public ::testing::Test {
   std::unique_ptr<grpc::Server> server_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::EnvService::Stub> stub_;
+  int port_ = 0;
 };
+
+// Env i's slice of a batched tensor, as bytes.
+std::string Slice(const v1::Tensor& t, int i, int num_envs) {
+  const size_t bytes = t.data().size() / static_cast<size_t>(num_envs);
+  return t.data().substr(static_cast<size_t>(i) * bytes, bytes);
+}
+template <typename T>
+T At(const v1::Tensor& t, int i) {
+  T v;
+  std::memcpy(&v, t.data().data() + static_cast<size_t>(i) * sizeof(T), sizeof(T));
+  return v;
+}
+std::string Bytes(const std::vector<float>& v) { return {reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float)}; }
 
 TEST_F(EnvServerTest, EpisodeOverTheWireMatchesTheSpec) {
   Start();
@@ -80,17 +103,56 @@ TEST_F(EnvServerTest, EpisodeOverTheWireMatchesTheSpec) {
   ASSERT_TRUE(Reset(id).ok());
   v1::StepResponse resp;
   ASSERT_TRUE(Step(id, {4}, &resp).ok());
-  ASSERT_EQ(resp.results_size(), 1);
-  const v1::EnvResult& r = resp.results(0);
+  const v1::Results& r = resp.results();
+  EXPECT_EQ(r.num_envs(), 1);
   EXPECT_EQ(r.class_probs().dtype(), "float32");
-  EXPECT_EQ(r.class_probs().shape_size(), 2);
+  EXPECT_EQ(std::vector<int64_t>(r.class_probs().shape().begin(), r.class_probs().shape().end()),
+            (std::vector<int64_t>{1, 135, 3}));
   EXPECT_EQ(r.class_probs().data().size(), 135u * 3u * 4u);
-  EXPECT_EQ(r.tool_cell(), 4);
+  EXPECT_EQ(At<int32_t>(r.tool_cell(), 0), 4);
   EXPECT_EQ(r.cell_transitions().data().size(), 9u * 4u);
+  EXPECT_EQ(r.action_mask().data().size(), 136u);
+  EXPECT_EQ(At<uint8_t>(r.reset(), 0), 0);
+  EXPECT_EQ(At<int32_t>(r.actions_taken(), 0), 1);
+  EXPECT_FALSE(r.has_image()) << "grid sessions send no images";
+}
+
+// A vector session's env i is the local env reset with seed + i, stepped with action i, to
+// the byte, whichever pool thread stepped it.
+TEST_F(EnvServerTest, VectorSessionEnvsAreTheLocalEnvsWithTheirSeeds) {
+  EnvServerOptions opt;
+  opt.worker_threads = 3;
+  Start(opt);
+  constexpr int kEnvs = 150;  // more than one pool chunk
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.set_scenario_name("paper-env-1");
+  req.set_fidelity(v1::GRID);
+  req.set_num_envs(kEnvs);
+  req.set_seed(40);
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
+  ASSERT_TRUE(Reset(created.session_id()).ok());
+  std::vector<int> actions;
+  for (int i = 0; i < kEnvs; ++i) actions.push_back((i * 7) % 135);
+  v1::StepResponse resp;
+  ASSERT_TRUE(Step(created.session_id(), actions, &resp).ok());
+  const core::Scenario scenario = core::LoadScenario("paper-env-1");
+  for (int i : {0, 1, 63, 64, 100, kEnvs - 1}) {
+    SCOPED_TRACE(i);
+    env::GridEnv local(scenario);
+    local.Reset(40 + static_cast<uint64_t>(i));
+    const core::StepResult& l = local.Step({actions[static_cast<size_t>(i)]});
+    EXPECT_EQ(Slice(resp.results().class_probs(), i, kEnvs), Bytes(l.observation.class_probs));
+    EXPECT_EQ(At<double>(resp.results().reward(), i), l.reward);
+    EXPECT_EQ(At<int32_t>(resp.results().tool_cell(), i), actions[static_cast<size_t>(i)]);
+  }
 }
 
 TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
-  Start();
+  ServeOptions serve = Loopback();
+  serve.max_message_mb = 1;
+  Start({}, serve);
   const std::string id = Create(2);
   EXPECT_EQ(Step(id, {0, 0}).error_code(), grpc::StatusCode::FAILED_PRECONDITION) << "before Reset";
   ASSERT_TRUE(Reset(id).ok());
@@ -144,6 +206,25 @@ TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
     v1::ResetResponse resp;
     cases.push_back({"wrong seed count", stub_->Reset(&ctx, req, &resp), grpc::StatusCode::INVALID_ARGUMENT, "seeds = 1 seeds"});
   }
+  {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_fidelity(v1::GRID);
+    req.set_send_images(true);
+    v1::CreateSessionResponse resp;
+    cases.push_back({"images from a grid env", stub_->CreateSession(&ctx, req, &resp), grpc::StatusCode::INVALID_ARGUMENT,
+                     "fidelity GRID has no camera"});
+  }
+  {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_observation_mode("x-ray");
+    v1::CreateSessionResponse resp;
+    cases.push_back({"unknown observation mode", stub_->CreateSession(&ctx, req, &resp), grpc::StatusCode::INVALID_ARGUMENT,
+                     "observation_mode = x-ray"});
+  }
+  // an oversized request (the server is started with a 1 MiB limit below)
+  cases.push_back({"oversized request", Step(id, std::vector<int>(600000, 100000)), grpc::StatusCode::RESOURCE_EXHAUSTED, ""});
   for (const Case& c : cases) {
     SCOPED_TRACE(c.what);
     EXPECT_EQ(c.status.error_code(), c.expected) << c.status.error_message();
@@ -181,9 +262,9 @@ TEST_F(EnvServerTest, NextStepAutoresetAndStreaming) {
   ASSERT_TRUE(Reset(id).ok());
   v1::StepResponse r;
   ASSERT_TRUE(Step(id, {135}, &r).ok());
-  EXPECT_TRUE(r.results(0).terminated());
+  EXPECT_EQ(At<uint8_t>(r.results().terminated(), 0), 1);
   ASSERT_TRUE(Step(id, {3}, &r).ok());
-  EXPECT_TRUE(r.results(0).reset()) << "NEXT_STEP: the step after the end is the reset";
+  EXPECT_EQ(At<uint8_t>(r.results().reset(), 0), 1) << "NEXT_STEP: the step after the end is the reset";
   grpc::ClientContext ctx;
   auto stream = stub_->StepStream(&ctx);
   for (int i = 0; i < 20; ++i) {
@@ -196,7 +277,7 @@ TEST_F(EnvServerTest, NextStepAutoresetAndStreaming) {
   int replies = 0;
   v1::StepResponse resp;
   while (stream->Read(&resp)) {
-    EXPECT_EQ(resp.results(0).tool_cell(), replies % 135);
+    EXPECT_EQ(At<int32_t>(resp.results().tool_cell(), 0), replies % 135);
     ++replies;
   }
   EXPECT_EQ(replies, 20);
@@ -215,38 +296,128 @@ TEST_F(EnvServerTest, BearerTokenIsRequiredWhenConfigured) {
   EXPECT_TRUE(stub_->ListScenarios(&authed, {}, &resp).ok());
 }
 
-// A physics vector session steps its envs on worker threads, each env with its own renderer.
-TEST_F(EnvServerTest, PhysicsVectorSessionStepsInParallel) {
+// A physics vector session steps its envs on worker threads, each env with its own renderer,
+// and sends the camera frames it perceived when asked.
+TEST_F(EnvServerTest, PhysicsVectorSessionStepsInParallelAndSendsImages) {
   Start();
   grpc::ClientContext ctx;
   v1::CreateSessionRequest req;
   req.set_scenario_name("paper-env-1");
   req.set_fidelity(v1::PHYSICS);
   req.set_num_envs(2);
+  req.set_send_images(true);
   v1::CreateSessionResponse resp;
   ASSERT_TRUE(stub_->CreateSession(&ctx, req, &resp).ok());
+  EXPECT_EQ(std::vector<int64_t>(resp.spec().image().shape().begin(), resp.spec().image().shape().end()),
+            (std::vector<int64_t>{480, 640, 3}));
   ASSERT_TRUE(Reset(resp.session_id()).ok());
   v1::StepResponse a, b;
   ASSERT_TRUE(Step(resp.session_id(), {60, 61}, &a).ok());
   ASSERT_TRUE(Step(resp.session_id(), {74, 74}, &b).ok());
-  ASSERT_EQ(b.results_size(), 2);
-  EXPECT_EQ(b.results(0).tool_cell(), 74);
-  EXPECT_EQ(b.results(1).tool_cell(), 74);
-  EXPECT_LT(b.results(0).privileged_dirt_fraction(), 1.0);
+  const v1::Results& r = b.results();
+  ASSERT_EQ(r.num_envs(), 2);
+  EXPECT_EQ(At<int32_t>(r.tool_cell(), 0), 74);
+  EXPECT_EQ(At<int32_t>(r.tool_cell(), 1), 74);
+  EXPECT_LT(At<double>(r.privileged_dirt_fraction(), 0), 1.0);
+  ASSERT_EQ(r.image().data().size(), 2u * 480u * 640u * 3u);
+  EXPECT_EQ(r.image().dtype(), "uint8");
+  // a real picture: the table and its surroundings, not a blank frame; env 0 and 1 differ (seeds)
+  const std::string img0 = Slice(r.image(), 0, 2), img1 = Slice(r.image(), 1, 2);
+  EXPECT_GT(std::set<char>(img0.begin(), img0.end()).size(), 50u);
+  EXPECT_NE(img0, img1);
 }
 
 // The same agent on a RemoteEnv and on the local env: the same episode, bit for bit.
 TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
   Start();
-  RemoteEnv remote(channel_, "paper-env-1", "grid");
-  env::GridEnv local(core::LoadScenario("paper-env-1"));
+  const auto remote = std::make_shared<Remote>(address());
+  const core::Scenario scenario = core::LoadScenario("paper-env-1");
+  RemoteEnv env(remote, scenario, "grid");
+  env::GridEnv local(scenario);
   agents::TransitionLearner a, b;
-  const agents::EpisodeRecord r = agents::RunEpisode(remote, a, 7), l = agents::RunEpisode(local, b, 7);
+  const agents::EpisodeRecord r = agents::RunEpisode(env, a, 7), l = agents::RunEpisode(local, b, 7);
   EXPECT_EQ(r.actions, l.actions);
   EXPECT_EQ(r.dirt_fraction, l.dirt_fraction);
   EXPECT_EQ(r.total_reward, l.total_reward);
-  EXPECT_EQ(remote.spec().num_cells(), 135);
-  EXPECT_THROW(RemoteEnv(channel_, "no-such-scenario", "grid"), std::runtime_error);
+  EXPECT_EQ(env.spec().num_cells(), 135);
+  core::Scenario bad = scenario;
+  bad.mutable_grid()->set_rows(0);
+  EXPECT_THROW(RemoteEnv(remote, bad, "grid"), std::invalid_argument);
+}
+
+// Sessions spread over two servers by gRPC's round_robin; each session's calls stay on its
+// server, so every episode is still the local one.
+TEST(RoundRobin, TwoServersBothReceiveSessionsAndEachSessionStaysOnItsServer) {
+  EnvServiceImpl a_service{EnvServerOptions{}}, b_service{EnvServerOptions{}};
+  ServeOptions serve;
+  serve.address = "127.0.0.1:0";
+  int a_port = 0, b_port = 0;
+  const auto a = StartServer(serve, a_service, &a_port);
+  const auto b = StartServer(serve, b_service, &b_port);
+  const auto remote = std::make_shared<Remote>("127.0.0.1:" + std::to_string(a_port) + ",127.0.0.1:" + std::to_string(b_port));
+  const core::Scenario scenario = core::LoadScenario("paper-env-1");
+  std::vector<std::unique_ptr<RemoteEnv>> envs;
+  std::set<std::string> servers;
+  for (int i = 0; i < 6; ++i) {
+    envs.push_back(std::make_unique<RemoteEnv>(remote, scenario, "grid"));
+    servers.insert(envs.back()->server());
+  }
+  EXPECT_GE(a_service.num_sessions(), 1);
+  EXPECT_GE(b_service.num_sessions(), 1);
+  EXPECT_EQ(a_service.num_sessions() + b_service.num_sessions(), 6);
+  EXPECT_EQ(servers.size(), 2u);
+  for (size_t i = 0; i < envs.size(); ++i) {
+    env::GridEnv local(scenario);
+    agents::TransitionLearner x, y;
+    EXPECT_EQ(agents::RunEpisode(*envs[i], x, i).actions, agents::RunEpisode(local, y, i).actions);
+  }
+  envs.clear();  // closing them frees their sessions on their servers
+  EXPECT_EQ(a_service.num_sessions() + b_service.num_sessions(), 0);
+  a->Shutdown();
+  b->Shutdown();
+  EXPECT_THROW(Remote("127.0.0.1:1,example.org:50051"), std::invalid_argument);
+  EXPECT_THROW(Remote("127.0.0.1:1,127.0.0.1:99999"), std::invalid_argument);
+  EXPECT_THROW(Remote("127.0.0.1:1,[::1]:2"), std::invalid_argument);
+}
+
+// TLS with a certificate made for the test: the right CA connects, plaintext and a wrong CA do not.
+TEST(Tls, ServesTlsToClientsThatTrustItsCertificate) {
+  const std::string dir = testing::TempDir() + "/cleanarena_tls";
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"a", "b"}) {
+    const std::string cmd = std::string("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 ") +
+                            "-subj /CN=localhost -addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " + dir +
+                            "/" + name + ".key -out " + dir + "/" + name + ".crt 2>/dev/null";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << "openssl (Debian's openssl package) is needed: " << cmd;
+  }
+  EnvServiceImpl service{EnvServerOptions{}};
+  ServeOptions serve;
+  serve.address = "127.0.0.1:0";
+  serve.tls_cert = core::ReadFile(dir + "/a.crt", "cert");
+  serve.tls_key = core::ReadFile(dir + "/a.key", "key");
+  int port = 0;
+  const auto server = StartServer(serve, service, &port);
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  const core::Scenario scenario = core::LoadScenario("paper-env-1");
+  RemoteOptions trusted;
+  trusted.tls_root_certs = serve.tls_cert;
+  trusted.deadline = std::chrono::seconds(5);
+  RemoteEnv env(std::make_shared<Remote>(address, trusted), scenario, "grid");
+  EXPECT_EQ(env.Reset(3).observation.class_probs.size(), 135u * 3u);
+  EXPECT_EQ(service.num_sessions(), 1);
+
+  RemoteOptions plaintext;
+  plaintext.deadline = std::chrono::seconds(5);
+  EXPECT_THROW(RemoteEnv(std::make_shared<Remote>(address, plaintext), scenario, "grid"), std::runtime_error);
+  RemoteOptions wrong_ca = trusted;
+  wrong_ca.tls_root_certs = core::ReadFile(dir + "/b.crt", "cert");
+  EXPECT_THROW(RemoteEnv(std::make_shared<Remote>(address, wrong_ca), scenario, "grid"), std::runtime_error);
+  EXPECT_EQ(service.num_sessions(), 1);
+  server->Shutdown();
+
+  ServeOptions half = serve;
+  half.tls_key.clear();
+  EXPECT_THROW(StartServer(half, service, &port), std::invalid_argument);
 }
 
 }  // namespace
