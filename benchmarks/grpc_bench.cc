@@ -2,7 +2,8 @@
 //  step_unary: one GridEnv Step round trip vs a bare unary ping-pong with the same request and
 //    reply sizes; step_stream: the same on a bidirectional stream, lock-step.
 //  vector_N: one Step of a vector session of N GridEnvs over gRPC vs the same N envs stepped
-//    in-process.
+//    in-process. Every server here is built after StartServer has tuned the allocator, so the
+//    echo floor runs under the same settings.
 #include <benchmark/benchmark.h>
 #include <grpcpp/grpcpp.h>
 
@@ -12,6 +13,7 @@
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
 #include "server/env_server.h"
+#include "server/serve.h"
 
 namespace cleanarena {
 namespace {
@@ -44,11 +46,10 @@ struct Fixture {
   std::string session;
 
   explicit Fixture(int num_envs) {
-    grpc::ServerBuilder builder;
+    server::ServeOptions serve;  // as `cleanarena serve` builds it (allocator tuning included)
+    serve.address = "127.0.0.1:0";
     int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
-    builder.RegisterService(&env_service);
-    server = builder.BuildAndStart();
+    server = server::StartServer(serve, env_service, &port);
     env_stub = v1::EnvService::NewStub(
         grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
     grpc::ClientContext ctx;

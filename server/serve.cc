@@ -1,6 +1,7 @@
 #include "server/serve.h"
 
 #include <dlfcn.h>
+#include <malloc.h>
 #include <grpcpp/health_check_service_interface.h>
 
 #include <stdexcept>
@@ -17,6 +18,16 @@ void LoadReflection() {
     throw std::runtime_error(std::string("--reflection: cannot load gRPC's reflection library ") +
                              CLEANARENA_GRPC_REFLECTION_LIBRARY + ": " + dlerror());
   }
+}
+
+// Replies of vector sessions are 0.1–60 MB, allocated and freed on every call. glibc maps
+// blocks that large afresh each time and trims the heap after freeing them: page faults and
+// madvise calls that cost more than the stepping (perf, bench_grpc vector_64: 723 µs → 256 µs
+// per step with these settings). Keep them in the heap instead; the price is up to 256 MiB
+// the process holds on to after a burst.
+void TuneAllocatorForServing() {
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
 }
 
 }  // namespace
@@ -40,7 +51,8 @@ std::unique_ptr<grpc::Server> StartServer(const ServeOptions& options, EnvServic
     ssl.pem_key_cert_pairs.push_back({options.tls_key, options.tls_cert});
     credentials = grpc::SslServerCredentials(ssl);
   }
-  grpc::EnableDefaultHealthCheckService(true);  // process-wide, read by the next BuildAndStart
+  TuneAllocatorForServing();                    // process-wide, like the next two
+  grpc::EnableDefaultHealthCheckService(true);  // read by the next BuildAndStart
   if (options.reflection) LoadReflection();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(options.address, credentials, port);

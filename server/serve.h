@@ -1,8 +1,9 @@
 #pragma once
 
 /// Building the gRPC server around an EnvServiceImpl: listening address, TLS, message limits,
-/// the grpc.health.v1 health service and, when asked, server reflection. One place for
-/// `cleanarena serve` and the tests.
+/// the grpc.health.v1 health service and, when asked, server reflection; it also tunes the
+/// process's allocator for large replies (serve.cc). One place for `cleanarena serve`, the
+/// tests and the benchmarks.
 
 #include <grpcpp/grpcpp.h>
 
