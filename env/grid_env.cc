@@ -25,11 +25,13 @@ bool InShape(v1::Shape shape, double x, double y, double sx, double sy) {
   return std::abs(x) <= sx / 2 && std::abs(y) <= sy / 2;
 }
 
-// Rotates p by -yaw (into a shape's own frame).
-Vec2 Unrotate(Vec2 p, double yaw_rad) {
-  const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
-  return {c * p.x + s * p.y, -s * p.x + c * p.y};
-}
+// Rotates points by -yaw (into a shape's own frame); the sine and cosine computed once per
+// shape, not per pixel.
+struct Unrotation {
+  explicit Unrotation(double yaw_rad) : c(std::cos(yaw_rad)), s(std::sin(yaw_rad)) {}
+  Vec2 operator()(Vec2 p) const { return {c * p.x + s * p.y, -s * p.x + c * p.y}; }
+  double c, s;
+};
 
 }  // namespace
 
@@ -138,11 +140,6 @@ void GridEnv::PaintTruth() {
   const core::CellGrid& grid = spec().grid;
   std::fill(pixel_class_.begin(), pixel_class_.end(),
             static_cast<uint8_t>(scenario_.table().surface_class()));
-  auto pixel_pos = [&](int cell, int p) {
-    const Vec2 c = grid.Centre(cell);
-    const Vec2 o = pixel_offset_[static_cast<size_t>(p)];
-    return Vec2{c.x + o.x, c.y + o.y};
-  };
   // paints class `cls` into every pixel within `radius` of `centre` for which inside(p) holds
   auto paint = [&](Vec2 centre, double radius, uint8_t cls, auto inside) {
     const double s = grid.cell_size_m();
@@ -153,8 +150,10 @@ void GridEnv::PaintTruth() {
     for (int r = r0; r <= r1; ++r) {
       for (int c = c0; c <= c1; ++c) {
         const int cell = grid.Index(r, c);
+        const Vec2 cell_centre = grid.Centre(cell);
         for (int p = 0; p < m_; ++p) {
-          const Vec2 q = pixel_pos(cell, p);
+          const Vec2 o = pixel_offset_[static_cast<size_t>(p)];
+          const Vec2 q{cell_centre.x + o.x, cell_centre.y + o.y};
           if (inside(Vec2{q.x - centre.x, q.y - centre.y})) {
             pixel_class_[static_cast<size_t>(cell * m_ + p)] = cls;
           }
@@ -164,11 +163,11 @@ void GridEnv::PaintTruth() {
   };
   constexpr double kDegToRad = std::numbers::pi / 180.0;
   for (const auto& stain : scenario_.stains()) {
-    const double yaw = stain.yaw_deg() * kDegToRad;
+    const Unrotation unrotate(stain.yaw_deg() * kDegToRad);
     const double radius = std::hypot(stain.size_x_m(), stain.size_y_m()) / 2;
     paint({stain.center_x_m(), stain.center_y_m()}, radius,
           static_cast<uint8_t>(stain.surface_class()), [&](Vec2 d) {
-            const Vec2 u = Unrotate(d, yaw);
+            const Vec2 u = unrotate(d);
             return InShape(stain.shape(), u.x, u.y, stain.size_x_m(), stain.size_y_m());
           });
   }
@@ -177,8 +176,9 @@ void GridEnv::PaintTruth() {
     const v1::Shape footprint = kind.shape() == v1::BOX ? v1::RECTANGLE : v1::ELLIPSE;
     const double sx = kind.size_x_m();
     const double sy = kind.shape() == v1::SPHERE ? sx : kind.size_y_m();
+    const Unrotation unrotate(d.yaw_rad);
     paint(d.p_T, std::hypot(sx, sy) / 2, static_cast<uint8_t>(kind.surface_class()), [&](Vec2 v) {
-      const Vec2 u = Unrotate(v, d.yaw_rad);
+      const Vec2 u = unrotate(v);
       return InShape(footprint, u.x, u.y, sx, sy);
     });
   }

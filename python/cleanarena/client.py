@@ -58,9 +58,15 @@ class DictSpace(dict):
         return all(k in x and s.contains(x[k]) for k, s in self.items())
 
 
+_DTYPES = {name: np.dtype(name).newbyteorder("<") for name in ("uint8", "int32", "int64", "float32", "float64")}
+
+
 def _array(t):
     """A read-only numpy view of a Tensor's bytes (no per-element copy)."""
-    return np.frombuffer(t.data, dtype=np.dtype(t.dtype).newbyteorder("<")).reshape(tuple(t.shape))
+    dtype = _DTYPES.get(t.dtype)
+    if dtype is None:
+        raise ValueError(f"server reply: tensor dtype {t.dtype!r} is not one of {sorted(_DTYPES)}")
+    return np.frombuffer(t.data, dtype=dtype).reshape(t.shape)
 
 
 def _space(s):

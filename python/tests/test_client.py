@@ -156,3 +156,17 @@ def test_reflection_only_behind_its_flag(server):
         assert b"cleanarena.v1.EnvService" in listing and b"grpc.health.v1.Health" in listing
     finally:
         stop(proc)
+
+
+def test_example_policy_learns_to_beat_random(server):
+    """python/examples/train_policy.py, shortened: the trained policy beats the random one on
+    held-out seeds, in return and in dirt left (the dirt is the evaluation's ground truth)."""
+    import importlib.util
+    import pathlib
+    path = pathlib.Path(__file__).parents[1] / "examples" / "train_policy.py"
+    spec = importlib.util.spec_from_file_location("train_policy", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    results = example.run(server, iterations=60, num_envs=16, eval_seeds=range(2000, 2004), max_actions=60, log=None)
+    assert results["trained"][0] > results["random"][0] + 0.5
+    assert results["trained"][1] < results["random"][1]

@@ -1,0 +1,100 @@
+#!/usr/bin/env python3
+"""Python client steps/s against a `cleanarena serve` it starts (GridEnv, loopback).
+
+Each measurement is paired with a floor from the same run: the raw generated stub making the
+same Step call and discarding the reply undecoded, so the ratio is what the client adds
+(arrays, dicts, Gymnasium types) to the wire and the server.
+
+    PYTHONPATH=build/python:python python3 benchmarks/python_client_bench.py [OUT.json]
+
+Writes a list of paired entries for scripts/bench_summary.py (µs per step call)."""
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+import cleanarena
+from cleanarena.v1 import env_service_pb2 as pb
+
+
+def per_call_us(fn, seconds):
+    calls, t0 = 0, time.perf_counter()
+    while True:
+        for _ in range(20):
+            fn()
+        calls += 20
+        elapsed = time.perf_counter() - t0
+        if elapsed >= seconds:
+            return 1e6 * elapsed / calls
+
+
+def paired(ours, floor, rounds=7, seconds=0.25):
+    """Medians over rounds that alternate the two, so that load on the machine hits both."""
+    ours(), floor()  # warm
+    a, b = [], []
+    for _ in range(rounds):
+        a.append(per_call_us(ours, seconds))
+        b.append(per_call_us(floor, seconds))
+    return {"ours": float(np.median(a)), "floor": float(np.median(b))}
+
+
+def measure(address, num_envs):
+    env = cleanarena.make("paper-env-1", address=address, fidelity="grid", num_envs=num_envs,
+                          autoreset="next_step")
+    env.reset(seed=0)
+    session = env._session
+    n = session.spec.num_actions - 1
+    rng = np.random.default_rng(0)
+    actions = [rng.integers(0, n, size=num_envs) for _ in range(64)]  # no STOP: long episodes
+    i = [0]
+
+    def ours():
+        a = actions[i[0] % 64]
+        i[0] += 1
+        env.step(a if num_envs > 1 else int(a[0]))
+
+    def floor():
+        a = actions[i[0] % 64]
+        i[0] += 1
+        session.stub.Step(pb.StepRequest(session_id=session.id, actions=a.tolist()), timeout=10)
+
+    result = paired(ours, floor)
+    env.close()
+    return result
+
+
+def main():
+    out = sys.argv[1] if len(sys.argv) > 1 else None
+    binary = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
+    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE, text=True)
+    m = re.search(r"port (\d+)", proc.stdout.readline())
+    if not m:
+        sys.exit("python_client_bench: the server did not start")
+    address = f"127.0.0.1:{m.group(1)}"
+    entries = []
+    try:
+        for num_envs in (1, 64):
+            r = measure(address, num_envs)
+            name = "python_single" if num_envs == 1 else f"python_vector_{num_envs}"
+            steps = num_envs * 1e6 / r["ours"]
+            entries.append({"name": name, "ours": r["ours"], "floor": r["floor"], "unit": "us",
+                            "ratio": r["ours"] / r["floor"], "ours_items_per_second": steps})
+            print(f"{name:18s} {r['ours']:8.1f} us per step call ({steps:9.0f} env steps/s), "
+                  f"raw stub {r['floor']:8.1f} us: ratio {r['ours'] / r['floor']:.2f}")
+    finally:
+        proc.terminate()
+        proc.wait()
+    if out:
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(out)))
+        with os.fdopen(fd, "w") as f:
+            json.dump(entries, f, indent=2)
+        os.replace(tmp, out)
+
+
+if __name__ == "__main__":
+    main()
