@@ -25,6 +25,7 @@
 #include "server/env_server.h"
 #include "server/serve.h"
 #include "env/core/atomic_file.h"
+#include "env/core/log.h"
 #include "env/core/scenario.h"
 #include "env/robot/cleaning_motion.h"
 #include "env/sim/sim_world.h"
@@ -145,6 +146,11 @@ int RunServe(ServeCommand opt) {
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);  // before any thread starts: only sigwait sees them
+  core::SetLogSink([](core::LogLevel level, std::string_view message) {  // sessions' comings and goings too
+    if (level < core::LogLevel::kInfo) return;
+    const char* tag = level == core::LogLevel::kInfo ? "" : level == core::LogLevel::kWarning ? "warning: " : "error: ";
+    std::fprintf(stderr, "cleanarena serve: %s%.*s\n", tag, static_cast<int>(message.size()), message.data());
+  });
   server::EnvServiceImpl service(opt.server);
   int port = 0;
   const std::unique_ptr<grpc::Server> srv = server::StartServer(opt.serve, service, &port);

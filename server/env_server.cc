@@ -12,6 +12,7 @@
 
 #include "env/cleaning_env.h"
 #include "env/core/errors.h"
+#include "env/core/log.h"
 #include "env/core/rng.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
@@ -141,7 +142,7 @@ void FillSpec(const core::Spec& spec, bool images, v1::EnvSpec* out) {
 }
 
 struct Session {
-  std::mutex mutex;
+  std::timed_mutex mutex;              // one request at a time; waited for until the call's deadline
   std::vector<std::unique_ptr<core::Env>> envs;
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
   uint64_t seed = 0;
@@ -201,6 +202,29 @@ struct EnvServiceImpl::Impl {
       return Status(StatusCode::UNAUTHENTICATED, "authorization: a valid \"Bearer <token>\" is required");
     }
     return Status::OK;
+  }
+
+  // Locks the session for a call. A call that cannot have it before its deadline (another call
+  // of the session is running) or whose client has gone meanwhile is not run at all.
+  static Status Lock(grpc::ServerContext* ctx, Session& s, std::unique_lock<std::timed_mutex>& lock) {
+    lock = std::unique_lock(s.mutex, std::defer_lock);
+    const auto deadline = ctx->deadline();
+    if (deadline == std::chrono::system_clock::time_point::max()) {
+      lock.lock();
+    } else if (!lock.try_lock_until(deadline)) {
+      return Status(StatusCode::DEADLINE_EXCEEDED,
+                    "the session was busy with another call until this call's deadline: not run");
+    }
+    if (ctx->IsCancelled()) return Status(StatusCode::CANCELLED, "the client cancelled the call: not run");
+    return Status::OK;
+  }
+
+  // The preamble of every call on a session: authorized, the session found and locked.
+  Status Admit(grpc::ServerContext* ctx, const std::string& id, std::shared_ptr<Session>* s,
+               std::unique_lock<std::timed_mutex>& lock) {
+    if (Status st = Authorize(ctx); !st.ok()) return st;
+    if (Status st = Find(id, s); !st.ok()) return st;
+    return Lock(ctx, **s, lock);
   }
 
   Status Find(const std::string& id, std::shared_ptr<Session>* out) {
@@ -304,6 +328,8 @@ int EnvServiceImpl::ReapIdle() {
     std::unique_lock session_lock(it->second->mutex, std::try_to_lock);
     if (session_lock.owns_lock() && now - it->second->last_used > impl_->options.idle_timeout) {
       session_lock.unlock();
+      core::Log(core::LogLevel::kInfo, "session " + it->first + ": reaped, idle longer than " +
+                                           std::to_string(impl_->options.idle_timeout.count()) + " s");
       reaped.push_back(it->second);
       it = impl_->sessions.erase(it);
     } else {
@@ -396,15 +422,18 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   }
   resp->set_session_id(id.str());
   resp->set_num_envs(n_envs);
-  FillSpec(session->envs.front()->spec(), session->images, resp->mutable_spec());
+  const core::Spec& spec = session->envs.front()->spec();
+  FillSpec(spec, session->images, resp->mutable_spec());
+  core::Log(core::LogLevel::kInfo, "session " + id.str() + ": created for " + ctx->peer() + ": " + spec.scenario +
+                                       ", " + spec.fidelity + ", " + std::to_string(n_envs) + " env(s)" +
+                                       (session->images ? ", with images" : ""));
   return Status::OK;
 }
 
 Status EnvServiceImpl::GetSpec(grpc::ServerContext* ctx, const v1::SessionRequest* req, v1::CreateSessionResponse* resp) {
-  if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   std::shared_ptr<Session> s;
-  if (Status st = impl_->Find(req->session_id(), &s); !st.ok()) return st;
-  std::lock_guard lock(s->mutex);
+  std::unique_lock<std::timed_mutex> lock;
+  if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
   resp->set_session_id(req->session_id());
   resp->set_num_envs(static_cast<int>(s->envs.size()));
   FillSpec(s->envs.front()->spec(), s->images, resp->mutable_spec());
@@ -412,10 +441,9 @@ Status EnvServiceImpl::GetSpec(grpc::ServerContext* ctx, const v1::SessionReques
 }
 
 Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* req, v1::ResetResponse* resp) {
-  if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   std::shared_ptr<Session> s;
-  if (Status st = impl_->Find(req->session_id(), &s); !st.ok()) return st;
-  std::lock_guard lock(s->mutex);
+  std::unique_lock<std::timed_mutex> lock;
+  if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
   const int n_envs = static_cast<int>(s->envs.size());
   if (req->seeds_size() != 0 && req->seeds_size() != n_envs) {
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("seeds", std::to_string(req->seeds_size()) + " seeds",
@@ -436,10 +464,9 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
 }
 
 Status EnvServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepResponse* resp) {
-  if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   std::shared_ptr<Session> s;
-  if (Status st = impl_->Find(req->session_id(), &s); !st.ok()) return st;
-  std::lock_guard lock(s->mutex);
+  std::unique_lock<std::timed_mutex> lock;
+  if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
   return impl_->DoStep(*s, *req, resp);
 }
 
@@ -454,7 +481,8 @@ Status EnvServiceImpl::StepStream(grpc::ServerContext* ctx,
     }
     v1::StepResponse resp;
     {
-      std::lock_guard lock(s->mutex);
+      std::unique_lock<std::timed_mutex> lock;
+      if (Status st = Impl::Lock(ctx, *s, lock); !st.ok()) return st;
       if (Status st = impl_->DoStep(*s, req, &resp); !st.ok()) return st;
     }
     if (!stream->Write(resp)) break;
@@ -474,6 +502,7 @@ Status EnvServiceImpl::CloseSession(grpc::ServerContext* ctx, const v1::SessionR
     s = it->second;
     impl_->sessions.erase(it);
   }
+  core::Log(core::LogLevel::kInfo, "session " + req->session_id() + ": closed by its client");
   return Status::OK;
 }
 

@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "env/core/errors.h"
@@ -132,6 +133,15 @@ Remote::Remote(const std::string& targets, RemoteOptions options) : options_(std
     server_name_ = options_.tls_server_name.empty() ? HostOf(target) : options_.tls_server_name;
   }
   balancer_ = Make(target, true);
+  // Connect to every server now, so that the first sessions find them all ready to be picked
+  // (round_robin picks among connected servers only). The connections are made in parallel:
+  // once the first is up, the others get twice as long again. A server that is down shows in
+  // the calls.
+  const auto t0 = std::chrono::steady_clock::now();
+  balancer_->GetState(/*try_to_connect=*/true);
+  if (balancer_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(1))) {
+    std::this_thread::sleep_for(2 * (std::chrono::steady_clock::now() - t0) + std::chrono::milliseconds(5));
+  }
 }
 
 std::shared_ptr<grpc::Channel> Remote::Make(const std::string& target, bool round_robin) const {

@@ -1,7 +1,11 @@
 """The Python client against a real `cleanarena serve` started by the test."""
+import json
 import os
 import re
 import subprocess
+import sys
+import tempfile
+import time
 
 import grpc
 import numpy as np
@@ -13,14 +17,22 @@ import cleanarena
 BINARY = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
 
 
-def serve(*flags):
-    """Starts `cleanarena serve` on a free loopback port; returns (process, address)."""
-    proc = subprocess.Popen([BINARY, "serve", "--address", "127.0.0.1:0", "--idle-timeout-s", "60", *flags],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def serve(*flags, idle_timeout_s=60):
+    """Starts `cleanarena serve` on a free loopback port; returns (process, address). Its log
+    (stderr) goes to a file, proc.log."""
+    log = tempfile.NamedTemporaryFile("w+", prefix="cleanarena-serve-", suffix=".log")
+    proc = subprocess.Popen([BINARY, "serve", "--address", "127.0.0.1:0", "--idle-timeout-s", str(idle_timeout_s),
+                             *flags], stdout=subprocess.PIPE, stderr=log, text=True)
+    proc.log = log
     line = proc.stdout.readline()
     m = re.search(r"port (\d+)", line)
-    assert m, f"server did not start: {line!r} {proc.stderr.read() if proc.poll() is not None else ''}"
+    assert m, f"server did not start: {line!r} {open(log.name).read()}"
     return proc, f"127.0.0.1:{m.group(1)}"
+
+
+def server_log(proc):
+    with open(proc.log.name) as f:
+        return f.read()
 
 
 def stop(proc):
@@ -170,3 +182,47 @@ def test_example_policy_learns_to_beat_random(server):
     results = example.run(server, iterations=60, num_envs=16, eval_seeds=range(2000, 2004), max_actions=60, log=None)
     assert results["trained"][0] > results["random"][0] + 0.5
     assert results["trained"][1] < results["random"][1]
+
+
+def test_a_killed_client_is_reaped():
+    proc, address = serve(idle_timeout_s=1)
+    try:
+        client = ("import os, signal, cleanarena\n"
+                  f"env = cleanarena.make('paper-env-1', address='{address}', fidelity='grid')\n"
+                  "env.reset(seed=0); env.step(3)\n"
+                  "os.kill(os.getpid(), signal.SIGKILL)\n")
+        killed = subprocess.run([sys.executable, "-c", client], env=dict(os.environ))
+        assert killed.returncode == -9
+        assert "created" in server_log(proc)
+        deadline = time.time() + 10
+        while "reaped" not in server_log(proc) and time.time() < deadline:
+            time.sleep(0.2)
+        assert re.search(r"session \w+: reaped, idle longer than 1 s", server_log(proc)), server_log(proc)
+        with cleanarena.make("paper-env-1", address=address, fidelity="grid") as env:  # still serving
+            env.reset(seed=0)
+    finally:
+        stop(proc)
+
+
+def test_tournament_spreads_sessions_over_two_servers(tmp_path):
+    """`cleanarena tournament --remote a,b`: gRPC's round_robin spreads the sessions over both
+    real servers, and the results are those of the same tournament run locally."""
+    (a, a_address), (b, b_address) = serve(), serve()
+    try:
+        def tournament(out, *remote):
+            subprocess.run([BINARY, "tournament", "--fidelity", "grid", "--agents", "transition-learner,random",
+                            "--seeds", "3", "--threads", "4", "--out", str(out), *remote],
+                           check=True, capture_output=True, text=True)
+            with open(out / "episodes.jsonl") as f:
+                episodes = [json.loads(line) for line in f]
+            for e in episodes:
+                e.pop("class_colors", None)  # for pictures: a remote env has none
+            return sorted(episodes, key=lambda e: (e["agent"], e["seed"]))
+        remote = tournament(tmp_path / "remote", "--remote", f"{a_address},{b_address}")
+        local = tournament(tmp_path / "local")
+        assert len(remote) == 6 and remote == local
+        for p in (a, b):
+            assert server_log(p).count(": created for") >= 1, server_log(p)
+    finally:
+        stop(a)
+        stop(b)

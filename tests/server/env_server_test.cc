@@ -327,6 +327,34 @@ TEST_F(EnvServerTest, PhysicsVectorSessionStepsInParallelAndSendsImages) {
   EXPECT_NE(img0, img1);
 }
 
+// A call queued behind a long one of the same session is not run once its deadline has passed.
+TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
+  Start();
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.set_scenario_name("paper-env-1");
+  req.set_fidelity(v1::PHYSICS);
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
+  const std::string id = created.session_id();
+  ASSERT_TRUE(Reset(id).ok());
+  // a physics reset (world, settling, camera, EM fit) takes a few hundred ms
+  std::thread slow([&] { EXPECT_TRUE(Reset(id).ok()); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  grpc::ClientContext hurried;
+  hurried.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(50));
+  v1::StepRequest step;
+  step.set_session_id(id);
+  step.add_actions(60);
+  v1::StepResponse ignored;
+  EXPECT_EQ(stub_->Step(&hurried, step, &ignored).error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  slow.join();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the server saw the deadline pass
+  v1::StepResponse r;
+  ASSERT_TRUE(Step(id, {61}, &r).ok());
+  EXPECT_EQ(At<int32_t>(r.results().actions_taken(), 0), 1) << "the hurried step never ran";
+}
+
 // The same agent on a RemoteEnv and on the local env: the same episode, bit for bit.
 TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
   Start();
