@@ -1,8 +1,12 @@
 # Many `cleanarena serve` replicas behind a headless Service: clients resolve every pod with
-# dns:///cleanarena.<namespace>.svc.cluster.local:50051. NOTE: a session lives on one replica,
-# so a client must keep each session's calls on the replica that created it (one channel per
-# session with pick_first over the resolved addresses); see docs in README ("Serving").
-# gRPC 1.51 carries unfixed HTTP/2 CVEs: keep this inside a trusted network.
+#   cleanarena tournament --remote dns:///cleanarena.<namespace>.svc.cluster.local:50051
+# and gRPC's round_robin spreads new sessions over the pods; a session lives on one pod, and
+# the client sends its later calls to that pod directly (README, "Serving"). Pod IPs must be
+# reachable from the clients (they are inside the cluster).
+# gRPC 1.51 carries unfixed HTTP/2 CVEs: keep this inside a trusted network. For TLS, mount a
+# certificate whose names include the Service's DNS name and add
+#   "--tls-cert", "/tls/tls.crt", "--tls-key", "/tls/tls.key"
+# to args; clients then pass --tls-ca with the issuing CA.
 apiVersion: v1
 kind: Service
 metadata:
