@@ -4,6 +4,9 @@
 //  vector_N: one Step of a vector session of N GridEnvs over gRPC vs the same N envs stepped
 //    in-process. Every server here is built after StartServer has tuned the allocator, so the
 //    echo floor runs under the same settings.
+//  vector_N_wire: the same gRPC step vs a bare echo of its request and reply sizes (what the
+//    wire alone costs).
+//  vector_N_stream: the same steps over one StepStream (how a throughput-minded client steps).
 #include <benchmark/benchmark.h>
 #include <grpcpp/grpcpp.h>
 
@@ -87,13 +90,13 @@ void StepUnaryOurs(benchmark::State& state) {
   }
 }
 
-// The sizes of one step's request and reply, bytes.
-std::pair<size_t, size_t> StepSizes() {
-  Fixture f(1);
+// The sizes of one step's request and reply for a session of num_envs envs, bytes.
+std::pair<size_t, size_t> StepSizes(int num_envs = 1) {
+  Fixture f(num_envs);
   grpc::ClientContext ctx;
   v1::StepResponse resp;
-  f.env_stub->Step(&ctx, f.StepReq(0, 1), &resp);
-  return {f.StepReq(0, 1).ByteSizeLong(), resp.ByteSizeLong()};
+  f.env_stub->Step(&ctx, f.StepReq(0, num_envs), &resp);
+  return {f.StepReq(0, num_envs).ByteSizeLong(), resp.ByteSizeLong()};
 }
 
 // A bare echo server replying with `reply_bytes`, and a request blob of `request_bytes`.
@@ -102,14 +105,15 @@ struct EchoFixture {
   std::unique_ptr<grpc::Server> server;
   std::unique_ptr<bench::Echo::Stub> stub;
   bench::Blob request;
-  EchoFixture() : echo(StepSizes().second) {
+  explicit EchoFixture(int num_envs = 1) : EchoFixture(StepSizes(num_envs)) {}
+  explicit EchoFixture(std::pair<size_t, size_t> sizes) : echo(sizes.second) {
     grpc::ServerBuilder builder;
     int port = 0;
     builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
     builder.RegisterService(&echo);
     server = builder.BuildAndStart();
     stub = bench::Echo::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
-    request.set_data(std::string(StepSizes().first, 'q'));
+    request.set_data(std::string(sizes.first, 'q'));
   }
   ~EchoFixture() { server->Shutdown(); }
 };
@@ -161,6 +165,32 @@ void VectorOurs(benchmark::State& state, int n) {
   state.SetItemsProcessed(state.iterations() * n);
 }
 
+// A bare echo of a vector step's request and reply sizes: the wire's own cost.
+void VectorWireFloor(benchmark::State& state, int n) {
+  EchoFixture f(n);
+  for (auto _ : state) {
+    grpc::ClientContext ctx;
+    bench::Blob resp;
+    f.stub->Ping(&ctx, f.request, &resp);
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+
+// The same over StepStream: one call for the whole run, one message each way per step.
+void VectorStreamOurs(benchmark::State& state, int n) {
+  Fixture f(n);
+  grpc::ClientContext ctx;
+  auto stream = f.env_stub->StepStream(&ctx);
+  int i = 0;
+  v1::StepResponse resp;
+  for (auto _ : state) {
+    if (!stream->Write(f.StepReq(i++, n)) || !stream->Read(&resp)) state.SkipWithError("stream broke");
+  }
+  stream->WritesDone();
+  stream->Finish();
+  state.SetItemsProcessed(state.iterations() * n);
+}
+
 void VectorFloor(benchmark::State& state, int n) {
   std::vector<std::unique_ptr<env::GridEnv>> envs;
   const core::Scenario s = core::LoadScenario(core::kDefaultScenario);
@@ -194,6 +224,14 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark((name + "/ours").c_str(), [n](benchmark::State& s) { VectorOurs(s, n); })
         ->Unit(benchmark::kMicrosecond)->UseRealTime();
     benchmark::RegisterBenchmark((name + "/floor").c_str(), [n](benchmark::State& s) { VectorFloor(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_wire/ours").c_str(), [n](benchmark::State& s) { VectorOurs(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_wire/floor").c_str(), [n](benchmark::State& s) { VectorWireFloor(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_stream/ours").c_str(), [n](benchmark::State& s) { VectorStreamOurs(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_stream/floor").c_str(), [n](benchmark::State& s) { VectorFloor(s, n); })
         ->Unit(benchmark::kMicrosecond)->UseRealTime();
   }
   benchmark::Initialize(&argc, argv);
