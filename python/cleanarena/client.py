@@ -51,6 +51,25 @@ class Discrete:
         return f"Discrete({self.n})"
 
 
+class MultiDiscrete:
+    """Gymnasium's MultiDiscrete, light: one Discrete(nvec[i]) per env."""
+
+    def __init__(self, nvec):
+        self.nvec = np.asarray(nvec, dtype=np.int64)
+        self.shape = self.nvec.shape
+        self.dtype = np.dtype(np.int64)
+
+    def contains(self, x):
+        x = np.asarray(x)
+        return x.shape == self.shape and bool(np.all((x >= 0) & (x < self.nvec)))
+
+    def sample(self):
+        return np.random.default_rng().integers(self.nvec)
+
+    def __repr__(self):
+        return f"MultiDiscrete({self.nvec.tolist()})"
+
+
 class DictSpace(dict):
     """Gymnasium's Dict, light."""
 
@@ -58,6 +77,7 @@ class DictSpace(dict):
         return all(k in x and s.contains(x[k]) for k, s in self.items())
 
 
+_OBSERVATION = ("class_probs", "tool_cell", "observed")
 _DTYPES = {name: np.dtype(name).newbyteorder("<") for name in ("uint8", "int32", "int64", "float32", "float64")}
 
 
@@ -69,13 +89,25 @@ def _array(t):
     return np.frombuffer(t.data, dtype=dtype).reshape(t.shape)
 
 
-def _space(s):
+def _space(s, batch=()):
+    shape = tuple(batch) + tuple(s.shape)
     if _spaces is not None:
-        return _spaces.Box(low=s.low, high=s.high, shape=tuple(s.shape), dtype=np.dtype(s.dtype))
-    return Box(s.low, s.high, s.shape, s.dtype)
+        return _spaces.Box(low=s.low, high=s.high, shape=shape, dtype=np.dtype(s.dtype))
+    return Box(s.low, s.high, shape, s.dtype)
 
 
-_OBSERVATION = ("class_probs", "tool_cell", "observed")
+def _observation_space(spec, batch=()):
+    parts = {k: _space(getattr(spec, k), batch) for k in _OBSERVATION}
+    return _spaces.Dict(parts) if _spaces is not None else DictSpace(parts)
+
+
+def _action_space(spec, num_envs=None):
+    if num_envs is None:
+        return _spaces.Discrete(spec.num_actions) if _spaces is not None else Discrete(spec.num_actions)
+    nvec = [spec.num_actions] * num_envs
+    return _spaces.MultiDiscrete(nvec) if _spaces is not None else MultiDiscrete(nvec)
+
+
 _INFO = ("action_mask", "cell_transitions", "changed_fraction", "travel_m", "action_seconds", "actions_taken", "reset")
 
 
@@ -137,6 +169,7 @@ class _Session:
             req.scenario.CopyFrom(scenario)
         resp = self.call("CreateSession", req)
         self.id, self.spec, self.num_envs = resp.session_id, resp.spec, resp.num_envs
+        self.autoreset = autoreset
 
     def call(self, method, req):
         return getattr(self.stub, method)(req, timeout=self.timeout, metadata=self.metadata)
@@ -155,6 +188,16 @@ class _Session:
                 pass  # already reaped or the server is gone: nothing left to free
             self.channel.close()
             self.channel = None
+
+
+def _autoreset_mode(name):
+    """Gymnasium's AutoresetMode when gymnasium is importable, else its value as a string."""
+    value = {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[name]
+    try:
+        from gymnasium.vector import AutoresetMode
+        return AutoresetMode(value)
+    except ImportError:
+        return value
 
 
 class _SessionOwner:
@@ -180,10 +223,8 @@ class CleanArenaEnv(_SessionOwner, _Base):
         self._session = session
         self.render_mode = render_mode
         spec = session.spec
-        self.action_space = _spaces.Discrete(spec.num_actions) if _spaces is not None else Discrete(spec.num_actions)
-        parts = {"class_probs": _space(spec.class_probs), "tool_cell": _space(spec.tool_cell),
-                 "observed": _space(spec.observed)}
-        self.observation_space = _spaces.Dict(parts) if _spaces is not None else DictSpace(parts)
+        self.action_space = _action_space(spec)
+        self.observation_space = _observation_space(spec)
         self.stop_action = spec.num_actions - 1
         self.spec_proto = spec
         self._image = None
@@ -217,7 +258,13 @@ class CleanArenaVectorEnv(_SessionOwner):
         self.render_mode = render_mode
         self.num_envs = session.num_envs
         spec = session.spec
-        self.single_action_space = _spaces.Discrete(spec.num_actions) if _spaces is not None else Discrete(spec.num_actions)
+        self.single_action_space = _action_space(spec)
+        self.single_observation_space = _observation_space(spec)
+        self.action_space = _action_space(spec, self.num_envs)
+        self.observation_space = _observation_space(spec, (self.num_envs,))
+        self.metadata = {"render_modes": ["rgb_array"], "autoreset_mode": _autoreset_mode(session.autoreset)}
+        self.stop_action = spec.num_actions - 1
+        self.spec_proto = spec
         self._image = None
 
     def reset(self, *, seed=None, options=None):

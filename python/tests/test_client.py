@@ -93,6 +93,12 @@ def test_vector_session(server):
     with cleanarena.make("paper-env-1", address=server, fidelity="grid", num_envs=4, autoreset="next_step") as venv:
         obs, infos = venv.reset(seed=0)
         assert obs["class_probs"].shape == (4, 135, 3)
+        assert venv.observation_space["class_probs"].shape == (4, 135, 3)
+        assert venv.observation_space["class_probs"].contains(obs["class_probs"])
+        assert venv.single_observation_space["observed"].shape == (135,)
+        assert venv.action_space.contains(np.array([0, 1, 135, 3]))
+        assert not venv.action_space.contains(np.array([0, 1, 136, 3]))
+        assert str(getattr(venv.metadata["autoreset_mode"], "value", venv.metadata["autoreset_mode"])) == "NextStep"
         obs, rewards, terminated, truncated, infos = venv.step([0, 1, 2, 135])
         assert rewards.shape == (4,) and terminated[3] and not terminated[0]
         obs, rewards, terminated, truncated, infos = venv.step([0, 1, 2, 3])  # env 3 autoresets
