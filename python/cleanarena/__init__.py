@@ -5,11 +5,17 @@
         obs, info = env.reset(seed=0)
         obs, reward, terminated, truncated, info = env.step(env.action_space.n - 1)  # STOP
 
-Observations are dicts of numpy arrays mapped straight from the reply's bytes:
+Observations are dicts of read-only numpy arrays mapped straight from the reply's bytes:
   class_probs (n, k) float32, P(s_i = j); tool_cell () int32; observed (n,) uint8.
 info carries action_mask (n + 1,) uint8, cell_transitions (k, k) int32 (the acted cell's
-observed pixel transitions), changed_fraction, travel_m, action_seconds, and the privileged
-ground truth under info["privileged"] (evaluation only).
+observed pixel transitions), changed_fraction, travel_m, action_seconds, actions_taken, reset,
+and the privileged ground truth under info["privileged"] (evaluation only).
+
+make(..., num_envs=N) gives a vector env over one server session: the same arrays with a
+leading N axis, infos as a dict of arrays, Gymnasium's autoreset modes ("next_step",
+"same_step", "disabled"). render_mode="rgb_array" (physics) has the server send the camera
+frames: env.render() -> uint8 (H, W, 3). TLS: root_certificates=<PEM bytes>; bearer token:
+token="...".
 
 Needs Debian's python3-grpcio, python3-protobuf and python3-numpy (/usr/bin/python3) and the
 stubs `scripts/dev build` generates into build/python (put it on PYTHONPATH). When gymnasium is
