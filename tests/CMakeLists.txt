@@ -28,6 +28,14 @@ add_test(NAME cli.tournament_bad_agent
   COMMAND $<TARGET_FILE:cleanarena> tournament --agents psychic --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
 set_tests_properties(cli.tournament_bad_agent PROPERTIES
   PASS_REGULAR_EXPRESSION "agent = psychic: must be one of transition-learner")
+add_test(NAME cli.tournament_bad_remote
+  COMMAND $<TARGET_FILE:cleanarena> tournament --fidelity grid --remote 127.0.0.1:50051,example.org:50051
+          --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_remote)
+set_tests_properties(cli.tournament_bad_remote PROPERTIES
+  PASS_REGULAR_EXPRESSION "--remote: \"example.org:50051\" in a list must be ip:port")
+add_test(NAME cli.serve_bad_tls COMMAND $<TARGET_FILE:cleanarena> serve --address 127.0.0.1:0 --tls-cert /nonexistent.pem --tls-key /nonexistent.key)
+set_tests_properties(cli.serve_bad_tls PROPERTIES
+  PASS_REGULAR_EXPRESSION "--tls-cert = /nonexistent.pem: cannot read it: No such file or directory")
 add_test(NAME cli.scenarios COMMAND $<TARGET_FILE:cleanarena> scenarios)
 add_test(NAME cli.sim_clean
   COMMAND $<TARGET_FILE:cleanarena> sim-clean --scenario paper-env-2 --cells 40,41)
