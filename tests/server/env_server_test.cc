@@ -17,6 +17,7 @@
 #include <cstring>
 #include <set>
 #include <filesystem>
+#include <functional>
 #include <thread>
 
 #include "env/core/atomic_file.h"
@@ -371,6 +372,79 @@ TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
   core::Scenario bad = scenario;
   bad.mutable_grid()->set_rows(0);
   EXPECT_THROW(RemoteEnv(remote, bad, "grid"), std::invalid_argument);
+}
+
+// A server whose replies break the protocol: RemoteEnv refuses them with a message naming the field.
+class BrokenService final : public v1::EnvService::Service {
+ public:
+  explicit BrokenService(v1::CreateSessionResponse session) : session_(std::move(session)) {}
+  grpc::Status CreateSession(grpc::ServerContext*, const v1::CreateSessionRequest*, v1::CreateSessionResponse* r) override {
+    *r = session_;
+    return grpc::Status::OK;
+  }
+  grpc::Status Reset(grpc::ServerContext*, const v1::ResetRequest*, v1::ResetResponse* r) override {
+    *r = reply;
+    return grpc::Status::OK;
+  }
+  grpc::Status CloseSession(grpc::ServerContext*, const v1::SessionRequest*, v1::CloseSessionResponse*) override {
+    return grpc::Status::OK;
+  }
+  v1::ResetResponse reply;
+
+ private:
+  v1::CreateSessionResponse session_;
+};
+
+TEST_F(EnvServerTest, RemoteEnvRefusesRepliesThatBreakTheProtocol) {
+  Start();  // a real server, for a valid spec and a valid reply to break
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.set_fidelity(v1::GRID);
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
+  grpc::ClientContext rctx;
+  v1::ResetRequest reset;
+  reset.set_session_id(created.session_id());
+  v1::ResetResponse good;
+  ASSERT_TRUE(stub_->Reset(&rctx, reset, &good).ok());
+
+  BrokenService broken(created);
+  int port = 0;
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&broken);
+  const auto broken_server = builder.BuildAndStart();
+  RemoteEnv env(std::make_shared<Remote>("127.0.0.1:" + std::to_string(port)), core::LoadScenario("paper-env-1"), "grid");
+  struct Case {
+    std::string what;
+    std::function<void(v1::Results&)> mutate;
+    std::string text;
+  };
+  const std::vector<Case> cases = {
+      {"wrong dtype", [](v1::Results& r) { r.mutable_class_probs()->set_dtype("float64"); }, "class_probs is float64"},
+      {"wrong size", [](v1::Results& r) { r.mutable_observed()->mutable_data()->resize(7); }, "observed is uint8 of 7 bytes"},
+      {"two envs", [](v1::Results& r) { r.set_num_envs(2); }, "returned 2 results, expected 1"},
+      {"tool outside the grid",
+       [](v1::Results& r) {
+         const int32_t bad = 135;
+         r.mutable_tool_cell()->set_data(std::string(reinterpret_cast<const char*>(&bad), 4));
+       },
+       "tool_cell = 135 outside the grid"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    broken.reply = good;
+    c.mutate(*broken.reply.mutable_results());
+    try {
+      env.Reset(1);
+      ADD_FAILURE() << "accepted";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(c.text), std::string::npos) << e.what();
+    }
+  }
+  broken.reply = good;
+  EXPECT_EQ(env.Reset(1).observation.tool_cell, 0) << "an intact reply is taken";
+  broken_server->Shutdown();
 }
 
 // Sessions spread over two servers by gRPC's round_robin; each session's calls stay on its
