@@ -71,7 +71,8 @@ def measure(address, num_envs):
 def main():
     out = sys.argv[1] if len(sys.argv) > 1 else None
     binary = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
-    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
     m = re.search(r"port (\d+)", proc.stdout.readline())
     if not m:
         sys.exit("python_client_bench: the server did not start")

@@ -150,7 +150,8 @@ def run(address, scenario="paper-env-1", iterations=60, num_envs=16, eval_seeds=
 
 def start_server():
     binary = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
-    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
     m = re.search(r"port (\d+)", proc.stdout.readline())
     if not m:
         proc.kill()
