@@ -2,12 +2,15 @@
 
 #include <arpa/inet.h>
 
+#include <algorithm>
 #include <cstring>
+#include <set>
 #include <stdexcept>
 #include <thread>
 #include <vector>
 
 #include "env/core/errors.h"
+#include "env/core/log.h"
 
 namespace cleanarena::server {
 namespace {
@@ -133,14 +136,32 @@ Remote::Remote(const std::string& targets, RemoteOptions options) : options_(std
     server_name_ = options_.tls_server_name.empty() ? HostOf(target) : options_.tls_server_name;
   }
   balancer_ = Make(target, true);
-  // Connect to every server now, so that the first sessions find them all ready to be picked
-  // (round_robin picks among connected servers only). The connections are made in parallel:
-  // once the first is up, the others get twice as long again. A server that is down shows in
-  // the calls.
-  const auto t0 = std::chrono::steady_clock::now();
-  balancer_->GetState(/*try_to_connect=*/true);
-  if (balancer_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(1))) {
-    std::this_thread::sleep_for(2 * (std::chrono::steady_clock::now() - t0) + std::chrono::milliseconds(5));
+  if (target.find(',') != std::string::npos) AwaitRotation(static_cast<size_t>(std::count(target.begin(), target.end(), ',') + 1));
+}
+
+void Remote::AwaitRotation(size_t servers) {
+  // round_robin picks among connected servers only: sessions made while some are still
+  // connecting would all land on the first. Cheap calls through the balancer (GetSpec of no
+  // session: NOT_FOUND) show which servers it picks, by their peers, until all have been seen.
+  const auto stub = v1::EnvService::NewStub(balancer_);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  std::set<std::string> seen;
+  while (seen.size() < servers && std::chrono::steady_clock::now() < until) {
+    grpc::ClientContext ctx;
+    Prepare(ctx);
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(200));
+    v1::SessionRequest req;
+    v1::CreateSessionResponse resp;
+    stub->GetSpec(&ctx, req, &resp);
+    if (ctx.peer().empty()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    } else {
+      seen.insert(ctx.peer());
+    }
+  }
+  if (seen.size() < servers) {
+    core::Log(core::LogLevel::kWarning, "--remote: " + std::to_string(seen.size()) + " of " + std::to_string(servers) +
+                                            " servers answered within 2 s; sessions go to those that did");
   }
 }
 

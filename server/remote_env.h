@@ -30,7 +30,8 @@ struct RemoteOptions {
 ///   "ip:port,ip:port,…" (IPv4 or bracketed IPv6 literals).
 /// New sessions are spread over the resolved servers by gRPC's own round_robin policy. A
 /// session lives on the server that created it, so its later calls go over a channel to that
-/// server alone (the peer the balancer picked), shared by all sessions there.
+/// server alone (the peer the balancer picked), shared by all sessions there. For a list, the
+/// constructor waits (up to 2 s) until every server is in the balancer's rotation.
 class Remote {
  public:
   /// Throws std::invalid_argument naming `--remote` for a malformed list.
@@ -45,6 +46,7 @@ class Remote {
 
  private:
   std::shared_ptr<grpc::Channel> Make(const std::string& target, bool round_robin) const;
+  void AwaitRotation(size_t servers);
 
   RemoteOptions options_;
   std::shared_ptr<grpc::ChannelCredentials> credentials_;

@@ -114,8 +114,10 @@ _INFO = ("action_mask", "cell_transitions", "changed_fraction", "travel_m", "act
 class _Batch:
     """A Results message as arrays with a leading N axis."""
 
-    def __init__(self, r):
-        self.n = r.num_envs
+    def __init__(self, r, num_envs):
+        if r.num_envs != num_envs or tuple(r.class_probs.shape[:1]) != (num_envs,):
+            raise ValueError(f"server reply: {r.num_envs} results of shape {tuple(r.class_probs.shape)}, "
+                             f"expected {num_envs}")
         self.obs = {k: _array(getattr(r, k)) for k in _OBSERVATION}
         self.reward = _array(r.reward)
         self.terminated = _array(r.terminated).astype(bool)
@@ -175,10 +177,10 @@ class _Session:
         return getattr(self.stub, method)(req, timeout=self.timeout, metadata=self.metadata)
 
     def reset(self, seeds):
-        return _Batch(self.call("Reset", pb.ResetRequest(session_id=self.id, seeds=seeds)).results)
+        return _Batch(self.call("Reset", pb.ResetRequest(session_id=self.id, seeds=seeds)).results, self.num_envs)
 
     def step(self, actions):
-        return _Batch(self.call("Step", pb.StepRequest(session_id=self.id, actions=actions)).results)
+        return _Batch(self.call("Step", pb.StepRequest(session_id=self.id, actions=actions)).results, self.num_envs)
 
     def close(self):
         if self.channel is not None:

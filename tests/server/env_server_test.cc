@@ -9,6 +9,7 @@
 #include "env/grid_env.h"
 #include "server/remote_env.h"
 #include "server/serve.h"
+#include "tests/test_main.h"
 
 #include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
@@ -477,6 +478,17 @@ TEST(RoundRobin, TwoServersBothReceiveSessionsAndEachSessionStaysOnItsServer) {
   EXPECT_EQ(a_service.num_sessions() + b_service.num_sessions(), 0);
   a->Shutdown();
   b->Shutdown();
+  // a listed server that is down: warned about, and the sessions go to the others
+  {
+    EnvServiceImpl c_service{EnvServerOptions{}};
+    int c_port = 0;
+    const auto c = StartServer(serve, c_service, &c_port);
+    const cleanarena::testing::ExpectLog warning("1 of 2 servers answered within 2 s");
+    const auto half = std::make_shared<Remote>("127.0.0.1:" + std::to_string(c_port) + ",127.0.0.1:" + std::to_string(a_port));
+    RemoteEnv e1(half, scenario, "grid"), e2(half, scenario, "grid");
+    EXPECT_EQ(c_service.num_sessions(), 2);
+    c->Shutdown();
+  }
   EXPECT_THROW(Remote("127.0.0.1:1,example.org:50051"), std::invalid_argument);
   EXPECT_THROW(Remote("127.0.0.1:1,127.0.0.1:99999"), std::invalid_argument);
   EXPECT_THROW(Remote("127.0.0.1:1,[::1]:2"), std::invalid_argument);
@@ -484,7 +496,7 @@ TEST(RoundRobin, TwoServersBothReceiveSessionsAndEachSessionStaysOnItsServer) {
 
 // TLS with a certificate made for the test: the right CA connects, plaintext and a wrong CA do not.
 TEST(Tls, ServesTlsToClientsThatTrustItsCertificate) {
-  const std::string dir = testing::TempDir() + "/cleanarena_tls";
+  const std::string dir = ::testing::TempDir() + "/cleanarena_tls";
   std::filesystem::create_directories(dir);
   for (const char* name : {"a", "b"}) {
     const std::string cmd = std::string("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 ") +
