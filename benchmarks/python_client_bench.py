@@ -2,8 +2,9 @@
 """Python client steps/s against a `cleanarena serve` it starts (GridEnv, loopback).
 
 Each measurement is paired with a floor from the same run: the raw generated stub making the
-same Step call and discarding the reply undecoded, so the ratio is what the client adds
-(arrays, dicts, Gymnasium types) to the wire and the server.
+same unary Step call and discarding the reply undecoded, so the ratio is what the client adds
+(arrays, dicts, Gymnasium types) to the wire and the server; python_vector_64_stream steps
+over a StepStream (make(..., stream=True)) against the same unary floor.
 
     PYTHONPATH=build/python:python python3 benchmarks/python_client_bench.py [OUT.json]
 
@@ -43,9 +44,9 @@ def paired(ours, floor, rounds=7, seconds=0.25):
     return {"ours": float(np.median(a)), "floor": float(np.median(b))}
 
 
-def measure(address, num_envs):
+def measure(address, num_envs, stream=False):
     env = cleanarena.make("paper-env-1", address=address, fidelity="grid", num_envs=num_envs,
-                          autoreset="next_step")
+                          autoreset="next_step", stream=stream)
     env.reset(seed=0)
     session = env._session
     n = session.spec.num_actions - 1
@@ -79,9 +80,9 @@ def main():
     address = f"127.0.0.1:{m.group(1)}"
     entries = []
     try:
-        for num_envs in (1, 64):
-            r = measure(address, num_envs)
-            name = "python_single" if num_envs == 1 else f"python_vector_{num_envs}"
+        for num_envs, stream in ((1, False), (64, False), (64, True)):
+            r = measure(address, num_envs, stream)
+            name = ("python_single" if num_envs == 1 else f"python_vector_{num_envs}") + ("_stream" if stream else "")
             steps = num_envs * 1e6 / r["ours"]
             entries.append({"name": name, "ours": r["ours"], "floor": r["floor"], "unit": "us",
                             "ratio": r["ours"] / r["floor"], "ours_items_per_second": steps})

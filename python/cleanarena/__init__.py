@@ -13,7 +13,7 @@ and the privileged ground truth under info["privileged"] (evaluation only).
 
 make(..., num_envs=N) gives a vector env over one server session: the same arrays with a
 leading N axis, infos as a dict of arrays, Gymnasium's autoreset modes ("next_step",
-"same_step", "disabled"). render_mode="rgb_array" (physics) has the server send the camera
+"same_step", "disabled"); stream=True steps it over one StepStream. render_mode="rgb_array" (physics) has the server send the camera
 frames: env.render() -> uint8 (H, W, 3). TLS: root_certificates=<PEM bytes>; bearer token:
 token="...".
 

@@ -1,4 +1,6 @@
 """The EnvService client behind cleanarena.make (see the package docstring)."""
+import queue
+
 import numpy as np
 import grpc
 
@@ -146,7 +148,7 @@ _AUTORESET = {"disabled": pb.AUTORESET_DISABLED, "next_step": pb.NEXT_STEP, "sam
 
 class _Session:
     def __init__(self, scenario, address, fidelity, seed, num_envs, autoreset, mode, token, timeout,
-                 send_images=False, root_certificates=None, server_name=None):
+                 send_images=False, root_certificates=None, server_name=None, stream=False):
         if fidelity not in _FIDELITY:
             raise ValueError(f"fidelity = {fidelity!r}: must be one of {sorted(_FIDELITY)}")
         if autoreset not in _AUTORESET:
@@ -172,6 +174,7 @@ class _Session:
         resp = self.call("CreateSession", req)
         self.id, self.spec, self.num_envs = resp.session_id, resp.spec, resp.num_envs
         self.autoreset = autoreset
+        self.stream, self._requests, self._replies = stream, None, None
 
     def call(self, method, req):
         return getattr(self.stub, method)(req, timeout=self.timeout, metadata=self.metadata)
@@ -180,9 +183,27 @@ class _Session:
         return _Batch(self.call("Reset", pb.ResetRequest(session_id=self.id, seeds=seeds)).results, self.num_envs)
 
     def step(self, actions):
-        return _Batch(self.call("Step", pb.StepRequest(session_id=self.id, actions=actions)).results, self.num_envs)
+        req = pb.StepRequest(session_id=self.id, actions=actions)
+        if not self.stream:
+            return _Batch(self.call("Step", req).results, self.num_envs)
+        if self._replies is None:  # one StepStream for the session's steps, opened on first use
+            self._requests = queue.SimpleQueue()
+            self._replies = self.stub.StepStream(iter(self._requests.get, None), metadata=self.metadata)
+        self._requests.put(req)
+        try:
+            return _Batch(next(self._replies).results, self.num_envs)
+        except grpc.RpcError:
+            # the server ended the stream with this status (the session lives on): let go of
+            # the old request stream; the next step opens a new one
+            self._requests.put(None)
+            self._replies = None
+            raise
 
     def close(self):
+        if self._replies is not None:
+            self._requests.put(None)  # ends the request stream
+            self._replies.cancel()
+            self._replies = None
         if self.channel is not None:
             try:
                 self.call("CloseSession", pb.SessionRequest(session_id=self.id))
@@ -289,18 +310,20 @@ class CleanArenaVectorEnv(_SessionOwner):
 
 def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", seed=0, num_envs=1,
          autoreset="disabled", observation_mode="retract", token=None, timeout=60.0, render_mode=None,
-         root_certificates=None, server_name=None):
+         root_certificates=None, server_name=None, stream=False):
     """An env (num_envs = 1) or a vector env over a server session.
 
     scenario: a shipped scenario's name or a cleanarena.v1.Scenario message. render_mode
     "rgb_array" (physics only) has the server send camera frames for render(). TLS: pass the
     server's CA as root_certificates (PEM bytes), and server_name when its certificate names
-    another host. Raises grpc.RpcError with the server's status (INVALID_ARGUMENT, NOT_FOUND,
+    another host. stream=True steps over one StepStream instead of a call per step: faster for
+    large vector envs (benchmarks/python_client_bench.py), but steps then have no per-call
+    timeout. Raises grpc.RpcError with the server's status (INVALID_ARGUMENT, NOT_FOUND,
     ...) and message, ValueError for bad arguments here."""
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
     session = _Session(scenario, address, fidelity, seed, num_envs, autoreset, observation_mode, token, timeout,
                        send_images=render_mode == "rgb_array", root_certificates=root_certificates,
-                       server_name=server_name)
+                       server_name=server_name, stream=stream)
     cls = CleanArenaEnv if num_envs == 1 else CleanArenaVectorEnv
     return cls(session, render_mode=render_mode)

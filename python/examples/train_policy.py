@@ -123,7 +123,7 @@ def run(address, scenario="paper-env-1", iterations=60, num_envs=16, eval_seeds=
     """Trains on `address` and returns {"trained": (return, dirt), "random": (return, dirt)}."""
     rng = np.random.default_rng(seed)
     with cleanarena.make(scenario, address=address, fidelity="grid", num_envs=num_envs,
-                         autoreset="same_step", seed=seed) as venv:
+                         autoreset="same_step", seed=seed, stream=True) as venv:
         policy = LinearSoftmaxPolicy(venv._session.spec, rng)
         t0 = time.perf_counter()
         train(venv, policy, iterations, log=log)

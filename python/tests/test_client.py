@@ -109,6 +109,21 @@ def test_vector_session(server):
             venv.step([0, 1])
 
 
+def test_vector_session_over_a_stream_steps_as_the_unary_one(server):
+    def run(stream):
+        with cleanarena.make("paper-env-2", address=server, fidelity="grid", num_envs=3, autoreset="same_step",
+                             seed=5, stream=stream) as venv:
+            venv.reset()
+            rewards = [venv.step([a, a + 1, 135])[1] for a in range(0, 40, 4)]
+            if stream:
+                with pytest.raises(grpc.RpcError) as e:
+                    venv.step([0, 1, 999])
+                assert e.value.code() == grpc.StatusCode.INVALID_ARGUMENT and "actions[2] = 999" in e.value.details()
+                venv.step([1, 2, 3])  # the session lives on; a new stream carries on
+            return np.array(rewards)
+    assert np.array_equal(run(False), run(True))
+
+
 def test_gymnasium_env_checker(server):
     pytest.importorskip("gymnasium")  # optional: runs where gymnasium is importable
     from gymnasium.utils.env_checker import check_env
