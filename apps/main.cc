@@ -138,6 +138,7 @@ struct ServeCommand {
 int RunServe(ServeCommand opt) {
   if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) opt.server.token = token;
   opt.server.idle_timeout = std::chrono::seconds(opt.idle_timeout_s);
+  opt.server.max_reply_bytes = int64_t{opt.serve.max_message_mb} << 20;
   if (!opt.tls_cert.empty()) opt.serve.tls_cert = core::ReadFile(opt.tls_cert, "--tls-cert");
   if (!opt.tls_key.empty()) opt.serve.tls_key = core::ReadFile(opt.tls_key, "--tls-key");
   if (!opt.tls_client_ca.empty()) opt.serve.tls_client_ca = core::ReadFile(opt.tls_client_ca, "--tls-client-ca");

@@ -390,6 +390,17 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
       }
       scenario = core::LoadScenario(name);
     }
+    // a reply carries every env's results (and frames): refuse sessions whose replies could not be sent
+    const int64_t n = static_cast<int64_t>(scenario.grid().rows()) * scenario.grid().cols(), k = scenario.mdp().num_classes();
+    const int64_t frame = req->send_images() ? int64_t{3} * scenario.camera().width_px() * scenario.camera().height_px() : 0;
+    const int64_t reply = n_envs * (n * k * 4 + 2 * n + 1 + k * k * 4 + 64 + frame) + 1024;
+    if (reply > impl_->options.max_reply_bytes) {
+      return Status(StatusCode::INVALID_ARGUMENT,
+                    core::FieldError("num_envs", n_envs,
+                                     "gives replies of " + std::to_string(reply >> 10) + " KiB" + (frame ? " with images" : "") +
+                                         ", more than the server's largest message, " +
+                                         std::to_string(impl_->options.max_reply_bytes >> 10) + " KiB: use fewer envs"));
+    }
     for (int i = 0; i < n_envs; ++i) {
       if (req->fidelity() == v1::GRID) {
         session->envs.push_back(std::make_unique<env::GridEnv>(scenario));

@@ -6,6 +6,7 @@
 /// failing session does not disturb the others. Idle sessions are reaped.
 
 #include <chrono>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -19,6 +20,7 @@ struct EnvServerOptions {
   std::chrono::seconds idle_timeout{300};       // sessions unused this long are closed
   std::string token;                            // non-empty: "authorization: Bearer <token>" required
   int worker_threads = 0;                       // threads stepping vector sessions; 0: the cores
+  int64_t max_reply_bytes = int64_t{64} << 20;  // sessions whose replies would be larger are refused
 };
 
 class EnvServiceImpl final : public v1::EnvService::Service {

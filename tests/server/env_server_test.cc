@@ -154,7 +154,9 @@ TEST_F(EnvServerTest, VectorSessionEnvsAreTheLocalEnvsWithTheirSeeds) {
 TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
   ServeOptions serve = Loopback();
   serve.max_message_mb = 1;
-  Start({}, serve);
+  EnvServerOptions options;
+  options.max_reply_bytes = 1 << 20;
+  Start(options, serve);
   const std::string id = Create(2);
   EXPECT_EQ(Step(id, {0, 0}).error_code(), grpc::StatusCode::FAILED_PRECONDITION) << "before Reset";
   ASSERT_TRUE(Reset(id).ok());
@@ -224,6 +226,15 @@ TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
     v1::CreateSessionResponse resp;
     cases.push_back({"unknown observation mode", stub_->CreateSession(&ctx, req, &resp), grpc::StatusCode::INVALID_ARGUMENT,
                      "observation_mode = x-ray"});
+  }
+  {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_fidelity(v1::GRID);
+    req.set_num_envs(1000);  // 1000 x 1.9 KB replies: over the 1 MiB limit
+    v1::CreateSessionResponse resp;
+    cases.push_back({"replies too large", stub_->CreateSession(&ctx, req, &resp), grpc::StatusCode::INVALID_ARGUMENT,
+                     "num_envs = 1000: gives replies of"});
   }
   // an oversized request (the server is started with a 1 MiB limit below)
   cases.push_back({"oversized request", Step(id, std::vector<int>(600000, 100000)), grpc::StatusCode::RESOURCE_EXHAUSTED, ""});
