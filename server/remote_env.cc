@@ -221,6 +221,7 @@ RemoteEnv::RemoteEnv(std::shared_ptr<Remote> remote, Connection c)
 RemoteEnv::~RemoteEnv() {
   grpc::ClientContext ctx;
   remote_->Prepare(ctx);
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));  // never hang on the way out
   v1::SessionRequest req;
   req.set_session_id(session_);
   v1::CloseSessionResponse resp;
