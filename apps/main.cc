@@ -255,6 +255,8 @@ int main(int argc, char** argv) {
                        "ip:port,ip:port,... (sessions spread by round_robin)");
   tour_cmd->add_option("--tls-ca", tour.tls_ca, "PEM CA file: talk TLS to --remote, checking its certificate");
   tour_cmd->add_option("--tls-server-name", tour.tls_server_name, "Name the servers' certificates carry (default: the host)");
+  tour_cmd->add_option("--tls-client-cert", tour.tls_client_cert, "PEM certificate of this client (servers with --tls-client-ca)");
+  tour_cmd->add_option("--tls-client-key", tour.tls_client_key, "PEM private key of --tls-client-cert");
 
   ServeCommand serve;
   CLI::App* serve_cmd = app.add_subcommand(

@@ -177,6 +177,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) ro.token = token;
     if (!opt.tls_ca.empty()) ro.tls_root_certs = core::ReadFile(opt.tls_ca, "--tls-ca");
     ro.tls_server_name = opt.tls_server_name;
+    if (!opt.tls_client_cert.empty()) ro.tls_client_cert = core::ReadFile(opt.tls_client_cert, "--tls-client-cert");
+    if (!opt.tls_client_key.empty()) ro.tls_client_key = core::ReadFile(opt.tls_client_key, "--tls-client-key");
     remote = std::make_shared<server::Remote>(opt.remote, ro);
   }
   const auto make_env = [&](const std::string& name) -> std::unique_ptr<core::Env> {

@@ -24,6 +24,8 @@ struct TournamentOptions {
   std::string remote;                // servers the envs run on (server::Remote's targets); "" = here
   std::string tls_ca;                // PEM file: talk TLS to the servers, checked against it
   std::string tls_server_name;       // the name the servers' certificates carry ("" = the host)
+  std::string tls_client_cert;       // PEM files of this client's certificate and key (mutual TLS)
+  std::string tls_client_key;
 };
 
 /// The env of a fidelity: "physics" → CleaningEnv (mode retract|occluded), "grid" → GridEnv.

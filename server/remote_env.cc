@@ -127,11 +127,19 @@ std::string HostOf(const std::string& target) {
 
 Remote::Remote(const std::string& targets, RemoteOptions options) : options_(std::move(options)) {
   const std::string target = ResolveTargets(targets);
+  if (options_.tls_client_cert.empty() != options_.tls_client_key.empty()) {
+    throw std::invalid_argument("--tls-client-cert and --tls-client-key: give both or neither");
+  }
+  if (!options_.tls_client_cert.empty() && options_.tls_root_certs.empty()) {
+    throw std::invalid_argument("--tls-client-cert: needs --tls-ca (a client certificate is only sent over TLS)");
+  }
   if (options_.tls_root_certs.empty()) {
     credentials_ = grpc::InsecureChannelCredentials();
   } else {
     grpc::SslCredentialsOptions ssl;
     ssl.pem_root_certs = options_.tls_root_certs;
+    ssl.pem_cert_chain = options_.tls_client_cert;
+    ssl.pem_private_key = options_.tls_client_key;
     credentials_ = grpc::SslCredentials(ssl);
     server_name_ = options_.tls_server_name.empty() ? HostOf(target) : options_.tls_server_name;
   }

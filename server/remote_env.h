@@ -21,6 +21,8 @@ struct RemoteOptions {
   std::string token;             // non-empty: sent as "authorization: Bearer <token>"
   std::string tls_root_certs;    // PEM; non-empty: TLS, the server's certificate checked against these
   std::string tls_server_name;   // the name the certificate must carry; "" = the target's host
+  std::string tls_client_cert;   // PEM chain and key of this client, for servers that require
+  std::string tls_client_key;    // client certificates (mutual TLS)
   std::chrono::seconds deadline{120};  // per call
 };
 

@@ -148,16 +148,22 @@ _AUTORESET = {"disabled": pb.AUTORESET_DISABLED, "next_step": pb.NEXT_STEP, "sam
 
 class _Session:
     def __init__(self, scenario, address, fidelity, seed, num_envs, autoreset, mode, token, timeout,
-                 send_images=False, root_certificates=None, server_name=None, stream=False):
+                 send_images=False, root_certificates=None, server_name=None, stream=False,
+                 certificate_chain=None, private_key=None):
         if fidelity not in _FIDELITY:
             raise ValueError(f"fidelity = {fidelity!r}: must be one of {sorted(_FIDELITY)}")
         if autoreset not in _AUTORESET:
             raise ValueError(f"autoreset = {autoreset!r}: must be one of {sorted(_AUTORESET)}")
+        if (certificate_chain is None) != (private_key is None):
+            raise ValueError("certificate_chain and private_key: give both or neither")
+        if certificate_chain is not None and root_certificates is None:
+            raise ValueError("certificate_chain: needs root_certificates (a client certificate is only sent over TLS)")
         options = [("grpc.max_receive_message_length", -1)]  # image replies are large
         if root_certificates is not None:
             if server_name:
                 options.append(("grpc.ssl_target_name_override", server_name))
-            credentials = grpc.ssl_channel_credentials(root_certificates=root_certificates)
+            credentials = grpc.ssl_channel_credentials(root_certificates=root_certificates, private_key=private_key,
+                                                       certificate_chain=certificate_chain)
             self.channel = grpc.secure_channel(address, credentials, options=options)
         else:
             self.channel = grpc.insecure_channel(address, options=options)
@@ -310,13 +316,14 @@ class CleanArenaVectorEnv(_SessionOwner):
 
 def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", seed=0, num_envs=1,
          autoreset="disabled", observation_mode="retract", token=None, timeout=60.0, render_mode=None,
-         root_certificates=None, server_name=None, stream=False):
+         root_certificates=None, server_name=None, stream=False, certificate_chain=None, private_key=None):
     """An env (num_envs = 1) or a vector env over a server session.
 
     scenario: a shipped scenario's name or a cleanarena.v1.Scenario message. render_mode
     "rgb_array" (physics only) has the server send camera frames for render(). TLS: pass the
-    server's CA as root_certificates (PEM bytes), and server_name when its certificate names
-    another host. stream=True steps over one StepStream instead of a call per step: faster for
+    server's CA as root_certificates (PEM bytes), server_name when its certificate names
+    another host, and certificate_chain and private_key (PEM bytes) for a server that requires
+    client certificates. stream=True steps over one StepStream instead of a call per step: faster for
     large vector envs (benchmarks/python_client_bench.py), but steps then have no per-call
     timeout. Raises grpc.RpcError with the server's status (INVALID_ARGUMENT, NOT_FOUND,
     ...) and message, ValueError for bad arguments here."""
@@ -324,6 +331,7 @@ def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", 
         raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
     session = _Session(scenario, address, fidelity, seed, num_envs, autoreset, observation_mode, token, timeout,
                        send_images=render_mode == "rgb_array", root_certificates=root_certificates,
-                       server_name=server_name, stream=stream)
+                       server_name=server_name, stream=stream, certificate_chain=certificate_chain,
+                       private_key=private_key)
     cls = CleanArenaEnv if num_envs == 1 else CleanArenaVectorEnv
     return cls(session, render_mode=render_mode)

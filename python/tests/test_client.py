@@ -166,6 +166,18 @@ def test_tls(tmp_path):
                             root_certificates=(tmp_path / "b.crt").read_bytes())
     finally:
         stop(proc)
+    # mutual TLS: only clients with a certificate signed by the client CA (b's) get in
+    proc, address = serve("--tls-cert", str(tmp_path / "a.crt"), "--tls-key", str(tmp_path / "a.key"),
+                          "--tls-client-ca", str(tmp_path / "b.crt"))
+    try:
+        with cleanarena.make("paper-env-1", address=address, fidelity="grid", root_certificates=ca,
+                             certificate_chain=(tmp_path / "b.crt").read_bytes(),
+                             private_key=(tmp_path / "b.key").read_bytes()) as env:
+            env.reset(seed=0)
+        with pytest.raises(grpc.RpcError):
+            cleanarena.make("paper-env-1", address=address, fidelity="grid", timeout=5, root_certificates=ca)
+    finally:
+        stop(proc)
     bad = subprocess.run([BINARY, "serve", "--tls-cert", str(tmp_path / "a.crt")], capture_output=True, text=True)
     assert bad.returncode == 2 and "--tls-cert and --tls-key: give both or neither" in bad.stderr
 

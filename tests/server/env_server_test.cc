@@ -505,7 +505,8 @@ TEST(RoundRobin, TwoServersBothReceiveSessionsAndEachSessionStaysOnItsServer) {
   EXPECT_THROW(Remote("127.0.0.1:1,[::1]:2"), std::invalid_argument);
 }
 
-// TLS with a certificate made for the test: the right CA connects, plaintext and a wrong CA do not.
+// TLS with certificates made for the test: the right CA connects, plaintext and a wrong CA do
+// not; with a client CA, only clients with a certificate it signed.
 TEST(Tls, ServesTlsToClientsThatTrustItsCertificate) {
   const std::string dir = ::testing::TempDir() + "/cleanarena_tls";
   std::filesystem::create_directories(dir);
@@ -543,6 +544,23 @@ TEST(Tls, ServesTlsToClientsThatTrustItsCertificate) {
   ServeOptions half = serve;
   half.tls_key.clear();
   EXPECT_THROW(StartServer(half, service, &port), std::invalid_argument);
+
+  // mutual TLS: the server takes only clients with a certificate its client CA signed (b's)
+  ServeOptions mutual = serve;
+  mutual.tls_client_ca = core::ReadFile(dir + "/b.crt", "cert");
+  const auto mutual_server = StartServer(mutual, service, &port);
+  const std::string mutual_address = "127.0.0.1:" + std::to_string(port);
+  RemoteOptions with_cert = trusted;
+  with_cert.tls_client_cert = core::ReadFile(dir + "/b.crt", "cert");
+  with_cert.tls_client_key = core::ReadFile(dir + "/b.key", "key");
+  RemoteEnv mutual_env(std::make_shared<Remote>(mutual_address, with_cert), scenario, "grid");
+  EXPECT_EQ(mutual_env.Reset(3).observation.class_probs.size(), 135u * 3u);
+  EXPECT_THROW(RemoteEnv(std::make_shared<Remote>(mutual_address, trusted), scenario, "grid"), std::runtime_error)
+      << "no client certificate";
+  mutual_server->Shutdown();
+  RemoteOptions key_only = trusted;
+  key_only.tls_client_key = with_cert.tls_client_key;
+  EXPECT_THROW(Remote(mutual_address, key_only), std::invalid_argument);
 }
 
 }  // namespace
