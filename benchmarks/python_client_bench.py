@@ -11,8 +11,6 @@ over a StepStream (make(..., stream=True)) against the same unary floor.
 Writes a list of paired entries for scripts/bench_summary.py (µs per step call)."""
 import json
 import os
-import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -71,13 +69,8 @@ def measure(address, num_envs, stream=False):
 
 def main():
     out = sys.argv[1] if len(sys.argv) > 1 else None
-    binary = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
-    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
-    m = re.search(r"port (\d+)", proc.stdout.readline())
-    if not m:
-        sys.exit("python_client_bench: the server did not start")
-    address = f"127.0.0.1:{m.group(1)}"
+    server = cleanarena.LocalServer()
+    address = server.address
     entries = []
     try:
         for num_envs, stream in ((1, False), (64, False), (64, True)):
@@ -89,8 +82,7 @@ def main():
             print(f"{name:18s} {r['ours']:8.1f} us per step call ({steps:9.0f} env steps/s), "
                   f"raw stub {r['floor']:8.1f} us: ratio {r['ours'] / r['floor']:.2f}")
     finally:
-        proc.terminate()
-        proc.wait()
+        server.stop()
     if out:
         fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(out)))
         with os.fdopen(fd, "w") as f:

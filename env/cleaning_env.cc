@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <utility>
 
 #include "env/model/reward.h"
 #include "env/perception/cell_state_estimator.h"
@@ -113,7 +114,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   // perception is set up on a clear view whatever the mode: table, pixel map, colour classes
   const robot::ExecStatus st = e.robot.Retract();
   if (!st.ok()) throw std::runtime_error("retract failed: " + st.message);
-  const robot::RgbdFrame frame = e.robot.Capture();
+  robot::RgbdFrame frame = e.robot.Capture();
   perception::TableDetectorOptions detector;
   detector.seed = seed;
   e.estimator = std::make_unique<perception::CellStateEstimator>(frame, perception::DetectTable(frame, detector), e.grid);
@@ -126,7 +127,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   }
   e.classes = std::make_unique<perception::ColorClassifier>(perception::ColorClassifier::Fit(samples, e.k, seed));
   e.estimator->Estimate(frame, *e.classes, e.now);
-  result.observation.rgb = frame.rgb;
+  result.observation.rgb = std::move(frame.rgb);  // the frame's last use
 
   // which perceived classes look like dirt (privileged, for evaluation): nearest true class
   e.dirt_class.assign(static_cast<size_t>(e.k), 0);
@@ -173,10 +174,10 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
       e.robot.Execute(robot::CleanCellPath(e.estimator->table().X_BT, e.grid, cell, e.motion));
   if (!st.ok()) throw std::runtime_error("cleaning cell " + std::to_string(cell) + " failed: " + st.message);
   e.pending[static_cast<size_t>(cell)] = 1;
-  const robot::RgbdFrame frame = e.Observe();
+  robot::RgbdFrame frame = e.Observe();
   info.action_seconds = e.robot.world().time_s() - t0;
   e.estimator->Estimate(frame, *e.classes, e.now);
-  result.observation.rgb = frame.rgb;
+  result.observation.rgb = std::move(frame.rgb);  // the frame's last use
 
   // transitions of every cleaned cell seen now, against its labels before the clean
   const size_t k = static_cast<size_t>(e.k);

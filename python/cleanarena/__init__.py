@@ -26,5 +26,6 @@ import pkgutil
 __path__ = pkgutil.extend_path(__path__, __name__)  # the generated stubs live in build/python
 
 from cleanarena.client import CleanArenaEnv, CleanArenaVectorEnv, make  # noqa: E402
+from cleanarena.local import LocalServer  # noqa: E402
 
-__all__ = ["CleanArenaEnv", "CleanArenaVectorEnv", "make"]
+__all__ = ["CleanArenaEnv", "CleanArenaVectorEnv", "LocalServer", "make"]

@@ -12,9 +12,6 @@ which class is dirt: it learns that from the rewards (eq. 5). Training runs on a
 python3, python3-numpy and python3-grpcio are needed.
 """
 import argparse
-import os
-import re
-import subprocess
 import sys
 import time
 
@@ -148,17 +145,6 @@ def run(address, scenario="paper-env-1", iterations=60, num_envs=16, eval_seeds=
     return results
 
 
-def start_server():
-    binary = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
-    proc = subprocess.Popen([binary, "serve", "--address", "127.0.0.1:0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
-    m = re.search(r"port (\d+)", proc.stdout.readline())
-    if not m:
-        proc.kill()
-        sys.exit(f"train_policy: {binary} serve did not start")
-    return proc, f"127.0.0.1:{m.group(1)}"
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     where = parser.add_mutually_exclusive_group(required=True)
@@ -170,16 +156,12 @@ def main():
     args = parser.parse_args()
     if args.iterations < 1 or args.num_envs < 1:
         parser.error("--iterations and --num-envs must be at least 1")
-    proc = None
-    address = args.address
-    if args.serve:
-        proc, address = start_server()
+    server = cleanarena.LocalServer() if args.serve else None
     try:
-        results = run(address, args.scenario, args.iterations, args.num_envs)
+        results = run(server.address if server else args.address, args.scenario, args.iterations, args.num_envs)
     finally:
-        if proc:
-            proc.terminate()
-            proc.wait()
+        if server:
+            server.stop()
     return 0 if results["trained"][0] > results["random"][0] else 1
 
 

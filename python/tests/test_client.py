@@ -18,26 +18,20 @@ BINARY = os.environ.get("CLEANARENA_BIN", "build/bin/cleanarena")
 
 
 def serve(*flags, idle_timeout_s=60):
-    """Starts `cleanarena serve` on a free loopback port; returns (process, address). Its log
-    (stderr) goes to a file, proc.log."""
+    """A LocalServer with its log (stderr) in a file, server.log; returns (server, address)."""
     log = tempfile.NamedTemporaryFile("w+", prefix="cleanarena-serve-", suffix=".log")
-    proc = subprocess.Popen([BINARY, "serve", "--address", "127.0.0.1:0", "--idle-timeout-s", str(idle_timeout_s),
-                             *flags], stdout=subprocess.PIPE, stderr=log, text=True)
-    proc.log = log
-    line = proc.stdout.readline()
-    m = re.search(r"port (\d+)", line)
-    assert m, f"server did not start: {line!r} {open(log.name).read()}"
-    return proc, f"127.0.0.1:{m.group(1)}"
+    server = cleanarena.LocalServer("--idle-timeout-s", str(idle_timeout_s), *flags, binary=BINARY, log=log)
+    server.log = log
+    return server, server.address
 
 
-def server_log(proc):
-    with open(proc.log.name) as f:
+def server_log(server):
+    with open(server.log.name) as f:
         return f.read()
 
 
-def stop(proc):
-    proc.terminate()
-    assert proc.wait(timeout=10) == 0, "graceful shutdown on SIGTERM"
+def stop(server):
+    assert server.stop() == 0, "graceful shutdown on SIGTERM"
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,6 @@
 #include "env/sim/arm_model.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -11,6 +12,9 @@
 
 namespace cleanarena::sim {
 namespace {
+
+using ::testing::HasSubstr;
+using ::testing::ThrowsMessage;
 
 ArmModel DefaultArm() {
   return ArmModel::FromUrdf(core::ResolveDataPath("robots/cleanarena_arm.urdf"), "nozzle_mouth");
@@ -106,12 +110,8 @@ class BadUrdfTest : public ::testing::Test {
 
 TEST_F(BadUrdfTest, UnparseableFileIsAClearError) {
   const std::string p = Write("<robot name='x'><link name='a'></robot");
-  try {
-    ArmModel::FromUrdf(p, "a");
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("not a valid URDF"), std::string::npos) << e.what();
-  }
+  EXPECT_THAT([&] { ArmModel::FromUrdf(p, "a"); },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("not a valid URDF")));
   EXPECT_THROW(ArmModel::FromUrdf("/no/such/arm.urdf", "tool"), std::invalid_argument);
 }
 
@@ -122,18 +122,10 @@ TEST_F(BadUrdfTest, MissingToolLinkAndMasslessLinksAreRejected) {
       <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
     <link name="a"/>
   </robot>)");
-  try {
-    ArmModel::FromUrdf(p, "a");
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("has no mass"), std::string::npos) << e.what();
-  }
-  try {
-    ArmModel::FromUrdf(core::ResolveDataPath("robots/cleanarena_arm.urdf"), "gripper");
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("arm.tool_link = gripper"), std::string::npos) << e.what();
-  }
+  EXPECT_THAT([&] { ArmModel::FromUrdf(p, "a"); },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("has no mass")));
+  EXPECT_THAT([&] { ArmModel::FromUrdf(core::ResolveDataPath("robots/cleanarena_arm.urdf"), "gripper"); },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("arm.tool_link = gripper")));
 }
 
 }  // namespace

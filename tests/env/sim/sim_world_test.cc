@@ -1,5 +1,6 @@
 #include "env/sim/sim_world.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,6 +12,9 @@
 
 namespace cleanarena::sim {
 namespace {
+
+using ::testing::HasSubstr;
+using ::testing::ThrowsMessage;
 
 using robot::ExecStatus;
 
@@ -202,20 +206,12 @@ TEST(SimWorldTest, BadPathsAreRejectedBeforeTheArmMoves) {
 TEST(SimWorldTest, BadScenariosFailAtLoad) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_table()->mutable_pose()->set_x_m(1.6);
-  try {
-    SimWorld w(s);
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("out of the arm's reach"), std::string::npos) << e.what();
-  }
+  EXPECT_THAT([&] { SimWorld{s}; },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("out of the arm's reach")));
   s = core::LoadScenario("paper-env-1");
   s.mutable_arm()->set_urdf("scenarios/paper-env-1.textproto");  // not a URDF
-  try {
-    SimWorld w(s);
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("not a valid URDF"), std::string::npos) << e.what();
-  }
+  EXPECT_THAT([&] { SimWorld{s}; },
+              ThrowsMessage<std::invalid_argument>(HasSubstr("not a valid URDF")));
   s = core::LoadScenario("paper-env-1");
   s.mutable_debris_kinds(0)->set_size_x_m(-0.01);
   EXPECT_THROW(SimWorld w(s), std::invalid_argument);
