@@ -170,23 +170,25 @@ struct EnvServiceImpl::Impl {
   // Calls fn(i) for each env of the session on the pool; exceptions become the status of the
   // first env that failed (INVALID_ARGUMENT, FAILED_PRECONDITION, else INTERNAL).
   Status ForEachEnv(const Session& s, const std::function<void(int)>& fn) {
-    const int n_envs = static_cast<int>(s.envs.size());
-    std::vector<Status> status(static_cast<size_t>(n_envs));
-    pool->ParallelFor(n_envs, s.grain, [&](int i) {
+    std::mutex failure_mutex;  // guards the first failure
+    int failed = static_cast<int>(s.envs.size());
+    Status first;
+    auto fail = [&](int i, Status st) {
+      std::lock_guard lock(failure_mutex);
+      if (i < failed) failed = i, first = std::move(st);
+    };
+    pool->ParallelFor(static_cast<int>(s.envs.size()), s.grain, [&](int i) {
       try {
         fn(i);
       } catch (const std::invalid_argument& e) {
-        status[static_cast<size_t>(i)] = Status(StatusCode::INVALID_ARGUMENT, e.what());
+        fail(i, Status(StatusCode::INVALID_ARGUMENT, e.what()));
       } catch (const core::FailedPrecondition& e) {
-        status[static_cast<size_t>(i)] = Status(StatusCode::FAILED_PRECONDITION, e.what());
+        fail(i, Status(StatusCode::FAILED_PRECONDITION, e.what()));
       } catch (const std::exception& e) {
-        status[static_cast<size_t>(i)] = Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what());
+        fail(i, Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what()));
       }
     });
-    for (const Status& st : status) {
-      if (!st.ok()) return st;
-    }
-    return Status::OK;
+    return first;
   }
 
   // The seed of env i's next reset: seed + i + N * (its resets so far).
