@@ -20,6 +20,10 @@ cleanarena_add_test(agents_test
   SOURCES agents/random_agent_test.cc agents/episode_test.cc agents/learners_test.cc
   DEPS cleanarena_agents cleanarena_grid_env)
 
+# scripts/setup against stand-ins for dpkg-query, apt-get, id and sudo (a fresh machine's case).
+add_test(NAME scripts.setup COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/setup_test.sh)
+set_tests_properties(scripts.setup PROPERTIES PASS_REGULAR_EXPRESSION "setup_test: [0-9]+ passed, 0 failed")
+
 # The command-line tool, end to end.
 add_test(NAME cli.demo
   COMMAND $<TARGET_FILE:cleanarena> demo --seeds 1 --max-actions 15 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
