@@ -29,6 +29,10 @@ class Agent {
   /// True for agents that read ground truth (an upper bound, not a competitor).
   virtual bool privileged() const { return false; }
 
+  /// The settings that shape the agent's choices, as reports show them (e.g. "alpha=0.5 (env)"
+  /// or "alpha=0.7 (override)"); empty for agents without any. Valid after Reset.
+  virtual std::string settings() const { return ""; }
+
   /// The transition matrix P(j | i) the agent has learned (row-major k x k), if it learns one.
   virtual std::vector<double> LearnedTransition() const { return {}; }
 

@@ -1,8 +1,24 @@
 #include "agents/coverage_agents.h"
 
 #include <limits>
+#include <stdexcept>
+
+#include "env/core/errors.h"
 
 namespace cleanarena::agents {
+namespace {
+
+// Privileged agents read info.privileged; an env without ground truth (a real robot) sends
+// an empty dirt_per_cell, which would read as a clean table.
+void RequireGroundTruth(const core::StepResult& first, const std::string& agent) {
+  if (first.info.privileged.dirt_per_cell.empty()) {
+    throw std::invalid_argument(core::FieldError("agent", agent,
+                                                 "needs the env's ground truth (info.privileged), which this env does "
+                                                 "not provide (a real robot has none); pick a non-privileged agent"));
+  }
+}
+
+}  // namespace
 
 void Boustrophedon::DoReset(const core::StepResult& first, uint64_t /*seed*/) {
   const core::CellGrid& g = spec().grid;
@@ -24,9 +40,41 @@ core::Action Boustrophedon::DoAct(const core::StepResult& latest) {
   return {order_[next_++]};
 }
 
-void Oracle::DoReset(const core::StepResult& /*first*/, uint64_t /*seed*/) {}
+Oracle::Oracle(double stop_fraction) : stop_fraction_(stop_fraction) {
+  if (!(stop_fraction >= 0.0 && stop_fraction <= 1.0)) {
+    throw std::invalid_argument(core::FieldError("stop_fraction", stop_fraction, "must be in [0, 1]"));
+  }
+}
+
+void Oracle::DoReset(const core::StepResult& first, uint64_t /*seed*/) {
+  RequireGroundTruth(first, name());
+}
 
 core::Action Oracle::DoAct(const core::StepResult& latest) {
+  const core::GroundTruth& truth = latest.info.privileged;
+  if (truth.table_clean || truth.dirt_fraction <= stop_fraction_) return {spec().stop_action()};
+  int best = -1;
+  float most = 0.0f;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < spec().num_cells(); ++a) {
+    const float dirt = truth.dirt_per_cell[static_cast<size_t>(a)];
+    if (!(dirt > 0.0f) || !latest.info.action_mask[static_cast<size_t>(a)]) continue;
+    const double d = spec().grid.Distance(latest.observation.tool_cell, a);
+    if (dirt > most || (dirt == most && d < best_d)) {
+      most = dirt;
+      best_d = d;
+      best = a;
+    }
+  }
+  // dirt that no allowed cell holds (pushed off the grid, fallen) cannot be cleaned: stop
+  return {best < 0 ? spec().stop_action() : best};
+}
+
+void NearestDirtOracle::DoReset(const core::StepResult& first, uint64_t /*seed*/) {
+  RequireGroundTruth(first, name());
+}
+
+core::Action NearestDirtOracle::DoAct(const core::StepResult& latest) {
   const core::GroundTruth& truth = latest.info.privileged;
   if (truth.table_clean) return {spec().stop_action()};
   int best = -1;

@@ -13,6 +13,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
   record.scenario = env.spec().scenario;
   record.fidelity = env.spec().fidelity;
   record.agent = agent.name();
+  record.privileged = agent.privileged();
   record.seed = seed;
   const core::StepResult& first = env.Reset(seed);
   record.dirt_fraction.push_back(first.info.privileged.dirt_fraction);
@@ -35,6 +36,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
   record.cols = env.spec().grid.cols();
   record.max_actions = env.spec().max_actions;
   record.learned_transition = agent.LearnedTransition();
+  record.agent_settings = agent.settings();
   const core::Observation& obs = env.last().observation;
   const int k = env.spec().num_classes;
   for (int c = 0; c < env.spec().num_cells(); ++c) {

@@ -15,6 +15,8 @@ struct EpisodeRecord {
   std::string scenario;
   std::string fidelity;
   std::string agent;
+  bool privileged = false;     // Agent::privileged(): reads ground truth, a reference
+  std::string agent_settings;  // Agent::settings(), e.g. "alpha=0.5 (env)"
   uint64_t seed = 0;
   /// Privileged dirt fraction: [0] at reset, [t] after action t (STOP included).
   std::vector<double> dirt_fraction;

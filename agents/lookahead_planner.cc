@@ -21,7 +21,7 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
   if (ShouldStop(obs)) return {spec().stop_action()};
   const int n = spec().num_cells();
   const size_t k = static_cast<size_t>(spec().num_classes);
-  const double alpha = config().alpha;
+  const double alpha = TransitionLearner::alpha();
   std::vector<double> gain(static_cast<size_t>(n));
   std::vector<int> cells;
   for (int a = 0; a < n; ++a) {

@@ -16,15 +16,18 @@
 namespace cleanarena::agents {
 
 std::vector<std::string> KnownAgents() {
-  return {"transition-learner", "lookahead", "boustrophedon", "random", "oracle"};
+  return {"transition-learner", "lookahead", "boustrophedon", "random", "oracle", "oracle-nearest"};
 }
 
-std::unique_ptr<Agent> MakeAgent(const std::string& name) {
-  if (name == "transition-learner") return std::make_unique<TransitionLearner>();
-  if (name == "lookahead") return std::make_unique<LookaheadPlanner>();
+std::unique_ptr<Agent> MakeAgent(const std::string& name, const AgentOptions& options) {
+  LearnerConfig learner;
+  learner.alpha = options.alpha;
+  if (name == "transition-learner") return std::make_unique<TransitionLearner>(learner);
+  if (name == "lookahead") return std::make_unique<LookaheadPlanner>(learner);
   if (name == "boustrophedon") return std::make_unique<Boustrophedon>();
   if (name == "random") return std::make_unique<RandomAgent>();
   if (name == "oracle") return std::make_unique<Oracle>();
+  if (name == "oracle-nearest") return std::make_unique<NearestDirtOracle>();
   std::string known;
   for (const auto& a : KnownAgents()) known += (known.empty() ? "" : ", ") + a;
   throw std::invalid_argument(core::FieldError("agent", name, "must be one of " + known));

@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <set>
 #include <string>
 #include <tuple>
@@ -35,9 +36,16 @@ struct TournamentPlan {
 void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const AgentFactory& make_agent,
                    const std::function<void(const EpisodeRecord&, int finished, int total)>& on_episode);
 
+/// Settings a tournament applies to every agent that has them.
+struct AgentOptions {
+  /// Overrides the learners' α (eq. 5/6), [0, 1]; unset: each env's own (Spec::reward_alpha).
+  std::optional<double> alpha = std::nullopt;
+};
+
 /// The agents every tournament knows: transition-learner, lookahead, boustrophedon, random,
-/// oracle (privileged). Throws std::invalid_argument naming the known ones.
-std::unique_ptr<Agent> MakeAgent(const std::string& name);
+/// oracle and oracle-nearest (both privileged). Throws std::invalid_argument naming the known
+/// ones, or an option out of range.
+std::unique_ptr<Agent> MakeAgent(const std::string& name, const AgentOptions& options = {});
 std::vector<std::string> KnownAgents();
 
 }  // namespace cleanarena::agents

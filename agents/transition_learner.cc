@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <span>
 #include <stdexcept>
@@ -30,8 +31,8 @@ StopRule ParseStopRule(std::string_view name) {
 }
 
 TransitionLearner::TransitionLearner(LearnerConfig config) : config_(config), counts_(1, 1.0) {
-  if (!(config.alpha >= 0 && config.alpha <= 1)) {
-    throw std::invalid_argument(core::FieldError("alpha", config.alpha, "must be in [0, 1]"));
+  if (config.alpha && !(*config.alpha >= 0 && *config.alpha <= 1)) {
+    throw std::invalid_argument(core::FieldError("alpha", *config.alpha, "must be in [0, 1]"));
   }
   if (!(config.prior > 0 && std::isfinite(config.prior))) {
     throw std::invalid_argument(core::FieldError("prior", config.prior, "must be > 0"));
@@ -41,6 +42,12 @@ TransitionLearner::TransitionLearner(LearnerConfig config) : config_(config), co
 }
 
 std::string TransitionLearner::name() const { return "transition-learner"; }
+
+std::string TransitionLearner::settings() const {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "alpha=%g (%s)", alpha(), config_.alpha ? "override" : "env");
+  return buf;
+}
 
 void TransitionLearner::DoReset(const core::StepResult& /*first*/, uint64_t /*seed*/) {
   counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
@@ -55,7 +62,7 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
 double TransitionLearner::Value(const core::Observation& obs, int cell) const {
   const size_t k = static_cast<size_t>(spec().num_classes);
   return model::ExpectedReward(counts_, std::span<const float>(&obs.class_probs[static_cast<size_t>(cell) * k], k),
-                               spec().grid.Distance(obs.tool_cell, cell), config_.alpha);
+                               spec().grid.Distance(obs.tool_cell, cell), alpha());
 }
 
 double TransitionLearner::StopStatistic(const core::Observation& obs) const {

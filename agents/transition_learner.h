@@ -19,6 +19,7 @@
 ///                     re-clean its own clean cell for ever), the agent goes for that best cell.
 ///                     The default.
 
+#include <optional>
 #include <string>
 
 #include "agents/agent.h"
@@ -35,7 +36,10 @@ std::string_view StopRuleName(StopRule rule);
 StopRule ParseStopRule(std::string_view name);
 
 struct LearnerConfig {
-  double alpha = 0.5;      // the agent's own eq. 5/6 weight, [0, 1]
+  /// The eq. 5/6 weight the agent plans with, [0, 1]. Unset (the default): the env's own α
+  /// (Spec::reward_alpha, the scenario's mdp.alpha), so that the agent maximises the reward it
+  /// is paid. Set: an explicit override, shown by settings().
+  std::optional<double> alpha = std::nullopt;
   double prior = 1.0;      // initial t_ij, > 0
   StopRule stop = StopRule::kExcess;
   double threshold = 0.05;  // kExcess: stop below this many cells' worth of expected change (one bean ≈ 0.04)
@@ -48,10 +52,13 @@ class TransitionLearner : public Agent {
   explicit TransitionLearner(LearnerConfig config = {});
 
   std::string name() const override;
+  std::string settings() const override;
   std::vector<double> LearnedTransition() const override { return counts_.Probabilities(); }
 
   const model::TransitionCounts& model() const { return counts_; }
   const LearnerConfig& config() const { return config_; }
+  /// The α in use: the override, else the env's (valid after Reset).
+  double alpha() const { return config_.alpha.value_or(spec().reward_alpha); }
 
   /// The stop statistic of the configured rule for a table state (exposed for reports).
   double StopStatistic(const core::Observation& obs) const;

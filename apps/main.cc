@@ -248,6 +248,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   tour_cmd->add_option("--max-actions", tour.max_actions, "Override the scenarios' action limit (0: keep)")
       ->check(CLI::Range(0, 100000))->capture_default_str();
+  tour_cmd->add_option_function<double>("--agent-alpha", [&tour](double a) { tour.agent_alpha = a; },
+                                        "Override the learners' alpha (eq. 5/6; default: each scenario's mdp.alpha)")
+      ->check(CLI::Range(0.0, 1.0));
   tour_cmd->add_option("--threads", tour.threads, "Worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   tour_cmd->add_option("--out", tour.out, "Report directory")->capture_default_str();
   tour_cmd->add_option("--remote", tour.remote,

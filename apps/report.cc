@@ -7,6 +7,8 @@ nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
   return {{"scenario", r.scenario},
           {"fidelity", r.fidelity},
           {"agent", r.agent},
+          {"privileged", r.privileged},
+          {"agent_settings", r.agent_settings},
           {"seed", r.seed},
           {"actions", r.actions},
           {"dirt_fraction", r.dirt_fraction},

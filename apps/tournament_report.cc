@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <stdexcept>
 
 #include "agents/stats.h"
@@ -65,10 +66,14 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
     const auto& [scenario, agent] = key;
     std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay;
     int reached = 0, stopped = 0, stopped_clean = 0, stopped_promptly = 0;
+    bool privileged = false;
+    std::set<std::string> settings;
     size_t longest = 0;
     for (const auto* e : eps) longest = std::max(longest, (*e)["dirt_fraction"].size());
     std::vector<double> sum(longest, 0.0), sq(longest, 0.0);
     for (const auto* e : eps) {
+      privileged = privileged || (*e)["privileged"].get<bool>();
+      if (const std::string s = (*e)["agent_settings"].get<std::string>(); !s.empty()) settings.insert(s);
       bool hit = false;
       const int t5 = ActionsTo5Pct(*e, &hit);
       to5.push_back(t5);
@@ -102,7 +107,8 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       curve_2sd.push_back(2.0 * std::sqrt(std::max(0.0, sq[t] / n - m * m)));
     }
     nlohmann::json s = {{"episodes", eps.size()},
-                        {"privileged", agent == "oracle"},
+                        {"privileged", privileged},
+                        {"agent_settings", settings},
                         {"actions_to_5pct", EstimateJson(to5, 1)},
                         {"reached_5pct_share", reached / n},
                         {"final_dirt_fraction", EstimateJson(final_dirt, 2)},
@@ -143,7 +149,11 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     core::ValidateScenario(s);
     scenarios.emplace(name, s);
   }
-  for (const auto& a : opt.agents) agents::MakeAgent(a);  // validates the names up front
+  agents::AgentOptions agent_options;
+  agent_options.alpha = opt.agent_alpha;
+  for (const auto& a : opt.agents) agents::MakeAgent(a, agent_options);  // validates names and options up front
+  // recorded with every episode: a resumed run reuses only episodes run with the same options
+  const nlohmann::json options_json = {{"alpha", opt.agent_alpha ? nlohmann::json(*opt.agent_alpha) : nlohmann::json()}};
   fs::create_directories(opt.out);
   const std::string episodes_path = opt.out + "/episodes.jsonl";
 
@@ -161,6 +171,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
       nlohmann::json e = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
       if (e.is_discarded() || !e.contains("seed")) continue;  // a torn line: run that episode again
       if (e["fidelity"] != opt.fidelity) continue;
+      // older lines (no privileged flag) and other agent options: run those episodes again
+      if (!e.contains("privileged") || e.value("agent_options", nlohmann::json()) != options_json) continue;
       const auto key = std::make_tuple(e["scenario"].get<std::string>(), e["agent"].get<std::string>(), e["seed"].get<uint64_t>());
       if (plan.done.count(key)) continue;  // never counted twice
       plan.done.insert(key);
@@ -185,9 +197,11 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     if (remote) return std::make_unique<server::RemoteEnv>(remote, scenarios.at(name), opt.fidelity, opt.mode);
     return MakeEnv(scenarios.at(name), opt.fidelity, opt.mode);
   };
-  agents::RunTournament(plan, make_env, agents::MakeAgent,
+  const auto make_agent = [&](const std::string& name) { return agents::MakeAgent(name, agent_options); };
+  agents::RunTournament(plan, make_env, make_agent,
                         [&](const agents::EpisodeRecord& r, int finished, int total) {
                           nlohmann::json e = report::EpisodeJson(r);
+                          e["agent_options"] = options_json;
                           jsonl += e.dump() + "\n";
                           episodes.push_back(std::move(e));
                           core::WriteFileAtomically(episodes_path, jsonl);
@@ -203,16 +217,23 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");
 
   // the table on the terminal
-  std::printf("%-14s %-20s %4s %18s %14s %12s %10s %12s\n", "scenario", "agent", "eps", "actions to 5%", "final dirt",
+  std::printf("%-14s %-28s %4s %18s %14s %12s %10s %12s\n", "scenario", "agent", "eps", "actions to 5%", "final dirt",
               "travel", "sim [s]", "stop clean");
   for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
     for (const auto& [agent, s] : agents_json.items()) {
-      std::printf("%-14s %-20s %4d %8.1f [%4.0f,%4.0f] %13.1f%% %12.1f %10.1f %11.0f%%\n", scenario.c_str(),
+      std::printf("%-14s %-28s %4d %8.1f [%4.0f,%4.0f] %13.1f%% %12.1f %10.1f %11.0f%%\n", scenario.c_str(),
                   (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(), s["episodes"].get<int>(),
                   s["actions_to_5pct"]["mean"].get<double>(), s["actions_to_5pct"]["ci95"][0].get<double>(),
                   s["actions_to_5pct"]["ci95"][1].get<double>(), 100 * s["final_dirt_fraction"]["mean"].get<double>(),
                   s["travel_cells"]["mean"].get<double>(), s["sim_seconds"]["mean"].get<double>(),
                   100 * s["stopped_clean_share"].get<double>());
+    }
+  }
+  for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
+    for (const auto& [agent, s] : agents_json.items()) {
+      for (const auto& setting : s["agent_settings"]) {
+        std::printf("settings: %s %s: %s\n", scenario.c_str(), agent.c_str(), setting.get<std::string>().c_str());
+      }
     }
   }
   std::fflush(stdout);

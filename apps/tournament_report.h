@@ -1,6 +1,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -18,6 +19,7 @@ struct TournamentOptions {
   std::string fidelity = "physics";  // physics (CleaningEnv) or grid (GridEnv)
   std::string mode = "retract";      // physics observation mode: retract or occluded
   int max_actions = 0;               // > 0 overrides the scenarios' mdp.max_actions
+  std::optional<double> agent_alpha; // overrides the learners' α; unset: each scenario's mdp.alpha
   int threads = 2;
   std::string out = "cleanarena-tournament";
   std::string plot_script;           // python/plot_report.py, run when it exists

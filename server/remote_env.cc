@@ -68,6 +68,11 @@ void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, core::S
   out.observation.tool_cell = tool;
   out.terminated = terminated != 0;  // the base class sets truncated and actions_taken itself
   out.info.privileged.table_clean = clean != 0;
+  // EnvService sends only the dirt fraction and the clean flag of the ground truth: the
+  // per-cell and per-class parts are unavailable here, and empty says so (not zeros, which
+  // would read as a clean table)
+  out.info.privileged.dirt_per_cell.clear();
+  out.info.privileged.dirt_classes.clear();
   out.info.action_mask[n] = 1;
 }
 

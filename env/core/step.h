@@ -43,10 +43,11 @@ struct GroundTruth {
   /// Dirt left / dirt at reset, in [0, 1] (the quantity of the paper's Fig. 7). 0 when the
   /// scenario has no dirt.
   double dirt_fraction = 0.0;
-  /// [n]: fraction of each cell's area covered by dirt, [0, 1].
+  /// [n]: fraction of each cell's area covered by dirt, [0, 1]. Empty where the env cannot
+  /// provide it (RemoteEnv: EnvService carries only dirt_fraction and table_clean).
   std::vector<float> dirt_per_cell;
   /// [k]: 1 where true class j is dirt. For perceived classes (physics fidelity): the
-  /// classes matched to dirt colours.
+  /// classes matched to dirt colours. Empty where unavailable, as dirt_per_cell.
   std::vector<uint8_t> dirt_classes;
   /// No dirt left on the table.
   bool table_clean = false;

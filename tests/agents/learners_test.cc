@@ -1,10 +1,14 @@
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <map>
 #include <set>
 
 #include "agents/coverage_agents.h"
 #include "agents/episode.h"
 #include "agents/lookahead_planner.h"
+#include "agents/tournament.h"
 #include "agents/transition_learner.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
@@ -118,17 +122,99 @@ TEST(BoustrophedonTest, CoversEveryCellInASerpentineThenStops) {
   EXPECT_NEAR(r.travel_m, 134 * 0.03, 1e-9);  // one cell per step
 }
 
-TEST(OracleTest, CleansTheNearestDirtyCellAndStopsWhenClean) {
+TEST(OracleTest, CleansTheCellWithTheMostDirtFirstNearestOnTiesAndStopsAtFivePercent) {
+  Table t;
+  t.state.observation.tool_cell = 0;
+  t.state.info.privileged.dirt_fraction = 0.6;
+  t.state.info.privileged.dirt_per_cell[10] = 0.01f;  // a sliver next door
+  t.state.info.privileged.dirt_per_cell[80] = 0.3f;
+  t.state.info.privileged.dirt_per_cell[120] = 0.3f;  // as much, farther
+  t.state.info.privileged.dirt_per_cell[70] = 0.2f;
+  Oracle oracle;
+  EXPECT_TRUE(oracle.privileged());
+  oracle.Reset(t.spec, t.state, 0);
+  EXPECT_EQ(oracle.Act(t.state).index, 80);
+  t.state.info.action_mask[80] = 0;  // masked cells are not chosen
+  EXPECT_EQ(oracle.Act(t.state).index, 120);
+  t.state.info.privileged.dirt_fraction = 0.051;
+  EXPECT_NE(oracle.Act(t.state).index, t.spec.stop_action());
+  t.state.info.privileged.dirt_fraction = 0.05;  // the measure the tables report is reached
+  EXPECT_EQ(oracle.Act(t.state).index, t.spec.stop_action());
+  EXPECT_THROW(Oracle(1.5), std::invalid_argument);
+}
+
+TEST(OracleTest, RefusesAnEnvWithoutGroundTruth) {
+  Table t;
+  t.state.info.privileged.dirt_per_cell.clear();  // what RemoteEnv (and a real robot) gives
+  Oracle oracle;
+  EXPECT_THAT([&] { oracle.Reset(t.spec, t.state, 0); },
+              testing::ThrowsMessage<std::invalid_argument>(testing::HasSubstr("needs the env's ground truth")));
+  NearestDirtOracle nearest;
+  EXPECT_THROW(nearest.Reset(t.spec, t.state, 0), std::invalid_argument);
+}
+
+TEST(NearestDirtOracleTest, CleansTheNearestDirtyCellAndStopsWhenClean) {
   Table t;
   t.state.observation.tool_cell = 0;
   t.state.info.privileged.dirt_per_cell[80] = 0.3f;
   t.state.info.privileged.dirt_per_cell[10] = 0.01f;
-  Oracle oracle;
+  NearestDirtOracle oracle;
   EXPECT_TRUE(oracle.privileged());
   oracle.Reset(t.spec, t.state, 0);
   EXPECT_EQ(oracle.Act(t.state).index, 10);
   t.state.info.privileged.table_clean = true;
   EXPECT_EQ(oracle.Act(t.state).index, t.spec.stop_action());
+}
+
+// The privileged reference bounds the measure the tables report: on every shipped scenario no
+// built-in agent reaches <= 5 % dirt in fewer actions on average over 10 seeds (GridEnv).
+TEST(OracleTest, NoBuiltInAgentReachesFivePercentInFewerActions) {
+  for (const std::string& name : core::ListScenarios()) {
+    env::GridEnv env(core::LoadScenario(name));
+    std::map<std::string, double> mean_to5;
+    for (const std::string& agent_name : KnownAgents()) {
+      double sum = 0.0;
+      for (uint64_t seed = 0; seed < 10; ++seed) {
+        auto agent = MakeAgent(agent_name);
+        const EpisodeRecord r = RunEpisode(env, *agent, seed);
+        const auto hit = std::find_if(r.dirt_fraction.begin(), r.dirt_fraction.end(), [](double d) { return d <= 0.05; });
+        sum += hit == r.dirt_fraction.end() ? r.max_actions + 1 : hit - r.dirt_fraction.begin();
+      }
+      mean_to5[agent_name] = sum / 10;
+      RecordProperty(name + "/" + agent_name, std::to_string(mean_to5[agent_name]));
+    }
+    for (const auto& [agent_name, to5] : mean_to5) {
+      EXPECT_GE(to5, mean_to5["oracle"]) << name << ": " << agent_name << " beats the oracle";
+    }
+  }
+}
+
+// By default the learners plan with the env's α (the scenario's mdp.alpha); an override wins
+// and says so. The far corner holds a lot of dirt: a large α goes there, a small one stays (the
+// dirty cell next door is not worth a cell of travel either).
+TEST(TransitionLearnerTest, PlansWithTheEnvsAlphaUnlessOverridden) {
+  Table t;
+  t.state.observation.tool_cell = 0;
+  t.Set(1, {0.9f, 0.0f, 0.1f});     // next door, 10 % dirt
+  t.Set(134, {0.0f, 0.0f, 1.0f});   // the far corner, all dirt
+  for (double env_alpha : {0.05, 0.95}) {
+    t.spec.reward_alpha = env_alpha;
+    for (auto make : {+[](LearnerConfig c) -> std::unique_ptr<TransitionLearner> { return std::make_unique<TransitionLearner>(c); },
+                      +[](LearnerConfig c) -> std::unique_ptr<TransitionLearner> { return std::make_unique<LookaheadPlanner>(c); }}) {
+      auto own = make({});
+      own->Reset(t.spec, t.state, 0);
+      Teach(*own, t, 3);
+      EXPECT_EQ(own->Act(t.state).index, env_alpha > 0.5 ? 134 : 0) << own->name() << " env alpha " << env_alpha;
+      EXPECT_EQ(own->settings(), env_alpha > 0.5 ? "alpha=0.95 (env)" : "alpha=0.05 (env)");
+      auto overridden = make({.alpha = 1.0 - env_alpha});
+      overridden->Reset(t.spec, t.state, 0);
+      Teach(*overridden, t, 3);
+      EXPECT_EQ(overridden->Act(t.state).index, env_alpha > 0.5 ? 0 : 134) << overridden->name();
+      EXPECT_EQ(overridden->settings(), env_alpha > 0.5 ? "alpha=0.05 (override)" : "alpha=0.95 (override)");
+    }
+  }
+  EXPECT_EQ(MakeAgent("transition-learner", {.alpha = 0.3})->name(), "transition-learner");
+  EXPECT_THROW(MakeAgent("lookahead", {.alpha = 1.5}), std::invalid_argument);
 }
 
 // Where travel matters (α = 0.2) the plan visits a cluster's cells in an order greedy misses.
@@ -138,8 +224,8 @@ TEST(LookaheadPlannerTest, PlansAShorterTourThanGreedyWhenTravelMatters) {
   env::GridEnv env(s);
   double greedy_travel = 0, plan_travel = 0, greedy_dirt = 0, plan_dirt = 0;
   for (uint64_t seed = 0; seed < 6; ++seed) {
-    TransitionLearner greedy(LearnerConfig{.alpha = 0.2});
-    LookaheadPlanner plan(LearnerConfig{.alpha = 0.2});
+    TransitionLearner greedy;  // both plan with the env's α = 0.2
+    LookaheadPlanner plan;
     const EpisodeRecord g = RunEpisode(env, greedy, seed), p = RunEpisode(env, plan, seed);
     greedy_travel += g.travel_m;
     plan_travel += p.travel_m;
