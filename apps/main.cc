@@ -285,7 +285,13 @@ int main(int argc, char** argv) {
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
   scen_cmd->add_option("--check", check, "Scenario names or files to validate");
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version exit 0; every bad flag or value exits 2, as the errors below do
+    const int printed = app.exit(e);
+    return printed == 0 ? 0 : 2;
+  }
   try {
     if (*demo_cmd) return RunDemo(demo);
     if (*scen_cmd) return RunScenarios(check);

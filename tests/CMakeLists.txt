@@ -24,35 +24,46 @@ cleanarena_add_test(agents_test
 add_test(NAME scripts.setup COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/setup_test.sh)
 set_tests_properties(scripts.setup PROPERTIES PASS_REGULAR_EXPRESSION "setup_test: [0-9]+ passed, 0 failed")
 
-# The command-line tool, end to end.
-add_test(NAME cli.demo
-  COMMAND $<TARGET_FILE:cleanarena> demo --seeds 1 --max-actions 15 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
-set_tests_properties(cli.demo PROPERTIES PASS_REGULAR_EXPRESSION "report: .*summary.json")
-add_test(NAME cli.tournament_bad_agent
-  COMMAND $<TARGET_FILE:cleanarena> tournament --agents psychic --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
-set_tests_properties(cli.tournament_bad_agent PROPERTIES
-  PASS_REGULAR_EXPRESSION "agent = psychic: must be one of transition-learner")
-add_test(NAME cli.tournament_bad_remote
-  COMMAND $<TARGET_FILE:cleanarena> tournament --fidelity grid --remote 127.0.0.1:50051,example.org:50051
-          --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_remote)
-set_tests_properties(cli.tournament_bad_remote PROPERTIES
-  PASS_REGULAR_EXPRESSION "--remote: \"example.org:50051\" in a list must be ip:port")
-add_test(NAME cli.serve_bad_tls COMMAND $<TARGET_FILE:cleanarena> serve --address 127.0.0.1:0 --tls-cert /nonexistent.pem --tls-key /nonexistent.key)
-set_tests_properties(cli.serve_bad_tls PROPERTIES
-  PASS_REGULAR_EXPRESSION "--tls-cert = /nonexistent.pem: cannot read it: No such file or directory")
-add_test(NAME cli.scenarios COMMAND $<TARGET_FILE:cleanarena> scenarios)
-add_test(NAME cli.sim_clean
-  COMMAND $<TARGET_FILE:cleanarena> sim-clean --scenario paper-env-2 --cells 40,41)
-set_tests_properties(cli.sim_clean PROPERTIES PASS_REGULAR_EXPRESSION "removed [0-9]+ of 50 debris")
-add_test(NAME cli.sim_clean_bad_cell COMMAND $<TARGET_FILE:cleanarena> sim-clean --cells 500)
-set_tests_properties(cli.sim_clean_bad_cell PROPERTIES
-  PASS_REGULAR_EXPRESSION "--cells: 500 is not in \\[0, 134\\]")
-add_test(NAME cli.bad_flag COMMAND $<TARGET_FILE:cleanarena> demo --seeds 0)
-set_tests_properties(cli.bad_flag PROPERTIES WILL_FAIL TRUE)
-add_test(NAME cli.bad_scenario
-  COMMAND $<TARGET_FILE:cleanarena> scenarios --check ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rows.textproto)
-set_tests_properties(cli.bad_scenario PROPERTIES
-  PASS_REGULAR_EXPRESSION "grid.rows = 0: must be in \\[1, 200\\]")
+# The command-line tool, end to end. cleanarena_cli_test(NAME STATUS REGEX ARGS...): the tool
+# run with ARGS must exit with STATUS and print something matching the extended REGEX.
+set(CLEANARENA_EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/scripts/expect.sh)
+function(cleanarena_cli_test name status regex)
+  add_test(NAME cli.${name} COMMAND bash ${CLEANARENA_EXPECT} ${status} ${regex} $<TARGET_FILE:cleanarena> ${ARGN})
+endfunction()
+
+cleanarena_cli_test(demo 0 "report: .*summary.json"
+  demo --seeds 1 --max-actions 15 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_demo)
+cleanarena_cli_test(tournament_bad_agent 2 "agent = psychic: must be one of transition-learner"
+  tournament --agents psychic --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
+cleanarena_cli_test(tournament_bad_agent_alpha 2 "--agent-alpha: Value 1.5 not in range 0(\\.0+)? to 1"
+  tournament --agent-alpha 1.5 --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
+cleanarena_cli_test(tournament_bad_remote 2 "--remote: \"example.org:50051\" in a list must be ip:port"
+  tournament --fidelity grid --remote 127.0.0.1:50051,example.org:50051 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_remote)
+cleanarena_cli_test(serve_bad_tls 2 "--tls-cert = /nonexistent.pem: cannot read it: No such file or directory"
+  serve --address 127.0.0.1:0 --tls-cert /nonexistent.pem --tls-key /nonexistent.key)
+# every shipped scenario listed with its description
+cleanarena_cli_test(scenarios 0 "paper-env-1 +White table.*\\(paper env. 1\\)"
+  scenarios)
+cleanarena_cli_test(scenarios_lists_env2 0 "paper-env-2 +White/red blanket"
+  scenarios)
+cleanarena_cli_test(scenarios_check_good 0 "paper-env-1: ok \\(paper-env-1, 15 x 9 cells, k = 3\\)"
+  scenarios --check paper-env-1)
+# the three dirtiest cells (the default): most of their beans are removed, and the dirt falls
+cleanarena_cli_test(sim_clean 0 "removed [1-9][0-9] of 50 debris. dirt fraction [0-9]?[0-9]\\.[0-9]%"
+  sim-clean --scenario paper-env-2)
+# cells without debris: nothing is removed
+cleanarena_cli_test(sim_clean_empty_cells 0 "removed 0 of 50 debris. dirt fraction 100.0%"
+  sim-clean --scenario paper-env-2 --cells 40,41)
+cleanarena_cli_test(sim_clean_bad_cell 2 "--cells: 500 is not in \\[0, 134\\]"
+  sim-clean --cells 500)
+cleanarena_cli_test(bad_flag 2 "--seeds: Value 0 not in range 1 to 1000"
+  demo --seeds 0)
+cleanarena_cli_test(unknown_flag 2 "The following arguments were not expected: .*--sedes"
+  demo --sedes 3)
+cleanarena_cli_test(help 0 "Usage: .*cleanarena"
+  --help)
+cleanarena_cli_test(bad_scenario 1 "grid.rows = 0: must be in \\[1, 200\\]"
+  scenarios --check ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_rows.textproto)
 
 cleanarena_add_test(robot_test
   SOURCES env/robot/cleaning_motion_test.cc
