@@ -187,14 +187,33 @@ TEST(GridEnvTest, TerminateWhenCleanEndsTheEpisodeOnAClearTable) {
   dirt_row->set_p(0, 1.0);
   dirt_row->set_p(1, 0.0);
   dirt_row->set_p(2, 0.0);
+  // dirt always goes, so the table is clean right after the last dirty cell (in index order)
+  // is cleaned: the episode must end on exactly that action, and not a step before
   GridEnv env(s);
-  env.Reset(4);
-  int actions = 0;
-  for (int a = 0; a < env.spec().num_cells() && env.episode_running(); ++a, ++actions) env.Step({a});
-  EXPECT_TRUE(env.last().terminated);
-  EXPECT_TRUE(env.last().info.privileged.table_clean);
+  const std::vector<float> dirt = env.Reset(4).info.privileged.dirt_per_cell;
+  int last_dirty = -1;
+  for (int c = 0; c < env.spec().num_cells(); ++c) {
+    if (dirt[static_cast<size_t>(c)] > 0.0f) last_dirty = c;
+  }
+  ASSERT_GT(last_dirty, 0);
+  ASSERT_LT(last_dirty, env.spec().num_cells() - 1) << "the scenario must leave clean cells after the last dirty one";
+  for (int a = 0; a <= last_dirty; ++a) {
+    ASSERT_TRUE(env.episode_running()) << "ended early, before cell " << a;
+    const StepResult& r = env.Step({a});
+    EXPECT_EQ(r.terminated, a == last_dirty) << a;
+    EXPECT_EQ(r.info.privileged.table_clean, a == last_dirty) << a;
+  }
+  EXPECT_FALSE(env.episode_running());
+  EXPECT_FALSE(env.last().truncated);
   EXPECT_EQ(env.last().info.privileged.dirt_fraction, 0.0);
-  EXPECT_LT(actions, env.spec().num_cells() + 1);
+  EXPECT_EQ(env.last().info.actions_taken, last_dirty + 1);
+  // without the flag the same clean table does not end the episode
+  s.mutable_mdp()->set_terminate_when_clean(false);
+  GridEnv open_ended(s);
+  open_ended.Reset(4);
+  for (int a = 0; a <= last_dirty; ++a) open_ended.Step({a});
+  EXPECT_TRUE(open_ended.last().info.privileged.table_clean);
+  EXPECT_TRUE(open_ended.episode_running());
 }
 
 // Learning from the env's observed transitions alone (eq. 9–10) after one full-coverage pass
@@ -214,7 +233,35 @@ TEST(GridEnvTest, ObservedTransitionsReproduceFig6aShape) {
   EXPECT_GE(stay_table, 0.89);
   EXPECT_GE(stay_green, 0.77);
   EXPECT_GE(dirt_to_table, 0.6);
-  EXPECT_LT(stay_table, 1.0);  // noise keeps the diagonal below 1, as in the paper
+}
+
+// Observation noise alone makes the immutable table class "change" (the paper's Fig. 6a
+// diagonal below 1): counted without any prior, a full pass changes about ε of the pixels
+// seen as table, and none at all without noise.
+TEST(GridEnvTest, ObservationNoiseIsWhatMovesTheTableDiagonal) {
+  auto table_change = [](double noise) {
+    Scenario s = core::LoadScenario("paper-env-1");
+    s.mutable_grid_fidelity()->set_observation_noise(noise);
+    GridEnv env(s);
+    const int k = env.spec().num_classes;
+    std::vector<int64_t> raw(static_cast<size_t>(k * k), 0);
+    for (uint64_t seed = 0; seed < 5; ++seed) {
+      env.Reset(seed);
+      for (int a = 0; a < env.spec().num_cells(); ++a) {
+        const auto& t = env.Step({a}).info.cell_transitions;
+        for (size_t i = 0; i < raw.size(); ++i) raw[i] += t[i];
+      }
+    }
+    int64_t row = 0;
+    for (int j = 0; j < k; ++j) row += raw[static_cast<size_t>(j)];
+    return static_cast<double>(row - raw[0]) / static_cast<double>(row);
+  };
+  EXPECT_EQ(table_change(0.0), 0.0);
+  for (double noise : {0.01, 0.03, 0.1}) {
+    const double change = table_change(noise);
+    EXPECT_GT(change, 0.7 * noise) << noise;
+    EXPECT_LT(change, 1.5 * noise) << noise;
+  }
 }
 
 TEST(GridEnvTest, RejectsAnInvalidScenario) {
