@@ -49,12 +49,27 @@ def test_episode_to_the_end_and_close(server):
         assert np.allclose(obs["class_probs"].sum(axis=1), 1.0, atol=1e-5)
         assert info["action_mask"].shape == (n + 1,)
         assert env.observation_space["class_probs"].contains(obs["class_probs"])
-        total = 0.0
+        spec = env.spec_proto
+        alpha, cols, size = spec.reward_alpha, spec.cols, spec.cell_size_m
+        assert 0 <= alpha <= 1 and spec.distance_metric == "euclidean"
+        total, expected_total, tool = 0.0, 0.0, int(obs["tool_cell"])
         for cell in range(10):
             obs, reward, terminated, truncated, info = env.step(cell)
             total += reward
             assert not terminated and not truncated
             assert info["cell_transitions"].shape == (3, 3)
+            # travel: the Euclidean distance between the cells' centres, metres
+            dr, dc = cell // cols - tool // cols, cell % cols - tool % cols
+            assert info["travel_m"] == pytest.approx(size * np.hypot(dr, dc), abs=1e-12)
+            # the change paid for is the acted cell's observed one: 1 - diagonal / all
+            t = info["cell_transitions"]
+            if t.sum() > 0:
+                assert info["changed_fraction"] == pytest.approx(1 - np.trace(t) / t.sum(), abs=1e-12)
+            assert reward == pytest.approx(alpha * info["changed_fraction"] - (1 - alpha) * info["travel_m"], abs=1e-12)
+            expected_total += alpha * info["changed_fraction"] - (1 - alpha) * info["travel_m"]
+            tool = int(obs["tool_cell"])
+            assert tool == cell
+        assert total == pytest.approx(expected_total, abs=1e-9)
         obs, reward, terminated, truncated, info = env.step(n)  # STOP
         assert terminated and reward == 0.0
         with pytest.raises(grpc.RpcError) as e:

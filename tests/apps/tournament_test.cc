@@ -2,8 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <numeric>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -114,19 +118,107 @@ TEST(CleaningEnvTest, AWholeEpisodeIsDeterministic) {
   EXPECT_EQ(core::CheckObservation(a.spec(), a.last().observation), "");
 }
 
+int Sum(const std::vector<int32_t>& v) { return std::accumulate(v.begin(), v.end(), 0); }
+
+// A scripted episode over the four dirtiest cells (by the ground truth at reset): each clean
+// removes dirt there, the table's dirt fraction falls, the reward is eq. 5 of what the camera
+// saw change and the travel between the cells' centres.
+TEST(CleaningEnvTest, CleaningTheDirtyCellsRemovesDirtAndPaysForWhatWasSeen) {
+  const core::Scenario s = core::LoadScenario("paper-env-1");
+  env::CleaningEnv env(s);
+  const core::StepResult& first = env.Reset(2);
+  const std::vector<float> dirt0 = first.info.privileged.dirt_per_cell;
+  std::vector<int> order(dirt0.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return dirt0[static_cast<size_t>(a)] > dirt0[static_cast<size_t>(b)]; });
+  order.resize(4);
+  const double total = std::accumulate(dirt0.begin(), dirt0.end(), 0.0);
+  double share = 0.0;  // of the dirt, what the four cells held
+  for (int c : order) share += dirt0[static_cast<size_t>(c)] / total;
+  ASSERT_GT(share, 0.2);
+  const core::CellGrid& grid = env.spec().grid;
+  const double alpha = env.spec().reward_alpha;
+  double dirt = first.info.privileged.dirt_fraction, travel = 0.0;
+  EXPECT_EQ(dirt, 1.0);
+  int from = first.observation.tool_cell;
+  const size_t k = static_cast<size_t>(env.spec().num_classes);
+  for (int cell : order) {
+    SCOPED_TRACE("cell " + std::to_string(cell));
+    const float before = env.last().info.privileged.dirt_per_cell[static_cast<size_t>(cell)];
+    const core::StepResult& r = env.Step({cell});
+    EXPECT_LT(r.info.privileged.dirt_per_cell[static_cast<size_t>(cell)], 0.5f * before) << "most of the cell's dirt goes";
+    EXPECT_LT(r.info.privileged.dirt_fraction, dirt) << "the table's dirt falls with every dirty cell cleaned";
+    dirt = r.info.privileged.dirt_fraction;
+    EXPECT_DOUBLE_EQ(r.info.travel_m, grid.Distance(from, cell));
+    const core::Vec2 a = grid.Centre(from), b = grid.Centre(cell);
+    EXPECT_NEAR(r.info.travel_m, std::hypot(b.x - a.x, b.y - a.y), 1e-12) << "Euclidean between cell centres, metres";
+    travel += r.info.travel_m;
+    // the change the reward pays for is the one the camera saw in the cell's pixels
+    int seen = 0, same = 0;
+    for (size_t i = 0; i < k; ++i) {
+      for (size_t j = 0; j < k; ++j) seen += r.info.cell_transitions[i * k + j];
+      same += r.info.cell_transitions[i * k + i];
+    }
+    ASSERT_GT(seen, 0);
+    EXPECT_DOUBLE_EQ(r.info.changed_fraction, 1.0 - static_cast<double>(same) / seen);
+    EXPECT_GT(r.info.changed_fraction, 0.05) << "beans going is a visible change";
+    EXPECT_DOUBLE_EQ(r.reward, alpha * r.info.changed_fraction - (1 - alpha) * r.info.travel_m);
+    from = cell;
+  }
+  EXPECT_LT(dirt, 1.0 - 0.5 * share) << "at least half of the four cells' dirt left the table";
+  EXPECT_GT(travel, 0.0);
+}
+
+// Occluded mode: a cell cleaned while the arm hides it owes its transitions, and they arrive,
+// once, in the first step that sees it again. Each cell's pixel count comes from the same
+// episode in retract mode, where every clean is seen whole at once (both modes perceive the
+// table on the same clear view at reset). A cell counts as seen with at least half of its
+// pixels visible (CellStateEstimator's min_visible_fraction), and only visible pixels count.
 TEST(CleaningEnvTest, OccludedModeHidesCellsUnderTheArmAndCatchesUpLater) {
   core::Scenario s = core::LoadScenario("paper-env-1");
+  const std::vector<int> cells = {60, 61, 74, 120, 8, 130};
+  std::map<int, int> pixels;  // cell -> pixels it counts when seen
+  {
+    env::CleaningEnv retract(s, env::ObservationMode::kRetract);
+    retract.Reset(0);
+    for (int cell : cells) {
+      const core::StepResult& r = retract.Step({cell});
+      ASSERT_EQ(r.observation.observed[static_cast<size_t>(cell)], 1);
+      pixels[cell] = Sum(r.info.cell_transitions);
+      ASSERT_GT(pixels[cell], 0);
+    }
+  }
   env::CleaningEnv env(s, env::ObservationMode::kOccluded);
   env.Reset(0);
-  int hidden_steps = 0;
-  for (int cell : {60, 61, 74, 120, 8}) {
+  std::set<int> owed;
+  int hidden_at_clean = 0, delivered_later = 0;
+  for (int cell : cells) {
     const core::StepResult& r = env.Step({cell});
-    int hidden = 0;
-    for (uint8_t o : r.observation.observed) hidden += !o;
-    hidden_steps += hidden > 0;
     ASSERT_EQ(core::CheckObservation(env.spec(), r.observation), "");
+    owed.insert(cell);
+    int expected = 0;
+    for (auto it = owed.begin(); it != owed.end();) {
+      if (r.observation.observed[static_cast<size_t>(*it)]) {
+        expected += pixels[*it];
+        delivered_later += *it != cell;
+        it = owed.erase(it);
+      } else {
+        ++it;
+      }
+    }
+    const bool seen = r.observation.observed[static_cast<size_t>(cell)];
+    hidden_at_clean += !seen;
+    SCOPED_TRACE("cell " + std::to_string(cell));
+    const int counted = Sum(r.info.cell_transitions);
+    EXPECT_LE(counted, expected) << "only cells seen now that owed transitions count, once";
+    EXPECT_GE(counted, expected / 2) << "the owed cells seen now deliver at least their visible half";
+    if (!seen) {
+      EXPECT_EQ(r.info.changed_fraction, 0.0) << "no change observed yet for a hidden cell";
+      EXPECT_DOUBLE_EQ(r.reward, -(1 - env.spec().reward_alpha) * r.info.travel_m);
+    }
   }
-  EXPECT_GT(hidden_steps, 0) << "the arm should hide some cells when it stays in view";
+  EXPECT_GT(hidden_at_clean, 0) << "the arm should hide the cell it cleans when it stays in view";
+  EXPECT_GT(delivered_later, 0) << "owed transitions must arrive in a later step";
 }
 
 }  // namespace
