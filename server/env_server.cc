@@ -148,7 +148,10 @@ struct Session {
   uint64_t seed = 0;
   bool images = false;                 // results carry the camera frames
   int grain = 1;                       // envs per work-pool task
-  std::vector<uint64_t> resets;        // per env: resets so far (seeds seed + i + N * resets)
+  // per env: the seed of its stream (seed + i, or the last seed a Reset named) and its resets
+  // since that seed; an unseeded reset continues the stream (NextSeed)
+  std::vector<uint64_t> stream_seed;
+  std::vector<uint64_t> resets;
   bool ever_reset = false;
   std::vector<uint8_t> pending_reset;  // NEXT_STEP: this env resets on its next step
   std::chrono::steady_clock::time_point last_used = std::chrono::steady_clock::now();
@@ -191,9 +194,13 @@ struct EnvServiceImpl::Impl {
     return first;
   }
 
-  // The seed of env i's next reset: seed + i + N * (its resets so far).
+  // The seed of env i's next unseeded reset (autoreset, or Reset without seeds): its stream's
+  // seed for the stream's first reset, then DeriveSeed(stream seed, resets since). As in
+  // Gymnasium, a seed seeds a stream that later unseeded resets continue, so env i of a vector
+  // session follows the same seeds as a single-env session given env i's seed.
   static uint64_t NextSeed(const Session& s, int i) {
-    return s.seed + static_cast<uint64_t>(i) + static_cast<uint64_t>(s.envs.size()) * s.resets[static_cast<size_t>(i)];
+    const size_t e = static_cast<size_t>(i);
+    return s.resets[e] == 0 ? s.stream_seed[e] : core::DeriveSeed(s.stream_seed[e], s.resets[e]);
   }
 
   Status Authorize(grpc::ServerContext* ctx) const {
@@ -424,6 +431,8 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   session->grain = req->fidelity() == v1::GRID ? 64 : 1;
   session->pending_reset.assign(static_cast<size_t>(n_envs), 0);
   session->resets.assign(static_cast<size_t>(n_envs), 0);
+  session->stream_seed.resize(static_cast<size_t>(n_envs));
+  for (int i = 0; i < n_envs; ++i) session->stream_seed[static_cast<size_t>(i)] = req->seed() + static_cast<uint64_t>(i);
   std::ostringstream id;
   {
     std::lock_guard lock(impl_->mutex);
@@ -465,8 +474,11 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
   ResultsWriter out(resp->mutable_results(), n_envs, s->envs.front()->spec(), s->images);
   const Status st = impl_->ForEachEnv(*s, [&](int i) {
     const size_t e = static_cast<size_t>(i);
-    const uint64_t seed = req->seeds_size() ? req->seeds(i) : Impl::NextSeed(*s, i);
-    out.Put(i, s->envs[e]->Reset(seed), true);
+    if (req->seeds_size()) {  // a new stream
+      s->stream_seed[e] = req->seeds(i);
+      s->resets[e] = 0;
+    }
+    out.Put(i, s->envs[e]->Reset(Impl::NextSeed(*s, i)), true);
     s->pending_reset[e] = 0;
     ++s->resets[e];
   });

@@ -19,13 +19,16 @@ token="...".
 
 Needs Debian's python3-grpcio, python3-protobuf and python3-numpy (/usr/bin/python3) and the
 stubs `scripts/dev build` generates into build/python (put it on PYTHONPATH). When gymnasium is
-importable the env subclasses gymnasium.Env and uses its spaces; otherwise light equivalents.
+importable the env subclasses gymnasium.Env (the vector env gymnasium.vector.VectorEnv) and
+uses its spaces, so Gymnasium's wrappers and vector envs apply, and
+gymnasium.make("cleanarena/CleanArena-v1", address=..., fidelity=...) makes one; otherwise light
+equivalents.
 """
 import pkgutil
 
 __path__ = pkgutil.extend_path(__path__, __name__)  # the generated stubs live in build/python
 
-from cleanarena.client import CleanArenaEnv, CleanArenaVectorEnv, make  # noqa: E402
+from cleanarena.client import GYMNASIUM_ID, CleanArenaEnv, CleanArenaVectorEnv, make  # noqa: E402
 from cleanarena.local import LocalServer  # noqa: E402
 
-__all__ = ["CleanArenaEnv", "CleanArenaVectorEnv", "LocalServer", "make"]
+__all__ = ["GYMNASIUM_ID", "CleanArenaEnv", "CleanArenaVectorEnv", "LocalServer", "make"]

@@ -12,9 +12,11 @@ try:  # follow Gymnasium when it is there, without depending on it
 
     _Base = gymnasium.Env
     from gymnasium import spaces as _spaces
+    from gymnasium.vector import VectorEnv as _VectorBase
 except ImportError:  # pragma: no cover - exercised where gymnasium is absent
     gymnasium = None
     _Base = object
+    _VectorBase = object
     _spaces = None
 
 
@@ -232,8 +234,11 @@ def _autoreset_mode(name):
 class _SessionOwner:
     """close() ends the server session; usable as a context manager."""
 
+    closed = False
+
     def close(self):
         self._session.close()
+        self.closed = True
 
     def __enter__(self):
         return self
@@ -246,7 +251,8 @@ class _SessionOwner:
 class CleanArenaEnv(_SessionOwner, _Base):
     """One remote env with Gymnasium's API (reset, step, spaces, render, close)."""
 
-    metadata = {"render_modes": ["rgb_array"]}
+    # one frame per action (render()), whatever the action's duration: played back at 1 frame/s
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
     def __init__(self, session, render_mode=None):
         self._session = session
@@ -277,10 +283,11 @@ class CleanArenaEnv(_SessionOwner, _Base):
         return None if self._image is None else self._image[0]
 
 
-class CleanArenaVectorEnv(_SessionOwner):
+class CleanArenaVectorEnv(_SessionOwner, _VectorBase):
     """N remote envs of one vector session, stepped in one call (the server spreads them over
-    its cores). Like Gymnasium's vector envs: arrays gain a leading N axis, infos are a dict of
-    arrays, and finished envs reset by the session's autoreset mode."""
+    its cores). A gymnasium.vector.VectorEnv where gymnasium is importable (so its vector
+    wrappers apply): arrays gain a leading N axis, infos are a dict of arrays, and finished
+    envs reset by the session's autoreset mode."""
 
     def __init__(self, session, render_mode=None):
         self._session = session
@@ -291,12 +298,15 @@ class CleanArenaVectorEnv(_SessionOwner):
         self.single_observation_space = _observation_space(spec)
         self.action_space = _action_space(spec, self.num_envs)
         self.observation_space = _observation_space(spec, (self.num_envs,))
-        self.metadata = {"render_modes": ["rgb_array"], "autoreset_mode": _autoreset_mode(session.autoreset)}
+        self.metadata = {"render_modes": ["rgb_array"], "render_fps": 1,
+                         "autoreset_mode": _autoreset_mode(session.autoreset)}
         self.stop_action = spec.num_actions - 1
         self.spec_proto = spec
         self._image = None
 
     def reset(self, *, seed=None, options=None):
+        if _VectorBase is not object:
+            super().reset(seed=seed)
         b = self._session.reset([] if seed is None else [int(seed) + i for i in range(self.num_envs)])
         self._image = b.image
         return b.obs, b.info
@@ -335,3 +345,10 @@ def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", 
                        private_key=private_key)
     cls = CleanArenaEnv if num_envs == 1 else CleanArenaVectorEnv
     return cls(session, render_mode=render_mode)
+
+
+# gymnasium.make(GYMNASIUM_ID, address=..., fidelity=..., ...) gives the same env as make(), with
+# Gymnasium's own wrappers around it (order enforcing, the passive env checker)
+GYMNASIUM_ID = "cleanarena/CleanArena-v1"
+if gymnasium is not None and GYMNASIUM_ID not in gymnasium.registry:
+    gymnasium.register(id=GYMNASIUM_ID, entry_point=make)

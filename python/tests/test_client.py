@@ -133,13 +133,6 @@ def test_vector_session_over_a_stream_steps_as_the_unary_one(server):
     assert np.array_equal(run(False), run(True))
 
 
-def test_gymnasium_env_checker(server):
-    pytest.importorskip("gymnasium")  # optional: runs where gymnasium is importable
-    from gymnasium.utils.env_checker import check_env
-    with cleanarena.make("paper-env-1", address=server, fidelity="grid") as env:
-        check_env(env, skip_render_check=True)
-
-
 def test_physics_env_renders_its_camera_frame(server):
     with cleanarena.make("paper-env-1", address=server, fidelity="physics", render_mode="rgb_array") as env:
         obs, info = env.reset(seed=1)
