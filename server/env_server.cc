@@ -309,19 +309,32 @@ EnvServiceImpl::EnvServiceImpl(EnvServerOptions options) : impl_(std::make_uniqu
   const int threads = impl_->options.worker_threads > 0 ? impl_->options.worker_threads
                                                         : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   impl_->pool = std::make_unique<WorkPool>(threads);
-  impl_->reaper = std::thread([this] {
-    std::unique_lock lock(impl_->reaper_mutex);
-    while (!impl_->stopping) {
-      impl_->reaper_cv.wait_for(lock, std::chrono::seconds(2));
-      if (!impl_->stopping) ReapIdle();
-    }
-  });
+  if (impl_->options.reaper_period.count() > 0) {
+    impl_->reaper = std::thread([this] {
+      std::unique_lock lock(impl_->reaper_mutex);
+      while (!impl_->stopping) {
+        impl_->reaper_cv.wait_for(lock, impl_->options.reaper_period);
+        if (!impl_->stopping) ReapIdle();
+      }
+    });
+  }
 }
 
 EnvServiceImpl::~EnvServiceImpl() {
-  impl_->stopping = true;
+  {
+    std::lock_guard lock(impl_->reaper_mutex);  // no wake-up lost between its check and its wait
+    impl_->stopping = true;
+  }
   impl_->reaper_cv.notify_all();
-  impl_->reaper.join();
+  if (impl_->reaper.joinable()) impl_->reaper.join();
+}
+
+bool EnvServiceImpl::SessionBusy(const std::string& id) const {
+  std::lock_guard lock(impl_->mutex);
+  const auto it = impl_->sessions.find(id);
+  if (it == impl_->sessions.end()) return false;
+  std::unique_lock session_lock(it->second->mutex, std::try_to_lock);
+  return !session_lock.owns_lock();
 }
 
 int EnvServiceImpl::num_sessions() const {

@@ -18,6 +18,7 @@ struct EnvServerOptions {
   int max_sessions = 64;                        // more: RESOURCE_EXHAUSTED
   int max_envs_per_session = 1024;
   std::chrono::seconds idle_timeout{300};       // sessions unused this long are closed
+  std::chrono::milliseconds reaper_period{2000};  // how often a thread reaps; 0: no thread (call ReapIdle)
   std::string token;                            // non-empty: "authorization: Bearer <token>" required
   int worker_threads = 0;                       // threads stepping vector sessions; 0: the cores
   int64_t max_reply_bytes = int64_t{64} << 20;  // sessions whose replies would be larger are refused
@@ -42,9 +43,12 @@ class EnvServiceImpl final : public v1::EnvService::Service {
                             v1::CloseSessionResponse* resp) override;
 
   /// Closes sessions idle longer than the timeout; returns how many. Called by a reaper thread
-  /// every few seconds, and by tests.
+  /// every reaper_period, and by tests.
   int ReapIdle();
   int num_sessions() const;
+  /// Whether a call of session `id` is running now (false for an unknown id): for tests that
+  /// must order calls, and monitoring.
+  bool SessionBusy(const std::string& id) const;
 
  private:
   struct Impl;

@@ -254,6 +254,7 @@ TEST_F(EnvServerTest, SessionLimitsReapingAndAutoreset) {
   EnvServerOptions opt;
   opt.max_sessions = 2;
   opt.idle_timeout = std::chrono::seconds(0);
+  opt.reaper_period = std::chrono::milliseconds(0);  // this test reaps, not a thread at its own time
   Start(opt);
   Create();
   const std::string b = Create(1, v1::NEXT_STEP);
@@ -351,9 +352,15 @@ TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
   ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
   const std::string id = created.session_id();
   ASSERT_TRUE(Reset(id).ok());
-  // a physics reset (world, settling, camera, EM fit) takes a few hundred ms
+  // a physics reset (world, settling, camera, EM fit) takes a few hundred ms; the hurried step
+  // is sent once the server runs it (not after a guessed sleep: a loaded machine starts the
+  // thread late)
   std::thread slow([&] { EXPECT_TRUE(Reset(id).ok()); });
-  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!service_->SessionBusy(id) && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  ASSERT_TRUE(service_->SessionBusy(id)) << "the slow reset never started";
   grpc::ClientContext hurried;
   hurried.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(50));
   v1::StepRequest step;
