@@ -29,7 +29,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 include(cmake/cleanarena.cmake)
 
 find_package(Protobuf REQUIRED)
-find_package(gRPC CONFIG REQUIRED)  # "Could NOT find c-ares" is harmless (PLATFORM.md)
+find_package(gRPC CONFIG REQUIRED)  # "Could NOT find c-ares" is harmless (docs/platform.md)
 find_package(Threads REQUIRED)
 find_package(Eigen3 CONFIG REQUIRED)
 

@@ -1,4 +1,4 @@
-# Agents depend only on env/core and env/model: never on Bullet, GL or gRPC (DESIGN §2).
+# Agents depend only on env/core and env/model: never on Bullet, GL or gRPC (docs/architecture.md).
 cleanarena_add_library(cleanarena_agents
   SOURCES agent.cc episode.cc random_agent.cc transition_learner.cc lookahead_planner.cc
           coverage_agents.cc tournament.cc stats.cc

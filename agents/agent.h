@@ -1,7 +1,7 @@
 #pragma once
 
-/// The agent seam (DESIGN §3): the same agent drives GridEnv, CleaningEnv, a remote env and a
-/// real robot. An episode runs as
+/// The agent seam (docs/architecture.md#the-seams): the same agent drives GridEnv, CleaningEnv, a
+/// remote env and a real robot. An episode runs as
 ///
 ///   agent.Reset(env.spec(), env.Reset(seed), agent_seed);
 ///   while (env.episode_running()) agent.Observe(env.Step(agent.Act(env.last())));

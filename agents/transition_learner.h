@@ -7,9 +7,9 @@
 /// Stop rules:
 ///   kLambdaPrinted  — eq. 11 as printed, λ = Σ_a Σ_j (1 − P(j|j)) < 1. It ignores the table's
 ///                     state; with any noise it never fires on a 135-cell table.
-///   kLambdaWeighted — DESIGN §1's weighted form, λ = Σ_a Σ_j (1 − P(j|j)) P(s_a = j) < 1. With
-///                     immutable classes whose learned diagonal is ~0.8–0.95 (noise), λ stays
-///                     far above 1 on a 135-cell table.
+///   kLambdaWeighted — the weighted form (docs/mdp.md), λ = Σ_a Σ_j (1 − P(j|j)) P(s_a = j) < 1.
+///                     With immutable classes whose learned diagonal is ~0.8–0.95 (noise), λ
+///                     stays far above 1 on a 135-cell table.
 ///   kExcess         — the working rule: subtract the change rate b = min_j (1 − P(j|j)) that
 ///                     the least-changing class shows (observation noise, nothing cleanable),
 ///                     λ_excess = Σ_a Σ_j max(0, (1 − P(j|j)) − b) P(s_a = j), and stop once it

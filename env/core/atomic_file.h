@@ -1,7 +1,8 @@
 #pragma once
 
-/// Whole-file reads and writes. Writes are never seen half-written: the contents go to a
-/// temporary file in the same directory, which is flushed and renamed over the target (DESIGN §6).
+/// Whole-file reads and writes. Writes are never seen half-written: the contents go to a temporary
+/// file in the same directory, which is flushed and renamed over the target
+/// (docs/architecture.md#errors).
 
 #include <string>
 #include <string_view>

@@ -1,6 +1,6 @@
 #pragma once
 
-/// Geometry of the grid of cells over the table surface (paper §III.B step 2, DESIGN §1).
+/// Geometry of the grid of cells over the table surface (paper §III.B step 2, docs/mdp.md).
 ///
 /// Frame T (table): origin at the centre of the table's top surface, x along the columns,
 /// y along the rows, z up. Cell (row r, col c) has index i = r * cols + c and its centre at

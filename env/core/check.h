@@ -1,8 +1,8 @@
 #pragma once
 
-/// Always-on invariant checks (DESIGN §6, second tier): a broken invariant of our own code
-/// aborts with file:line and the failed condition, in every build type. User input is never
-/// checked with these; it gets std::invalid_argument with field, value and allowed range.
+/// Always-on invariant checks (docs/architecture.md#errors, second tier): a broken invariant of our
+/// own code aborts with file:line and the failed condition, in every build type. User input is
+/// never checked with these; it gets std::invalid_argument with field, value and allowed range.
 
 #include <cstdio>
 #include <cstdlib>

@@ -1,8 +1,8 @@
 #pragma once
 
-/// The environment seam (DESIGN §3), Gymnasium semantics: Reset(seed) gives the first
-/// observation and info; Step(action) gives observation, reward, terminated (STOP), truncated
-/// (max_actions) and info. Stepping a finished episode, or before the first Reset, throws
+/// The environment seam (docs/architecture.md#the-seams), Gymnasium semantics: Reset(seed) gives
+/// the first observation and info; Step(action) gives observation, reward, terminated (STOP),
+/// truncated (max_actions) and info. Stepping a finished episode, or before the first Reset, throws
 /// FailedPrecondition; it never resets silently.
 ///
 /// The base class validates every call once (action in range and allowed by the mask,

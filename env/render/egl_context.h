@@ -1,6 +1,6 @@
 #pragma once
 
-/// A headless OpenGL context through EGL, with no X server and no window (PLATFORM.md):
+/// A headless OpenGL context through EGL, with no X server and no window (docs/platform.md):
 /// the EGL device platform (eglQueryDevicesEXT), preferring the first hardware device over
 /// Mesa's software one, and the surfaceless Mesa platform as fallback. CLEANARENA_EGL_DEVICE
 /// picks a device by index. EGL and GL types stay in the .cc (pimpl).

@@ -1,9 +1,9 @@
 #pragma once
 
-/// "Move to cell a and clean it" as a tool path (DESIGN §3): above the cell at the approach
-/// height, down to the working height, a covering pattern (zig-zag or spiral) with the vacuum
-/// on, back up. Computed from a table pose — the detected one in CleaningEnv, so that the same
-/// code serves simulation and hardware.
+/// "Move to cell a and clean it" as a tool path (docs/architecture.md#the-seams): above the cell at
+/// the approach height, down to the working height, a covering pattern (zig-zag or spiral) with the
+/// vacuum on, back up. Computed from a table pose — the detected one in CleaningEnv, so that the
+/// same code serves simulation and hardware.
 
 #include <Eigen/Geometry>
 

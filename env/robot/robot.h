@@ -1,9 +1,9 @@
 #pragma once
 
-/// The robot seam (DESIGN §3): what a physical robot offers the env. SimRobot (Bullet and
-/// the EGL renderer) and RemoteRobot (a driver over gRPC) implement it, so that CleaningEnv
-/// and every agent above it run unchanged in simulation and on hardware. Expected failures
-/// are values (ExecStatus), never exceptions through a control loop.
+/// The robot seam (docs/architecture.md#the-seams): what a physical robot offers the env. SimRobot
+/// (Bullet and the EGL renderer) and RemoteRobot (a driver over gRPC) implement it, so that
+/// CleaningEnv and every agent above it run unchanged in simulation and on hardware. Expected
+/// failures are values (ExecStatus), never exceptions through a control loop.
 
 #include <Eigen/Geometry>
 #include <string>

@@ -1,7 +1,8 @@
 #pragma once
 
-/// What the env asks a robot to do: a tool path of Cartesian waypoints in the robot base
-/// frame, and how its execution ended (DESIGN §3). Shared by the simulated and the real robot.
+/// What the env asks a robot to do: a tool path of Cartesian waypoints in the robot base frame, and
+/// how its execution ended (docs/architecture.md#the-seams). Shared by the simulated and the real
+/// robot.
 
 #include <Eigen/Core>
 #include <string>

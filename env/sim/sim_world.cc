@@ -218,7 +218,7 @@ void SimWorld::Impl::Build(uint64_t seed) {
   config = std::make_unique<btDefaultCollisionConfiguration>();
   dispatcher = std::make_unique<btCollisionDispatcher>(config.get());
   // tight world bounds around arm and table: the default broadphase's 5 cm inflation would
-  // pair every millimetre-sized body with its neighbours (PLATFORM.md)
+  // pair every millimetre-sized body with its neighbours (docs/platform.md)
   const Eigen::Vector3d t = X_BT.translation(), r = X_BR.translation();
   const Eigen::Vector3d lo = t.cwiseMin(r) - Eigen::Vector3d(1.5, 1.5, 1.5);
   const Eigen::Vector3d hi = t.cwiseMax(r) + Eigen::Vector3d(1.5, 1.5, 1.5);

@@ -1,9 +1,9 @@
 #pragma once
 
-/// The Bullet world of DESIGN §4: a static table, debris as dynamic rigid bodies, the arm as a
-/// btMultiBody driven by joint motors along inverse-kinematics solutions of a ToolPath, and a
-/// vacuum whose suction force and capture decide what gets removed. No Bullet type appears in
-/// this header (pimpl).
+/// The Bullet world of docs/architecture.md#simulation: a static table, debris as dynamic rigid
+/// bodies, the arm as a btMultiBody driven by joint motors along inverse-kinematics solutions of a
+/// ToolPath, and a vacuum whose suction force and capture decide what gets removed. No Bullet type
+/// appears in this header (pimpl).
 ///
 /// World frame = the robot base frame B (z up). Table frame T: origin at the centre of the
 /// table's top surface. Times in seconds of simulated time, lengths in metres.

@@ -10,7 +10,7 @@ TEST(RewardTest, Eq5WeighsCleaningAgainstTravelInMetres) {
   EXPECT_DOUBLE_EQ(Reward(0.5, 0.03, 0.5), 0.25 - 0.015);
   EXPECT_DOUBLE_EQ(Reward(0.0, 0.06, 0.8), -0.2 * 0.06);
   EXPECT_DOUBLE_EQ(Reward(0.3, 0.1, 1.0), 0.3);
-  // DESIGN §1: with d in metres a one-cell move (0.03 m) never outweighs a full clean
+  // docs/mdp.md: with d in metres a one-cell move (0.03 m) never outweighs a full clean
   EXPECT_GT(Reward(1.0, 0.03, 0.5), 0.0);
 }
 
