@@ -20,14 +20,12 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
   const core::Observation& obs = latest.observation;
   if (ShouldStop(obs)) return {spec().stop_action()};
   const int n = spec().num_cells();
-  const size_t k = static_cast<size_t>(spec().num_classes);
   const double alpha = TransitionLearner::alpha();
   std::vector<double> gain(static_cast<size_t>(n));
   std::vector<int> cells;
   for (int a = 0; a < n; ++a) {
-    gain[static_cast<size_t>(a)] =
-        model::ExpectedChange(model(), std::span<const float>(&obs.class_probs[static_cast<size_t>(a) * k], k));
-    if (latest.info.action_mask[static_cast<size_t>(a)]) cells.push_back(a);
+    gain[static_cast<size_t>(a)] = model::ExpectedChange(model(), CellBelief(obs, a));
+    if (Choosable(latest, a)) cells.push_back(a);
   }
   if (cells.empty()) return {spec().stop_action()};
   // candidates: the beam cells of highest gain, plus the greedy choice (so that the plan is

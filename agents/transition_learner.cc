@@ -51,18 +51,51 @@ std::string TransitionLearner::settings() const {
 
 void TransitionLearner::DoReset(const core::StepResult& /*first*/, uint64_t /*seed*/) {
   counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
-  actions_ = 0;
+  seen_cleans_ = 0;
+  pending_.assign(static_cast<size_t>(spec().num_cells()), 0);
 }
 
 void TransitionLearner::DoObserve(const core::StepResult& result) {
-  ++actions_;
+  // a clean counts once its outcome has been seen (in occluded mode, maybe steps later)
+  if (std::any_of(result.info.cell_transitions.begin(), result.info.cell_transitions.end(), [](int32_t c) { return c > 0; })) {
+    ++seen_cleans_;
+  }
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
+  if (result.info.acted_cell >= 0) ++pending_[static_cast<size_t>(result.info.acted_cell)];
+  for (size_t c = 0; c < pending_.size(); ++c) {
+    if (result.observation.observed[c]) pending_[c] = 0;  // seen: the reading tells
+  }
+}
+
+bool TransitionLearner::Choosable(const core::StepResult& latest, int cell) const {
+  if (!latest.info.action_mask[static_cast<size_t>(cell)]) return false;
+  if (pending_.empty() || pending_[static_cast<size_t>(cell)] == 0) return true;
+  // a pending cell only when nothing else is allowed
+  for (int a = 0; a < spec().num_cells(); ++a) {
+    if (latest.info.action_mask[static_cast<size_t>(a)] && pending_[static_cast<size_t>(a)] == 0) return false;
+  }
+  return true;
+}
+
+std::vector<float> TransitionLearner::CellBelief(const core::Observation& obs, int cell) const {
+  const size_t k = static_cast<size_t>(spec().num_classes);
+  const float* row = &obs.class_probs[static_cast<size_t>(cell) * k];
+  std::vector<float> p(row, row + k);
+  for (int owed = pending_.empty() ? 0 : pending_[static_cast<size_t>(cell)]; owed > 0; --owed) {
+    std::vector<float> next(k, 0.0f);
+    for (size_t i = 0; i < k; ++i) {
+      for (size_t j = 0; j < k; ++j) {
+        next[j] += p[i] * static_cast<float>(counts_.Probability(static_cast<int>(i), static_cast<int>(j)));
+      }
+    }
+    p = std::move(next);
+  }
+  return p;
 }
 
 double TransitionLearner::Value(const core::Observation& obs, int cell) const {
-  const size_t k = static_cast<size_t>(spec().num_classes);
-  return model::ExpectedReward(counts_, std::span<const float>(&obs.class_probs[static_cast<size_t>(cell) * k], k),
-                               spec().grid.Distance(obs.tool_cell, cell), alpha());
+  const std::vector<float> p = CellBelief(obs, cell);
+  return model::ExpectedReward(counts_, p, spec().grid.Distance(obs.tool_cell, cell), alpha());
 }
 
 double TransitionLearner::StopStatistic(const core::Observation& obs) const {
@@ -82,7 +115,7 @@ double TransitionLearner::StopStatistic(const core::Observation& obs) const {
 
 bool TransitionLearner::ShouldStop(const core::Observation& obs) const {
   if (config_.stop == StopRule::kExcess) {
-    return actions_ >= config_.min_actions && StopStatistic(obs) < config_.threshold;
+    return seen_cleans_ >= config_.min_actions && StopStatistic(obs) < config_.threshold;
   }
   return StopStatistic(obs) < 1.0;
 }
@@ -93,7 +126,7 @@ core::Action TransitionLearner::DoAct(const core::StepResult& latest) {
   int best = -1;
   double best_value = -std::numeric_limits<double>::infinity();
   for (int a = 0; a < spec().num_cells(); ++a) {
-    if (!latest.info.action_mask[static_cast<size_t>(a)]) continue;
+    if (!Choosable(latest, a)) continue;
     const double v = Value(obs, a);
     if (v > best_value) {  // ties: the lowest index
       best_value = v;
@@ -108,10 +141,9 @@ double TransitionLearner::ExcessChange(const core::Observation& obs, int cell) c
   const int k = spec().num_classes;
   double floor = 1.0;
   for (int j = 0; j < k; ++j) floor = std::min(floor, counts_.ChangeProbability(j));
+  const std::vector<float> p = CellBelief(obs, cell);
   double excess = 0.0;
-  for (int j = 0; j < k; ++j) {
-    excess += std::max(0.0, counts_.ChangeProbability(j) - floor) * obs.class_probs[static_cast<size_t>(cell * k + j)];
-  }
+  for (int j = 0; j < k; ++j) excess += std::max(0.0, counts_.ChangeProbability(j) - floor) * p[static_cast<size_t>(j)];
   return excess;
 }
 
@@ -120,11 +152,11 @@ int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice) co
   // (a few beans far away): while the stop rule says dirt is left, go for the cell with the
   // most excess change instead
   const core::Observation& obs = latest.observation;
-  if (actions_ < config_.min_actions) return choice;
+  if (seen_cleans_ < config_.min_actions) return choice;
   int best = -1;
   double most = 0.0;
   for (int a = 0; a < spec().num_cells(); ++a) {
-    if (!latest.info.action_mask[static_cast<size_t>(a)]) continue;
+    if (!Choosable(latest, a)) continue;
     const double e = ExcessChange(obs, a);
     if (e > most) {
       most = e;

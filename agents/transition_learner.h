@@ -4,6 +4,15 @@
 /// pixel transitions of every clean (eq. 9–10); the greedy (γ = 0) choice of eq. 6 over all
 /// cells; STOP by a criterion.
 ///
+/// Pending outcomes: a clean whose cell the camera does not see afterwards (observation.observed
+/// is 0 for it: the arm hides it in occluded mode) has an outcome not yet observed. Until the
+/// cell is seen again the agent values it by its predicted state — its last reading through the
+/// learned matrix, once per clean owed — not by that stale reading, which would promise the
+/// same change again and again — and does not clean it again while other cells are allowed:
+/// a clean under the arm that stays there could never be seen, and moving on is what lets the
+/// camera see it. The env delivers the owed transitions in cell_transitions of the first step
+/// that sees the cell (docs/mdp.md).
+///
 /// Stop rules:
 ///   kLambdaPrinted  — eq. 11 as printed, λ = Σ_a Σ_j (1 − P(j|j)) < 1. It ignores the table's
 ///                     state; with any noise it never fires on a 135-cell table.
@@ -13,7 +22,8 @@
 ///   kExcess         — the working rule: subtract the change rate b = min_j (1 − P(j|j)) that
 ///                     the least-changing class shows (observation noise, nothing cleanable),
 ///                     λ_excess = Σ_a Σ_j max(0, (1 − P(j|j)) − b) P(s_a = j), and stop once it
-///                     is below `threshold` cells' worth of change, after min_actions actions.
+///                     is below `threshold` cells' worth of change, once the outcomes of
+///                     min_actions cleans have been seen.
 ///                     While it says dirt is left but eq. 6's choice promises under a tenth of the
 ///                     best cell's excess change (no trip pays for its travel: greedy would
 ///                     re-clean its own clean cell for ever), the agent goes for that best cell.
@@ -43,7 +53,7 @@ struct LearnerConfig {
   double prior = 1.0;      // initial t_ij, > 0
   StopRule stop = StopRule::kExcess;
   double threshold = 0.05;  // kExcess: stop below this many cells' worth of expected change (one bean ≈ 0.04)
-  int min_actions = 5;     // kExcess: never stop before this many actions
+  int min_actions = 5;     // kExcess: never stop before the outcomes of this many cleans were seen
 };
 
 class TransitionLearner : public Agent {
@@ -63,6 +73,16 @@ class TransitionLearner : public Agent {
   /// The stop statistic of the configured rule for a table state (exposed for reports).
   double StopStatistic(const core::Observation& obs) const;
 
+  /// The cell's class distribution as the agent believes it now: its reading, or while its
+  /// outcome is pending, the prediction (k entries).
+  std::vector<float> CellBelief(const core::Observation& obs, int cell) const;
+  /// Allowed by the mask, and not pending unless no other allowed cell is.
+  bool Choosable(const core::StepResult& latest, int cell) const;
+  /// Cleans owed per cell: cleaned, and not seen since.
+  const std::vector<int>& pending() const { return pending_; }
+  /// Steps whose observation delivered clean outcomes (cell_transitions not all zero).
+  int seen_cleans() const { return seen_cleans_; }
+
  protected:
   /// Expected eq. 6 reward of cleaning `cell` from the tool's cell.
   double Value(const core::Observation& obs, int cell) const;
@@ -71,17 +91,16 @@ class TransitionLearner : public Agent {
   double ExcessChange(const core::Observation& obs, int cell) const;
   /// kExcess: `choice`, or the cell of most excess change when `choice` would change nothing.
   int Worthwhile(const core::StepResult& latest, int choice) const;
-  int actions() const { return actions_; }
 
   void DoReset(const core::StepResult& first, uint64_t seed) override;
   core::Action DoAct(const core::StepResult& latest) override;
   void DoObserve(const core::StepResult& result) override;
 
  private:
-
   LearnerConfig config_;
   model::TransitionCounts counts_;
-  int actions_ = 0;
+  int seen_cleans_ = 0;
+  std::vector<int> pending_;  // [n]
 };
 
 }  // namespace cleanarena::agents

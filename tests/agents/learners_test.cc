@@ -85,6 +85,69 @@ TEST(TransitionLearnerTest, StopsWhenTheCriterionSaysSo) {
   EXPECT_EQ(ParseStopRule("weighted"), StopRule::kLambdaWeighted);
 }
 
+// Occluded mode: the cell cleaned under the arm stays hidden. Its outcome is pending: the agent
+// values it by the learned matrix's prediction, not its stale (dirty) reading, and moves on
+// instead of cleaning it again; once the camera sees it, the reading tells again.
+TEST(TransitionLearnerTest, APendingOutcomeIsPredictedNotReadAndNotCleanedAgain) {
+  Table t;
+  t.state.observation.tool_cell = 40;
+  t.Set(40, {0.2f, 0.0f, 0.8f});  // dirty, under the tool
+  t.Set(44, {0.7f, 0.0f, 0.3f});  // less dirty, four cells away
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  Teach(learner, t, 3);
+  ASSERT_EQ(learner.Act(t.state).index, 40) << "the dirtiest cell first";
+  core::StepResult hidden = t.state;  // the clean of 40, with the arm hiding 40 and its neighbours
+  hidden.info.acted_cell = 40;
+  hidden.info.cell_transitions.assign(9, 0);
+  for (int c : {39, 40, 41, 31, 49}) hidden.observation.observed[c] = 0;
+  learner.Observe(hidden);
+  EXPECT_EQ(learner.pending()[40], 1);
+  EXPECT_EQ(learner.pending()[44], 0);
+  // the belief of 40 is its reading through the learned matrix: the dirt mostly gone
+  const std::vector<float> belief = learner.CellBelief(hidden.observation, 40);
+  const auto& m = learner.model();
+  for (int j = 0; j < 3; ++j) EXPECT_NEAR(belief[j], 0.2 * m.Probability(0, j) + 0.8 * m.Probability(2, j), 1e-6) << j;
+  EXPECT_LT(belief[2], 0.2f);
+  EXPECT_EQ(learner.Act(hidden).index, 44) << "not the pending cell again: the next dirt";
+  // seen again (the arm moved on): the reading tells, and 40 is no longer pending
+  core::StepResult seen = hidden;
+  seen.info.acted_cell = 44;
+  seen.observation.observed.assign(135, 1);
+  seen.observation.tool_cell = 44;
+  learner.Observe(seen);
+  EXPECT_EQ(learner.pending()[40], 0);
+  EXPECT_EQ(learner.CellBelief(seen.observation, 40), std::vector<float>({0.2f, 0.0f, 0.8f}));
+  // only pending cells allowed: a pending cell may be cleaned again
+  core::StepResult only = hidden;
+  only.info.action_mask.assign(136, 0);
+  only.info.action_mask[40] = only.info.action_mask[135] = 1;
+  TransitionLearner again;
+  again.Reset(t.spec, t.state, 0);
+  Teach(again, t, 3);
+  again.Observe(hidden);
+  EXPECT_TRUE(again.Choosable(only, 40));
+  EXPECT_FALSE(again.Choosable(hidden, 40));
+}
+
+// Without any clean outcome seen (every clean hidden), nothing is known of what cleaning does:
+// the agent does not stop, whatever the count of actions.
+TEST(TransitionLearnerTest, DoesNotStopBeforeSeeingTheOutcomesOfCleans) {
+  Table t;
+  t.Set(50, {0.0f, 0.0f, 1.0f});
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  core::StepResult r = t.state;
+  r.info.cell_transitions.assign(9, 0);
+  r.observation.observed.assign(135, 0);  // nothing seen
+  for (int i = 0; i < 20; ++i) {
+    r.info.acted_cell = i;
+    learner.Observe(r);
+  }
+  EXPECT_EQ(learner.seen_cleans(), 0);
+  EXPECT_NE(learner.Act(t.state).index, t.spec.stop_action());
+}
+
 TEST(TransitionLearnerTest, DecisionsDoNotDependOnPrivilegedTruth) {
   env::GridEnv env(core::LoadScenario("paper-env-1"));
   auto run = [&](bool scramble) {

@@ -118,6 +118,32 @@ TEST(CleaningEnvTest, AWholeEpisodeIsDeterministic) {
   EXPECT_EQ(core::CheckObservation(a.spec(), a.last().observation), "");
 }
 
+// The learner with the arm in view (occluded) against the same episode with the arm retracted:
+// cleaning under the arm leaves outcomes pending, and the learner moves on instead of
+// re-cleaning a cell it cannot see (it used to clean one cell to the action limit).
+TEST(CleaningEnvTest, TheLearnerCleansWithTheArmInViewAboutAsFastAsRetracted) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_mdp()->set_max_actions(25);
+  auto run = [&](env::ObservationMode mode) {
+    env::CleaningEnv env(s, mode);
+    agents::TransitionLearner learner;
+    return agents::RunEpisode(env, learner, 1);
+  };
+  const agents::EpisodeRecord retract = run(env::ObservationMode::kRetract);
+  const agents::EpisodeRecord occluded = run(env::ObservationMode::kOccluded);
+  auto to5 = [](const agents::EpisodeRecord& r) {
+    const auto hit = std::find_if(r.dirt_fraction.begin(), r.dirt_fraction.end(), [](double d) { return d <= 0.05; });
+    return hit == r.dirt_fraction.end() ? 1000 : static_cast<int>(hit - r.dirt_fraction.begin());
+  };
+  RecordProperty("retract_actions_to_5pct", to5(retract));
+  RecordProperty("occluded_actions_to_5pct", to5(occluded));
+  for (const auto* r : {&retract, &occluded}) {
+    EXPECT_TRUE(r->stopped) << r->actions.size() << " actions";
+    EXPECT_LE(r->final_dirt_fraction, 0.05);
+  }
+  EXPECT_LE(to5(occluded), to5(retract) + 3);
+}
+
 int Sum(const std::vector<int32_t>& v) { return std::accumulate(v.begin(), v.end(), 0); }
 
 // A scripted episode over the four dirtiest cells (by the ground truth at reset): each clean
