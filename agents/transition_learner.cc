@@ -57,9 +57,8 @@ void TransitionLearner::DoReset(const core::StepResult& /*first*/, uint64_t /*se
 
 void TransitionLearner::DoObserve(const core::StepResult& result) {
   // a clean counts once its outcome has been seen (in occluded mode, maybe steps later)
-  if (std::any_of(result.info.cell_transitions.begin(), result.info.cell_transitions.end(), [](int32_t c) { return c > 0; })) {
-    ++seen_cleans_;
-  }
+  const auto& counted = result.info.cell_transitions;
+  if (std::any_of(counted.begin(), counted.end(), [](int32_t c) { return c > 0; })) ++seen_cleans_;
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
   if (result.info.acted_cell >= 0) ++pending_[static_cast<size_t>(result.info.acted_cell)];
   for (size_t c = 0; c < pending_.size(); ++c) {
