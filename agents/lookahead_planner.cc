@@ -28,6 +28,16 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
     if (Choosable(latest, a)) cells.push_back(a);
   }
   if (cells.empty()) return {spec().stop_action()};
+  if (config().stop == StopRule::kExcess && seen_cleans() >= config().min_actions) {
+    // plan over the cells worth cleaning (Worthwhile's test), when there are any
+    int best_cell = -1;
+    const std::vector<uint8_t> useful = Useful(latest, &best_cell);
+    std::vector<int> kept;
+    for (int a : cells) {
+      if (useful[static_cast<size_t>(a)]) kept.push_back(a);
+    }
+    if (!kept.empty()) cells = std::move(kept);
+  }
   // candidates: the beam cells of highest gain, plus the greedy choice (so that the plan is
   // never worse than greedy's first step)
   std::stable_sort(cells.begin(), cells.end(), [&](int a, int b) { return gain[static_cast<size_t>(a)] > gain[static_cast<size_t>(b)]; });

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <span>
 #include <stdexcept>
@@ -52,13 +53,18 @@ std::string TransitionLearner::settings() const {
 void TransitionLearner::DoReset(const core::StepResult& /*first*/, uint64_t /*seed*/) {
   counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
   seen_cleans_ = 0;
+  pixels_sum_ = 0.0;
   pending_.assign(static_cast<size_t>(spec().num_cells()), 0);
 }
 
 void TransitionLearner::DoObserve(const core::StepResult& result) {
   // a clean counts once its outcome has been seen (in occluded mode, maybe steps later)
-  const auto& counted = result.info.cell_transitions;
-  if (std::any_of(counted.begin(), counted.end(), [](int32_t c) { return c > 0; })) ++seen_cleans_;
+  int seen = 0;
+  for (int32_t c : result.info.cell_transitions) seen += c;
+  if (seen > 0) {
+    ++seen_cleans_;
+    pixels_sum_ += seen;  // the cells' size in pixels, from what the cleans' outcomes count
+  }
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
   if (result.info.acted_cell >= 0) ++pending_[static_cast<size_t>(result.info.acted_cell)];
   for (size_t c = 0; c < pending_.size(); ++c) {
@@ -146,25 +152,69 @@ double TransitionLearner::ExcessChange(const core::Observation& obs, int cell) c
   return excess;
 }
 
+TransitionLearner::NoiseModel TransitionLearner::Noise() const {
+  const int k = spec().num_classes;
+  NoiseModel m;
+  m.excess.assign(static_cast<size_t>(k), 0.0);
+  m.floor.assign(static_cast<size_t>(k), 0.0);
+  double b = 1.0;
+  int r = 0;
+  for (int j = 0; j < k; ++j) {
+    if (counts_.ChangeProbability(j) < b) b = counts_.ChangeProbability(j), r = j;
+  }
+  double evidence = 0.0;
+  for (int j = 0; j < k; ++j) evidence += counts_.Count(r, j) - counts_.prior();
+  // the cells' size in pixels: what the seen outcomes counted, per step that delivered some
+  const double pixels = seen_cleans_ > 0 ? pixels_sum_ / seen_cleans_ : 0.0;
+  double var = 0.0;
+  for (int j = 0; j < k; ++j) {
+    const size_t i = static_cast<size_t>(j);
+    m.excess[i] = std::max(0.0, counts_.ChangeProbability(j) - b);
+    // how often noise shows j where the surface holds none: the least-changing class's counted
+    // pixels (the prior is no observation) seen as j after a clean
+    if (j != r && evidence > 0) m.floor[i] = (counts_.Count(r, j) - counts_.prior()) / evidence;
+    if (pixels > 0) var += m.excess[i] * m.excess[i] * m.floor[i] * (1.0 - m.floor[i]) / pixels;
+  }
+  m.reading_sd = std::sqrt(var);
+  return m;
+}
+
+std::vector<uint8_t> TransitionLearner::Useful(const core::StepResult& latest, int* best) const {
+  // a cell is "nearly useless" when it promises under a tenth of the best cell's excess change,
+  // or when what it promises beyond the noise floors does not stand out of a clean cell's
+  // reading noise (two standard deviations: with observation noise a clean cell still shows a
+  // few pixels of every class, and eq. 6 would re-clean the tool's own cell for them)
+  const core::Observation& obs = latest.observation;
+  const int n = spec().num_cells();
+  const NoiseModel noise = Noise();
+  std::vector<double> excess(static_cast<size_t>(n), 0.0);
+  double most = 0.0;
+  *best = -1;
+  for (int a = 0; a < n; ++a) {
+    if (!Choosable(latest, a)) continue;
+    excess[static_cast<size_t>(a)] = ExcessChange(obs, a);
+    if (excess[static_cast<size_t>(a)] > most) most = excess[static_cast<size_t>(a)], *best = a;
+  }
+  std::vector<uint8_t> useful(static_cast<size_t>(n), 0);
+  for (int a = 0; a < n; ++a) {
+    if (!Choosable(latest, a) || excess[static_cast<size_t>(a)] < 0.1 * most) continue;
+    const std::vector<float> p = CellBelief(obs, a);
+    double above = 0.0;
+    for (size_t j = 0; j < p.size(); ++j) above += noise.excess[j] * std::max(0.0, p[j] - noise.floor[j]);
+    useful[static_cast<size_t>(a)] = above > 2.0 * noise.reading_sd;
+  }
+  return useful;
+}
+
 int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice) const {
   // eq. 6 alone re-cleans the tool's own clean cell for ever once no trip pays for its travel
   // (a few beans far away): while the stop rule says dirt is left, go for the cell with the
   // most excess change instead
-  const core::Observation& obs = latest.observation;
   if (seen_cleans_ < config_.min_actions) return choice;
   int best = -1;
-  double most = 0.0;
-  for (int a = 0; a < spec().num_cells(); ++a) {
-    if (!Choosable(latest, a)) continue;
-    const double e = ExcessChange(obs, a);
-    if (e > most) {
-      most = e;
-      best = a;
-    }
-  }
-  // the choice is "nearly useless" when it promises under a tenth of the best cell's change
+  const std::vector<uint8_t> useful = Useful(latest, &best);
   if (best < 0) return spec().stop_action();
-  return ExcessChange(obs, choice) >= 0.1 * most ? choice : best;
+  return useful[static_cast<size_t>(choice)] ? choice : best;
 }
 
 }  // namespace cleanarena::agents

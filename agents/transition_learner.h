@@ -25,9 +25,11 @@
 ///                     is below `threshold` cells' worth of change, once the outcomes of
 ///                     min_actions cleans have been seen.
 ///                     While it says dirt is left but eq. 6's choice promises under a tenth of the
-///                     best cell's excess change (no trip pays for its travel: greedy would
-///                     re-clean its own clean cell for ever), the agent goes for that best cell.
-///                     The default.
+///                     best cell's excess change, or nothing that stands out of a clean cell's
+///                     reading noise beyond the noise floors (Noise()), the agent goes for that
+///                     best cell instead: greedy would re-clean its own clean cell for ever (no
+///                     trip pays for its travel, and noise makes a clean cell "change"). The
+///                     default.
 
 #include <optional>
 #include <string>
@@ -91,6 +93,20 @@ class TransitionLearner : public Agent {
   double ExcessChange(const core::Observation& obs, int cell) const;
   /// kExcess: `choice`, or the cell of most excess change when `choice` would change nothing.
   int Worthwhile(const core::StepResult& latest, int choice) const;
+  /// kExcess: [n] 1 for the choosable cells that are not nearly useless (see Worthwhile);
+  /// *best: the choosable cell of most excess change (-1: none).
+  std::vector<uint8_t> Useful(const core::StepResult& latest, int* best) const;
+  /// What observing alone changes, from the counts: per class j the excess e_j of its change
+  /// rate over the least-changing class's (b), the floor f_j (how often noise shows j where
+  /// there is none: the least-changing class's counted pixels seen as j after a clean), and
+  /// the standard deviation of Σ_j e_j p_j for a clean cell's reading (binomial, over the
+  /// pixels per cell the seen outcomes counted).
+  struct NoiseModel {
+    std::vector<double> excess;  // [k]
+    std::vector<double> floor;   // [k]
+    double reading_sd = 0.0;
+  };
+  NoiseModel Noise() const;
 
   void DoReset(const core::StepResult& first, uint64_t seed) override;
   core::Action DoAct(const core::StepResult& latest) override;
@@ -100,6 +116,7 @@ class TransitionLearner : public Agent {
   LearnerConfig config_;
   model::TransitionCounts counts_;
   int seen_cleans_ = 0;
+  double pixels_sum_ = 0.0;  // pixels the seen outcomes counted, summed
   std::vector<int> pending_;  // [n]
 };
 

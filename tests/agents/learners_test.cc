@@ -285,18 +285,29 @@ TEST(LookaheadPlannerTest, PlansAShorterTourThanGreedyWhenTravelMatters) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_mdp()->set_alpha(0.2);
   env::GridEnv env(s);
+  // travel until the dirt first falls to 5 % (the cleaning both do), metres
+  auto travel_to_5pct = [&](const EpisodeRecord& r) {
+    double travel = 0.0;
+    int at = s.mdp().start_cell();
+    for (size_t t = 0; t < r.actions.size() && r.dirt_fraction[t] > 0.05; ++t) {
+      if (r.actions[t] == env.spec().stop_action()) break;
+      travel += env.spec().grid.Distance(at, r.actions[t]);
+      at = r.actions[t];
+    }
+    return travel;
+  };
   double greedy_travel = 0, plan_travel = 0, greedy_dirt = 0, plan_dirt = 0;
   for (uint64_t seed = 0; seed < 6; ++seed) {
     TransitionLearner greedy;  // both plan with the env's α = 0.2
     LookaheadPlanner plan;
     const EpisodeRecord g = RunEpisode(env, greedy, seed), p = RunEpisode(env, plan, seed);
-    greedy_travel += g.travel_m;
-    plan_travel += p.travel_m;
+    greedy_travel += travel_to_5pct(g);
+    plan_travel += travel_to_5pct(p);
     greedy_dirt += g.final_dirt_fraction;
     plan_dirt += p.final_dirt_fraction;
   }
-  RecordProperty("greedy_travel_m", std::to_string(greedy_travel));
-  RecordProperty("lookahead_travel_m", std::to_string(plan_travel));
+  RecordProperty("greedy_travel_to_5pct_m", std::to_string(greedy_travel));
+  RecordProperty("lookahead_travel_to_5pct_m", std::to_string(plan_travel));
   RecordProperty("greedy_final_dirt", std::to_string(greedy_dirt / 6));
   RecordProperty("lookahead_final_dirt", std::to_string(plan_dirt / 6));
   // the plan travels less for about the same cleaning
