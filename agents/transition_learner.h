@@ -84,6 +84,17 @@ class TransitionLearner : public Agent {
   const std::vector<int>& pending() const { return pending_; }
   /// Steps whose observation delivered clean outcomes (cell_transitions not all zero).
   int seen_cleans() const { return seen_cleans_; }
+  /// What observing alone changes, from the counts: per class j the excess e_j of its change
+  /// rate over the least-changing class's (b), the floor f_j (how often noise shows j where
+  /// there is none: the least-changing class's counted pixels seen as j after a clean), and
+  /// the standard deviation of Σ_j e_j p_j for a clean cell's reading (binomial, over the
+  /// pixels per cell the seen outcomes counted).
+  struct NoiseModel {
+    std::vector<double> excess;  // [k]
+    std::vector<double> floor;   // [k]
+    double reading_sd = 0.0;
+  };
+  NoiseModel Noise() const;
 
  protected:
   /// Expected eq. 6 reward of cleaning `cell` from the tool's cell.
@@ -96,17 +107,6 @@ class TransitionLearner : public Agent {
   /// kExcess: [n] 1 for the choosable cells that are not nearly useless (see Worthwhile);
   /// *best: the choosable cell of most excess change (-1: none).
   std::vector<uint8_t> Useful(const core::StepResult& latest, int* best) const;
-  /// What observing alone changes, from the counts: per class j the excess e_j of its change
-  /// rate over the least-changing class's (b), the floor f_j (how often noise shows j where
-  /// there is none: the least-changing class's counted pixels seen as j after a clean), and
-  /// the standard deviation of Σ_j e_j p_j for a clean cell's reading (binomial, over the
-  /// pixels per cell the seen outcomes counted).
-  struct NoiseModel {
-    std::vector<double> excess;  // [k]
-    std::vector<double> floor;   // [k]
-    double reading_sd = 0.0;
-  };
-  NoiseModel Noise() const;
 
   void DoReset(const core::StepResult& first, uint64_t seed) override;
   core::Action DoAct(const core::StepResult& latest) override;

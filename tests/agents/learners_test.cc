@@ -148,6 +148,32 @@ TEST(TransitionLearnerTest, DoesNotStopBeforeSeeingTheOutcomesOfCleans) {
   EXPECT_NE(learner.Act(t.state).index, t.spec.stop_action());
 }
 
+// Observation noise: after learning that noise shows about 1.7 % of every other class on the
+// bare table (the floors), a clean cell reading 1.5 % dirt promises nothing beyond noise, and
+// the learner leaves it for the dirt far away instead of re-cleaning its own cell for the
+// noise (the old rule kept it: 1.5 % dirt is more than a tenth of the far cell's promise).
+TEST(TransitionLearnerTest, NoiseAloneIsNoReasonToCleanACellAgain) {
+  Table t;
+  t.state.observation.tool_cell = 0;
+  t.Set(0, {0.97f, 0.015f, 0.015f});  // the tool's own cell: clean, but a noisy reading
+  t.Set(134, {0.9f, 0.0f, 0.1f});     // the far corner: 10 % dirt
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  core::StepResult r = t.state;
+  // per clean: 60 table pixels (1 seen as green, 1 as dirt after), 40 dirt pixels (most go)
+  r.info.cell_transitions = {58, 1, 1, 0, 0, 0, 32, 3, 5};
+  for (int i = 0; i < 6; ++i) learner.Observe(r);
+  const auto noise = learner.Noise();
+  EXPECT_NEAR(noise.floor[2], 6.0 / 360.0, 1e-12) << "table pixels seen as dirt after a clean, without the prior";
+  EXPECT_NEAR(noise.reading_sd * noise.reading_sd,
+              (noise.excess[1] * noise.excess[1] * noise.floor[1] * (1 - noise.floor[1]) +
+               noise.excess[2] * noise.excess[2] * noise.floor[2] * (1 - noise.floor[2])) / 100.0, 1e-15);
+  EXPECT_EQ(learner.Act(t.state).index, 134);
+  // dirt that stands out of the noise on the own cell is worth another clean
+  t.Set(0, {0.9f, 0.0f, 0.1f});
+  EXPECT_EQ(learner.Act(t.state).index, 0);
+}
+
 TEST(TransitionLearnerTest, DecisionsDoNotDependOnPrivilegedTruth) {
   env::GridEnv env(core::LoadScenario("paper-env-1"));
   auto run = [&](bool scramble) {
