@@ -50,10 +50,12 @@ std::string TransitionLearner::settings() const {
   return buf;
 }
 
-void TransitionLearner::DoReset(const core::StepResult& /*first*/, uint64_t /*seed*/) {
+void TransitionLearner::DoReset(const core::StepResult& first, uint64_t /*seed*/) {
   counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
   seen_cleans_ = 0;
   pixels_sum_ = 0.0;
+  smallest_removal_ = std::numeric_limits<double>::infinity();
+  previous_ = first.observation.class_probs;
   pending_.assign(static_cast<size_t>(spec().num_cells()), 0);
 }
 
@@ -66,7 +68,26 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
     pixels_sum_ += seen;  // the cells' size in pixels, from what the cleans' outcomes count
   }
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
-  if (result.info.acted_cell >= 0) ++pending_[static_cast<size_t>(result.info.acted_cell)];
+  const int acted = result.info.acted_cell;
+  const auto& observed = result.observation.observed;
+  const bool clear_view = std::all_of(observed.begin(), observed.end(), [](uint8_t o) { return o != 0; });
+  if (acted >= 0 && clear_view && pending_[static_cast<size_t>(acted)] == 0) {
+    // the change beyond noise this clean made in its cell, read from a view that hides no
+    // cell (a partly hidden cell's reading is partial): the smallest one that stands out of the
+    // noise is the scale of the smallest debris the agent has seen go
+    const NoiseModel noise = Noise();
+    const size_t k = static_cast<size_t>(spec().num_classes), at = static_cast<size_t>(acted) * k;
+    double before = 0.0, after = 0.0;
+    for (size_t j = 0; j < k; ++j) {
+      before += noise.excess[j] * std::max(0.0, previous_[at + j] - noise.floor[j]);
+      after += noise.excess[j] * std::max(0.0, result.observation.class_probs[at + j] - noise.floor[j]);
+    }
+    if (before - after > 2.0 * std::sqrt(2.0) * noise.reading_sd && before - after > 0.0) {
+      smallest_removal_ = std::min(smallest_removal_, before - after);
+    }
+  }
+  previous_ = result.observation.class_probs;
+  if (acted >= 0) ++pending_[static_cast<size_t>(acted)];
   for (size_t c = 0; c < pending_.size(); ++c) {
     if (result.observation.observed[c]) pending_[c] = 0;  // seen: the reading tells
   }
@@ -118,9 +139,15 @@ double TransitionLearner::StopStatistic(const core::Observation& obs) const {
   return 0.0;
 }
 
+double TransitionLearner::StopThreshold() const {
+  // what the agent has seen one clean remove: debris smaller than the threshold's coffee bean
+  // must not hide below it
+  return std::min(config_.threshold, smallest_removal_);
+}
+
 bool TransitionLearner::ShouldStop(const core::Observation& obs) const {
   if (config_.stop == StopRule::kExcess) {
-    return seen_cleans_ >= config_.min_actions && StopStatistic(obs) < config_.threshold;
+    return seen_cleans_ >= config_.min_actions && StopStatistic(obs) < StopThreshold();
   }
   return StopStatistic(obs) < 1.0;
 }

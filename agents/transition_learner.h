@@ -22,8 +22,11 @@
 ///   kExcess         — the working rule: subtract the change rate b = min_j (1 − P(j|j)) that
 ///                     the least-changing class shows (observation noise, nothing cleanable),
 ///                     λ_excess = Σ_a Σ_j max(0, (1 − P(j|j)) − b) P(s_a = j), and stop once it
-///                     is below `threshold` cells' worth of change, once the outcomes of
-///                     min_actions cleans have been seen.
+///                     is below StopThreshold() cells' worth of change, once the outcomes of
+///                     min_actions cleans have been seen. StopThreshold(): `threshold`, or the
+///                     smallest change beyond noise that one clean has made in its cell, seen
+///                     from a view that hides no cell, if smaller (debris smaller than a
+///                     coffee bean).
 ///                     While it says dirt is left but eq. 6's choice promises under a tenth of the
 ///                     best cell's excess change, or nothing that stands out of a clean cell's
 ///                     reading noise beyond the noise floors (Noise()), the agent goes for that
@@ -54,7 +57,7 @@ struct LearnerConfig {
   std::optional<double> alpha = std::nullopt;
   double prior = 1.0;      // initial t_ij, > 0
   StopRule stop = StopRule::kExcess;
-  double threshold = 0.05;  // kExcess: stop below this many cells' worth of expected change (one bean ≈ 0.04)
+  double threshold = 0.05;  // kExcess: stop below this many cells' worth of expected change at most (one bean ≈ 0.04)
   int min_actions = 5;     // kExcess: never stop before the outcomes of this many cleans were seen
 };
 
@@ -74,6 +77,8 @@ class TransitionLearner : public Agent {
 
   /// The stop statistic of the configured rule for a table state (exposed for reports).
   double StopStatistic(const core::Observation& obs) const;
+  /// kExcess: the statistic's threshold now (see the stop rules above).
+  double StopThreshold() const;
 
   /// The cell's class distribution as the agent believes it now: its reading, or while its
   /// outcome is pending, the prediction (k entries).
@@ -117,6 +122,8 @@ class TransitionLearner : public Agent {
   model::TransitionCounts counts_;
   int seen_cleans_ = 0;
   double pixels_sum_ = 0.0;  // pixels the seen outcomes counted, summed
+  double smallest_removal_ = 0.0;  // the smallest change beyond noise a seen clean made
+  std::vector<float> previous_;    // the previous observation's class_probs
   std::vector<int> pending_;  // [n]
 };
 

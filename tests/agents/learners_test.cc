@@ -174,6 +174,37 @@ TEST(TransitionLearnerTest, NoiseAloneIsNoReasonToCleanACellAgain) {
   EXPECT_EQ(learner.Act(t.state).index, 0);
 }
 
+// The stop threshold follows the smallest debris the agent has seen go: a clean that removed
+// 2 % of a cell's pixels of dirt (a bean much smaller than a coffee bean) lowers it to that
+// change beyond noise; a clean read while a cell is hidden (a partial view) does not count.
+TEST(TransitionLearnerTest, TheStopThresholdIsTheSmallestRemovalSeen) {
+  Table t;
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  Teach(learner, t, 5);
+  EXPECT_DOUBLE_EQ(learner.StopThreshold(), learner.config().threshold);
+  auto observe = [&](int acted, float dirt, bool clear_view) {
+    core::StepResult r = t.state;
+    r.info.acted_cell = acted;
+    r.info.cell_transitions = {100, 0, 0, 0, 100, 0, 80, 0, 20};
+    r.observation.class_probs[50 * 3 + 0] = 1.0f - dirt;
+    r.observation.class_probs[50 * 3 + 2] = dirt;
+    if (!clear_view) r.observation.observed[120] = 0;
+    learner.Observe(r);
+  };
+  observe(-1, 0.10f, true);  // cell 50 shows 10 % dirt
+  observe(50, 0.08f, true);  // cleaned: 2 % of its pixels went
+  const double e = learner.Noise().excess[2];
+  const double lowered = learner.StopThreshold();
+  EXPECT_NEAR(lowered, e * 0.02, 1e-6);
+  observe(-1, 0.08f, false);
+  observe(50, 0.07f, false);  // 1 % more, seen with a cell hidden: not counted
+  EXPECT_DOUBLE_EQ(learner.StopThreshold(), lowered);
+  observe(-1, 0.08f, true);
+  observe(50, 0.07f, true);  // the same, from a clear view: counted
+  EXPECT_LT(learner.StopThreshold(), lowered);
+}
+
 TEST(TransitionLearnerTest, DecisionsDoNotDependOnPrivilegedTruth) {
   env::GridEnv env(core::LoadScenario("paper-env-1"));
   auto run = [&](bool scramble) {
