@@ -145,7 +145,6 @@ struct Session {
   std::timed_mutex mutex;              // one request at a time; waited for until the call's deadline
   std::vector<std::unique_ptr<core::Env>> envs;
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
-  uint64_t seed = 0;
   bool images = false;                 // results carry the camera frames
   int grain = 1;                       // envs per work-pool task
   // per env: the seed of its stream (seed + i, or the last seed a Reset named) and its resets
@@ -438,7 +437,6 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     return Status(StatusCode::INTERNAL, e.what());
   }
   session->autoreset = req->autoreset();
-  session->seed = req->seed();
   session->images = req->send_images();
   // a physics step takes milliseconds: one env per task; a grid step ~0.1 µs: batches of envs
   session->grain = req->fidelity() == v1::GRID ? 64 : 1;
