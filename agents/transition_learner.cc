@@ -77,14 +77,10 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
     // noise is the scale of the smallest debris the agent has seen go
     const NoiseModel noise = Noise();
     const size_t k = static_cast<size_t>(spec().num_classes), at = static_cast<size_t>(acted) * k;
-    double before = 0.0, after = 0.0;
-    for (size_t j = 0; j < k; ++j) {
-      before += noise.excess[j] * std::max(0.0, previous_[at + j] - noise.floor[j]);
-      after += noise.excess[j] * std::max(0.0, result.observation.class_probs[at + j] - noise.floor[j]);
-    }
-    if (before - after > 2.0 * std::sqrt(2.0) * noise.reading_sd && before - after > 0.0) {
-      smallest_removal_ = std::min(smallest_removal_, before - after);
-    }
+    const double removed = noise.Beyond(std::span<const float>(&previous_[at], k)) -
+                           noise.Beyond(std::span<const float>(&result.observation.class_probs[at], k));
+    // two readings' noise: sd √2
+    if (removed > 2.0 * std::sqrt(2.0) * noise.reading_sd) smallest_removal_ = std::min(smallest_removal_, removed);
   }
   previous_ = result.observation.class_probs;
   if (acted >= 0) ++pending_[static_cast<size_t>(acted)];
@@ -179,6 +175,12 @@ double TransitionLearner::ExcessChange(const core::Observation& obs, int cell) c
   return excess;
 }
 
+double TransitionLearner::NoiseModel::Beyond(std::span<const float> probs) const {
+  double beyond = 0.0;
+  for (size_t j = 0; j < probs.size(); ++j) beyond += excess[j] * std::max(0.0, probs[j] - floor[j]);
+  return beyond;
+}
+
 TransitionLearner::NoiseModel TransitionLearner::Noise() const {
   const int k = spec().num_classes;
   NoiseModel m;
@@ -225,10 +227,7 @@ std::vector<uint8_t> TransitionLearner::Useful(const core::StepResult& latest, i
   std::vector<uint8_t> useful(static_cast<size_t>(n), 0);
   for (int a = 0; a < n; ++a) {
     if (!Choosable(latest, a) || excess[static_cast<size_t>(a)] < 0.1 * most) continue;
-    const std::vector<float> p = CellBelief(obs, a);
-    double above = 0.0;
-    for (size_t j = 0; j < p.size(); ++j) above += noise.excess[j] * std::max(0.0, p[j] - noise.floor[j]);
-    useful[static_cast<size_t>(a)] = above > 2.0 * noise.reading_sd;
+    useful[static_cast<size_t>(a)] = noise.Beyond(CellBelief(obs, a)) > 2.0 * noise.reading_sd;
   }
   return useful;
 }

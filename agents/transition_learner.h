@@ -35,6 +35,7 @@
 ///                     default.
 
 #include <optional>
+#include <span>
 #include <string>
 
 #include "agents/agent.h"
@@ -98,6 +99,9 @@ class TransitionLearner : public Agent {
     std::vector<double> excess;  // [k]
     std::vector<double> floor;   // [k]
     double reading_sd = 0.0;
+    /// Σ_j e_j max(0, p_j − f_j): what a cell with these class probabilities promises beyond
+    /// noise (k entries).
+    double Beyond(std::span<const float> probs) const;
   };
   NoiseModel Noise() const;
 
