@@ -91,10 +91,15 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
 
 bool TransitionLearner::Choosable(const core::StepResult& latest, int cell) const {
   if (!latest.info.action_mask[static_cast<size_t>(cell)]) return false;
-  if (pending_.empty() || pending_[static_cast<size_t>(cell)] == 0) return true;
-  // a pending cell only when nothing else is allowed
+  // seen now and not pending: a cell the camera does not see has a stale reading, and a clean
+  // of it would not be seen either (the arm stays over it)
+  auto fine = [&](int a) {
+    return (pending_.empty() || pending_[static_cast<size_t>(a)] == 0) && latest.observation.observed[static_cast<size_t>(a)];
+  };
+  if (fine(cell)) return true;
+  // the others only when nothing else is allowed
   for (int a = 0; a < spec().num_cells(); ++a) {
-    if (latest.info.action_mask[static_cast<size_t>(a)] && pending_[static_cast<size_t>(a)] == 0) return false;
+    if (latest.info.action_mask[static_cast<size_t>(a)] && fine(a)) return false;
   }
   return true;
 }

@@ -8,10 +8,10 @@
 /// is 0 for it: the arm hides it in occluded mode) has an outcome not yet observed. Until the
 /// cell is seen again the agent values it by its predicted state — its last reading through the
 /// learned matrix, once per clean owed — not by that stale reading, which would promise the
-/// same change again and again — and does not clean it again while other cells are allowed:
-/// a clean under the arm that stays there could never be seen, and moving on is what lets the
-/// camera see it. The env delivers the owed transitions in cell_transitions of the first step
-/// that sees the cell (docs/mdp.md).
+/// same change again and again — and, like any cell the camera does not see now, does not clean
+/// it while a visible cell is allowed: a clean under the arm that stays there could never be
+/// seen, and moving on is what lets the camera see it. The env delivers the owed transitions in
+/// cell_transitions of the first step that sees the cell (docs/mdp.md).
 ///
 /// Stop rules:
 ///   kLambdaPrinted  — eq. 11 as printed, λ = Σ_a Σ_j (1 − P(j|j)) < 1. It ignores the table's
@@ -84,7 +84,7 @@ class TransitionLearner : public Agent {
   /// The cell's class distribution as the agent believes it now: its reading, or while its
   /// outcome is pending, the prediction (k entries).
   std::vector<float> CellBelief(const core::Observation& obs, int cell) const;
-  /// Allowed by the mask, and not pending unless no other allowed cell is.
+  /// Allowed by the mask, and seen now and not pending, unless no other allowed cell is.
   bool Choosable(const core::StepResult& latest, int cell) const;
   /// Cleans owed per cell: cleaned, and not seen since.
   const std::vector<int>& pending() const { return pending_; }

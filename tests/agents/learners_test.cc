@@ -110,6 +110,8 @@ TEST(TransitionLearnerTest, APendingOutcomeIsPredictedNotReadAndNotCleanedAgain)
   for (int j = 0; j < 3; ++j) EXPECT_NEAR(belief[j], 0.2 * m.Probability(0, j) + 0.8 * m.Probability(2, j), 1e-6) << j;
   EXPECT_LT(belief[2], 0.2f);
   EXPECT_EQ(learner.Act(hidden).index, 44) << "not the pending cell again: the next dirt";
+  EXPECT_FALSE(learner.Choosable(hidden, 39)) << "hidden now: its outcome would not be seen either";
+  EXPECT_TRUE(learner.Choosable(hidden, 44));
   // seen again (the arm moved on): the reading tells, and 40 is no longer pending
   core::StepResult seen = hidden;
   seen.info.acted_cell = 44;
