@@ -6,6 +6,12 @@
 
 namespace cleanarena::agents {
 
+int ActionsToDirtFraction(const EpisodeRecord& record, double fraction) {
+  const auto& d = record.dirt_fraction;
+  const auto hit = std::find_if(d.begin(), d.end(), [&](double x) { return x <= fraction; });
+  return hit == d.end() ? -1 : static_cast<int>(hit - d.begin());
+}
+
 uint64_t AgentSeed(uint64_t episode_seed) { return core::DeriveSeed(episode_seed, 0xA6E27); }
 
 EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {

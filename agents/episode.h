@@ -40,6 +40,10 @@ struct EpisodeRecord {
   std::vector<float> class_colors;
 };
 
+/// The first action count after which the dirt fraction was at most `fraction` (0: already at
+/// reset), or -1 if it never was.
+int ActionsToDirtFraction(const EpisodeRecord& record, double fraction);
+
 /// The seed an agent gets for episode `seed` (a stream independent of the env's).
 uint64_t AgentSeed(uint64_t episode_seed);
 

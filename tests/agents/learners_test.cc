@@ -299,8 +299,8 @@ TEST(OracleTest, NoBuiltInAgentReachesFivePercentInFewerActions) {
       for (uint64_t seed = 0; seed < 10; ++seed) {
         auto agent = MakeAgent(agent_name);
         const EpisodeRecord r = RunEpisode(env, *agent, seed);
-        const auto hit = std::find_if(r.dirt_fraction.begin(), r.dirt_fraction.end(), [](double d) { return d <= 0.05; });
-        sum += hit == r.dirt_fraction.end() ? r.max_actions + 1 : hit - r.dirt_fraction.begin();
+        const int to5 = ActionsToDirtFraction(r, 0.05);
+        sum += to5 < 0 ? r.max_actions + 1 : to5;
       }
       mean_to5[agent_name] = sum / 10;
       RecordProperty(name + "/" + agent_name, std::to_string(mean_to5[agent_name]));

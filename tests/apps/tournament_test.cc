@@ -132,8 +132,8 @@ TEST(CleaningEnvTest, TheLearnerCleansWithTheArmInViewAboutAsFastAsRetracted) {
   const agents::EpisodeRecord retract = run(env::ObservationMode::kRetract);
   const agents::EpisodeRecord occluded = run(env::ObservationMode::kOccluded);
   auto to5 = [](const agents::EpisodeRecord& r) {
-    const auto hit = std::find_if(r.dirt_fraction.begin(), r.dirt_fraction.end(), [](double d) { return d <= 0.05; });
-    return hit == r.dirt_fraction.end() ? 1000 : static_cast<int>(hit - r.dirt_fraction.begin());
+    const int t = agents::ActionsToDirtFraction(r, 0.05);
+    return t < 0 ? 1000 : t;
   };
   RecordProperty("retract_actions_to_5pct", to5(retract));
   RecordProperty("occluded_actions_to_5pct", to5(occluded));
