@@ -21,17 +21,15 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
   if (ShouldStop(obs)) return {spec().stop_action()};
   const int n = spec().num_cells();
   const double alpha = TransitionLearner::alpha();
-  std::vector<double> gain(static_cast<size_t>(n));
+  const std::vector<double> gain = Gains(latest);
   std::vector<int> cells;
   for (int a = 0; a < n; ++a) {
-    gain[static_cast<size_t>(a)] = model::ExpectedChange(model(), CellBelief(obs, a));
     if (Choosable(latest, a)) cells.push_back(a);
   }
   if (cells.empty()) return {spec().stop_action()};
-  if (config().stop == StopRule::kExcess && seen_cleans() >= config().min_actions) {
+  if (Informed()) {
     // plan over the cells worth cleaning (Worthwhile's test), when there are any
-    int best_cell = -1;
-    const std::vector<uint8_t> useful = Useful(latest, &best_cell);
+    const std::vector<uint8_t> useful = Useful(latest, gain);
     std::vector<int> kept;
     for (int a : cells) {
       if (useful[static_cast<size_t>(a)]) kept.push_back(a);
@@ -45,7 +43,7 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
   int greedy = cells.front();
   double greedy_v = -std::numeric_limits<double>::infinity();
   for (int a : cells) {
-    const double v = Value(obs, a);
+    const double v = Value(obs, a, gain[static_cast<size_t>(a)]);
     if (v > greedy_v) {
       greedy_v = v;
       greedy = a;
@@ -79,7 +77,7 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
     }
   };
   search(search, obs.tool_cell, 0, 0.0, greedy, 1.0);
-  return {config().stop == StopRule::kExcess ? Worthwhile(latest, best_first) : best_first};
+  return {Worthwhile(latest, best_first, gain)};
 }
 
 }  // namespace cleanarena::agents

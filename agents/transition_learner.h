@@ -19,26 +19,32 @@
 ///   kLambdaWeighted — the weighted form (docs/mdp.md), λ = Σ_a Σ_j (1 − P(j|j)) P(s_a = j) < 1.
 ///                     With immutable classes whose learned diagonal is ~0.8–0.95 (noise), λ
 ///                     stays far above 1 on a 135-cell table.
-///   kExcess         — the working rule: subtract the change rate b = min_j (1 − P(j|j)) that
-///                     the least-changing class shows (observation noise, nothing cleanable),
-///                     λ_excess = Σ_a Σ_j max(0, (1 − P(j|j)) − b) P(s_a = j), and stop once it
-///                     is below StopThreshold() cells' worth of change, once the outcomes of
-///                     min_actions cleans have been seen. StopThreshold(): `threshold`, or the
-///                     smallest change beyond noise that one clean has made in its cell, seen
-///                     from a view that hides no cell, if smaller (debris smaller than a
-///                     coffee bean).
-///                     While it says dirt is left but eq. 6's choice promises under a tenth of the
-///                     best cell's excess change, or nothing that stands out of a clean cell's
-///                     reading noise beyond the noise floors (Noise()), the agent goes for that
-///                     best cell instead: greedy would re-clean its own clean cell for ever (no
-///                     trip pays for its travel, and noise makes a clean cell "change"). The
-///                     default.
+///   kExcess         — the working rule (a departure, docs/mdp.md#noise-aware-value-and-stopping).
+///                     What a clean removes is measured net of noise: the removal rate ρ_j of
+///                     class j is the net fraction of its pixels that the seen cleans took away
+///                     (pixels seen as j before minus after, over before; the prior counts as a
+///                     uniform pseudo-observation, so a class never cleaned is presumed
+///                     removable, as the paper's prior does). Noise moves pixels both ways and
+///                     nets out; an immutable class revealed by cleaning nets negative, i.e. 0.
+///                     A DirtBelief turns every cell's readings into a posterior of its
+///                     removable dirt u = Σ_j ρ_j x_j (x: true class fractions), with the noise
+///                     floors and the prior from the first observation (most cells of a table
+///                     are clean) and the reading noise binomial over the cells' pixels. Once the
+///                     outcomes of min_actions cleans were seen: eq. 6 with E[u] as the
+///                     expected change; STOP once the upper bound (stop_confidence) of Σ_a u_a is
+///                     at most stop_fraction of what the first observation showed
+///                     (Σ_a E[u_a | first reading]) — a threshold in the table's own units, so
+///                     debris of any size is judged alike. When eq. 6's choice promises under
+///                     useful_share of the best cell's E[u] (no trip
+///                     pays for its travel, a few beans far away), the agent goes for that
+///                     best cell instead. The default.
 
 #include <optional>
 #include <span>
 #include <string>
 
 #include "agents/agent.h"
+#include "agents/dirt_belief.h"
 #include "env/model/reward.h"
 #include "env/model/transition_counts.h"
 
@@ -58,8 +64,16 @@ struct LearnerConfig {
   std::optional<double> alpha = std::nullopt;
   double prior = 1.0;      // initial t_ij, > 0
   StopRule stop = StopRule::kExcess;
-  double threshold = 0.05;  // kExcess: stop below this many cells' worth of expected change at most (one bean ≈ 0.04)
-  int min_actions = 5;     // kExcess: never stop before the outcomes of this many cleans were seen
+  /// kExcess: stop once the expected removable dirt left is at most this fraction of what the
+  /// first observation showed, [0, 1) (the 5 % the oracle stops at and tournaments score).
+  double stop_fraction = 0.05;
+  /// kExcess: how sure the agent must be of it, [0.5, 1): it stops once the one-sided upper
+  /// bound at this confidence of the dirt left is at most stop_fraction.
+  double stop_confidence = 0.9;
+  /// kExcess: eq. 6 chooses among the cells that promise at least this share of the best
+  /// cell's expected removable dirt, [0, 1]; the best cell when its choice promises less.
+  double useful_share = 0.5;
+  int min_actions = 5;  // kExcess: never stop before the outcomes of this many cleans were seen
 };
 
 class TransitionLearner : public Agent {
@@ -76,10 +90,10 @@ class TransitionLearner : public Agent {
   /// The α in use: the override, else the env's (valid after Reset).
   double alpha() const { return config_.alpha.value_or(spec().reward_alpha); }
 
-  /// The stop statistic of the configured rule for a table state (exposed for reports).
+  /// The stop statistic of the configured rule: eq. 11's λ for the printed and weighted
+  /// forms (for the table state `obs`); for kExcess the expected removable dirt left as a
+  /// fraction of what the first observation showed (from the readings observed so far).
   double StopStatistic(const core::Observation& obs) const;
-  /// kExcess: the statistic's threshold now (see the stop rules above).
-  double StopThreshold() const;
 
   /// The cell's class distribution as the agent believes it now: its reading, or while its
   /// outcome is pending, the prediction (k entries).
@@ -87,35 +101,30 @@ class TransitionLearner : public Agent {
   /// Allowed by the mask, and seen now and not pending, unless no other allowed cell is.
   bool Choosable(const core::StepResult& latest, int cell) const;
   /// Cleans owed per cell: cleaned, and not seen since.
-  const std::vector<int>& pending() const { return pending_; }
+  const std::vector<int>& pending() const { return belief_.pending(); }
   /// Steps whose observation delivered clean outcomes (cell_transitions not all zero).
   int seen_cleans() const { return seen_cleans_; }
-  /// What observing alone changes, from the counts: per class j the excess e_j of its change
-  /// rate over the least-changing class's (b), the floor f_j (how often noise shows j where
-  /// there is none: the least-changing class's counted pixels seen as j after a clean), and
-  /// the standard deviation of Σ_j e_j p_j for a clean cell's reading (binomial, over the
-  /// pixels per cell the seen outcomes counted).
-  struct NoiseModel {
-    std::vector<double> excess;  // [k]
-    std::vector<double> floor;   // [k]
-    double reading_sd = 0.0;
-    /// Σ_j e_j max(0, p_j − f_j): what a cell with these class probabilities promises beyond
-    /// noise (k entries).
-    double Beyond(std::span<const float> probs) const;
-  };
-  NoiseModel Noise() const;
+  /// What cleaning does, from the counts (see kExcess): removal ρ_j net of noise (over the
+  /// pixels truly j, with the last update's noise floors), and the pixels per cell that the
+  /// seen outcomes counted.
+  ReadingModel Reading() const;
+  /// The belief of every cell's removable dirt after the latest observation (kExcess).
+  const DirtBelief::Expectation& dirt() const { return dirt_; }
 
  protected:
-  /// Expected eq. 6 reward of cleaning `cell` from the tool's cell.
-  double Value(const core::Observation& obs, int cell) const;
+  /// Expected eq. 6 reward of cleaning `cell` from the tool's cell, with `gain` its expected change.
+  double Value(const core::Observation& obs, int cell, double gain) const;
   bool ShouldStop(const core::Observation& obs) const;
-  /// Expected change of a cell beyond the noise floor b (kExcess's per-cell term).
-  double ExcessChange(const core::Observation& obs, int cell) const;
-  /// kExcess: `choice`, or the cell of most excess change when `choice` would change nothing.
-  int Worthwhile(const core::StepResult& latest, int choice) const;
-  /// kExcess: [n] 1 for the choosable cells that are not nearly useless (see Worthwhile);
-  /// *best: the choosable cell of most excess change (-1: none).
-  std::vector<uint8_t> Useful(const core::StepResult& latest, int* best) const;
+  /// Whether the working rule's belief drives the choice now (kExcess, min_actions outcomes seen).
+  bool Informed() const;
+  /// Per cell, the expected change of a clean the agent plans with: E[u] of the belief when
+  /// Informed(), else eq. 6's expected change of CellBelief.
+  std::vector<double> Gains(const core::StepResult& latest) const;
+  /// Informed(): `choice`, or the choosable cell of most gain when `choice` promises under
+  /// useful_share of it (STOP when no choosable cell promises anything).
+  int Worthwhile(const core::StepResult& latest, int choice, const std::vector<double>& gain) const;
+  /// [n] 1 for the choosable cells that promise at least useful_share of the best one's gain.
+  std::vector<uint8_t> Useful(const core::StepResult& latest, const std::vector<double>& gain) const;
 
   void DoReset(const core::StepResult& first, uint64_t seed) override;
   core::Action DoAct(const core::StepResult& latest) override;
@@ -126,9 +135,9 @@ class TransitionLearner : public Agent {
   model::TransitionCounts counts_;
   int seen_cleans_ = 0;
   double pixels_sum_ = 0.0;  // pixels the seen outcomes counted, summed
-  double smallest_removal_ = 0.0;  // the smallest change beyond noise a seen clean made
-  std::vector<float> previous_;    // the previous observation's class_probs
-  std::vector<int> pending_;  // [n]
+  double upper_z_ = 0.0;  // the normal quantile of stop_confidence
+  DirtBelief belief_;
+  DirtBelief::Expectation dirt_;
 };
 
 }  // namespace cleanarena::agents

@@ -74,7 +74,10 @@ TEST(TransitionLearnerTest, StopsWhenTheCriterionSaysSo) {
   Teach(excess, t, 5);
   EXPECT_EQ(excess.Act(t.state).index, t.spec.stop_action()) << "a bare table: nothing left to clean";
   t.Set(50, {0.0f, 0.0f, 1.0f});
-  EXPECT_NE(excess.Act(t.state).index, t.spec.stop_action()) << "one dirty cell is worth a trip";
+  TransitionLearner dirty;  // the same learning on a table with one dirty cell
+  dirty.Reset(t.spec, t.state, 0);
+  Teach(dirty, t, 5);
+  EXPECT_EQ(dirty.Act(t.state).index, 50) << "one dirty cell is worth a trip";
   // the printed eq. 11 ignores the table: with 135 cells it stays above 1 after this learning
   TransitionLearner printed(LearnerConfig{.stop = StopRule::kLambdaPrinted});
   printed.Reset(t.spec, t.state, 0);
@@ -150,61 +153,92 @@ TEST(TransitionLearnerTest, DoesNotStopBeforeSeeingTheOutcomesOfCleans) {
   EXPECT_NE(learner.Act(t.state).index, t.spec.stop_action());
 }
 
-// Observation noise: after learning that noise shows about 1.7 % of every other class on the
-// bare table (the floors), a clean cell reading 1.5 % dirt promises nothing beyond noise, and
-// the learner leaves it for the dirt far away instead of re-cleaning its own cell for the
-// noise (the old rule kept it: 1.5 % dirt is more than a tenth of the far cell's promise).
-TEST(TransitionLearnerTest, NoiseAloneIsNoReasonToCleanACellAgain) {
-  Table t;
-  t.state.observation.tool_cell = 0;
-  t.Set(0, {0.97f, 0.015f, 0.015f});  // the tool's own cell: clean, but a noisy reading
-  t.Set(134, {0.9f, 0.0f, 0.1f});     // the far corner: 10 % dirt
-  TransitionLearner learner;
-  learner.Reset(t.spec, t.state, 0);
-  core::StepResult r = t.state;
-  // per clean: 60 table pixels (1 seen as green, 1 as dirt after), 40 dirt pixels (most go)
-  r.info.cell_transitions = {58, 1, 1, 0, 0, 0, 32, 3, 5};
-  for (int i = 0; i < 6; ++i) learner.Observe(r);
-  const auto noise = learner.Noise();
-  EXPECT_NEAR(noise.floor[2], 6.0 / 360.0, 1e-12) << "table pixels seen as dirt after a clean, without the prior";
-  EXPECT_NEAR(noise.reading_sd * noise.reading_sd,
-              (noise.excess[1] * noise.excess[1] * noise.floor[1] * (1 - noise.floor[1]) +
-               noise.excess[2] * noise.excess[2] * noise.floor[2] * (1 - noise.floor[2])) / 100.0, 1e-15);
-  EXPECT_EQ(learner.Act(t.state).index, 134);
-  // dirt that stands out of the noise on the own cell is worth another clean
-  t.Set(0, {0.9f, 0.0f, 0.1f});
-  EXPECT_EQ(learner.Act(t.state).index, 0);
+// A noisy table: every cell shows a few pixels of each other class (2 % each, varied), as
+// GridEnv's noise does.
+void Noise(Table& t) {
+  for (int c = 0; c < 135; ++c) {
+    const float g = 0.01f * static_cast<float>(c % 4), d = 0.01f * static_cast<float>((c / 4) % 4);
+    t.Set(c, {1.0f - g - d, g, d});
+  }
 }
 
-// The stop threshold follows the smallest debris the agent has seen go: a clean that removed
-// 2 % of a cell's pixels of dirt (a bean much smaller than a coffee bean) lowers it to that
-// change beyond noise; a clean read while a cell is hidden (a partial view) does not count.
-TEST(TransitionLearnerTest, TheStopThresholdIsTheSmallestRemovalSeen) {
+// One clean step as the env reports it: `cell` cleaned, its reading `after` (the rest as
+// before), with pixel transitions of 100 pixels per cell that turn the reading before into
+// `after` (what one class lost, the classes that gained shared in proportion).
+core::StepResult Clean(Table& t, int cell, std::vector<float> after) {
+  core::StepResult r = t.state;
+  r.info.acted_cell = cell;
+  r.observation.tool_cell = cell;
+  std::vector<double> before(3), gained(3);
+  double lost = 0.0;
+  for (int j = 0; j < 3; ++j) {
+    before[j] = 100.0 * t.state.observation.class_probs[cell * 3 + j];
+    gained[j] = std::max(0.0, 100.0 * after[j] - before[j]);
+    lost += gained[j];
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double keep = std::min(before[i], 100.0 * after[i]);
+    for (int j = 0; j < 3; ++j) {
+      const double moved = lost > 0 ? (before[i] - keep) * gained[j] / lost : 0.0;
+      r.info.cell_transitions[i * 3 + j] = static_cast<int32_t>(std::lround(i == j ? keep : moved));
+    }
+  }
+  t.Set(cell, after);
+  r.observation.class_probs = t.state.observation.class_probs;
+  return r;
+}
+
+// Observation noise: a clean cell reading a few pixels of dirt, like every cell of the table,
+// promises nothing beyond noise; the learner leaves it for the dirt far away instead of
+// re-cleaning its own cell for the noise (eq. 6 on the reading would keep it: no travel).
+TEST(TransitionLearnerTest, NoiseAloneIsNoReasonToCleanACellAgain) {
   Table t;
+  Noise(t);
+  for (int c : {10, 12, 14, 16, 18}) t.Set(c, {0.6f, 0.0f, 0.4f});
+  t.Set(134, {0.6f, 0.0f, 0.4f});  // the far corner: 40 % dirt
+  t.Set(70, {0.6f, 0.0f, 0.4f});   // and the middle
   TransitionLearner learner;
   learner.Reset(t.spec, t.state, 0);
-  Teach(learner, t, 5);
-  EXPECT_DOUBLE_EQ(learner.StopThreshold(), learner.config().threshold);
-  auto observe = [&](int acted, float dirt, bool clear_view) {
+  for (int c : {10, 12, 14, 16, 18}) learner.Observe(Clean(t, c, {0.96f, 0.02f, 0.02f}));  // dirt goes
+  t.Set(0, {0.97f, 0.0f, 0.03f});  // the tool's own cell: 3 %, the table's noise at most
+  learner.Observe(Clean(t, 0, {0.97f, 0.0f, 0.03f}));
+  const auto& dirt = learner.dirt();
+  EXPECT_NEAR(dirt.floor[2], 0.015, 0.01) << "half the cells show at most 1 %, the other half up to 3 %";
+  EXPECT_GT(learner.Reading().removal[2], 0.8);
+  EXPECT_LT(learner.Reading().removal[0], 0.01) << "the table is not what cleaning removes";
+  EXPECT_LT(dirt.now[0], 0.01);
+  EXPECT_GT(dirt.now[134], 0.25);
+  EXPECT_EQ(learner.Act(t.state).index, 70) << "the nearer of the dirty cells, not the noise under the tool";
+}
+
+// The stop rule is in the table's own units: what is left against what the first observation
+// showed. Debris 2.5 times smaller (16 pixels per cell) is cleaned to the same fraction.
+TEST(TransitionLearnerTest, StopsAtTheSameFractionOfWhatTheTableShowedWhateverTheDebrisSize) {
+  for (const float size : {0.4f, 0.16f}) {
+    Table t;
+    const std::vector<int> dirty = {20, 22, 40, 42, 60, 62, 80, 82, 100, 102};
+    for (int c : dirty) t.Set(c, {1.0f - size, 0.0f, size});
+    TransitionLearner learner;
+    learner.Reset(t.spec, t.state, 0);
+    int actions = 0;
     core::StepResult r = t.state;
-    r.info.acted_cell = acted;
-    r.info.cell_transitions = {100, 0, 0, 0, 100, 0, 80, 0, 20};
-    r.observation.class_probs[50 * 3 + 0] = 1.0f - dirt;
-    r.observation.class_probs[50 * 3 + 2] = dirt;
-    if (!clear_view) r.observation.observed[120] = 0;
-    learner.Observe(r);
-  };
-  observe(-1, 0.10f, true);  // cell 50 shows 10 % dirt
-  observe(50, 0.08f, true);  // cleaned: 2 % of its pixels went
-  const double e = learner.Noise().excess[2];
-  const double lowered = learner.StopThreshold();
-  EXPECT_NEAR(lowered, e * 0.02, 1e-6);
-  observe(-1, 0.08f, false);
-  observe(50, 0.07f, false);  // 1 % more, seen with a cell hidden: not counted
-  EXPECT_DOUBLE_EQ(learner.StopThreshold(), lowered);
-  observe(-1, 0.08f, true);
-  observe(50, 0.07f, true);  // the same, from a clear view: counted
-  EXPECT_LT(learner.StopThreshold(), lowered);
+    while (actions < 40) {
+      const int a = learner.Act(r).index;
+      if (a == t.spec.stop_action()) break;
+      ++actions;
+      // a clean removes 90 % of the cell's dirt (no noise)
+      const float left = r.observation.class_probs[a * 3 + 2] * 0.1f;
+      r = Clean(t, a, {1.0f - left, 0.0f, left});
+      learner.Observe(r);
+    }
+    double left = 0.0;
+    for (int c : dirty) left += r.observation.class_probs[c * 3 + 2];
+    EXPECT_LE(left / (size * dirty.size()), 0.05) << "size " << size;
+    EXPECT_LT(actions, 40) << "size " << size << ": it stops";
+    // each dirty cell once leaves 10 %, twice 1 %: no more than that, after the cleans that
+    // teach what cleaning does
+    EXPECT_LE(actions, 2 * static_cast<int>(dirty.size()) + learner.config().min_actions) << "size " << size;
+  }
 }
 
 TEST(TransitionLearnerTest, DecisionsDoNotDependOnPrivilegedTruth) {

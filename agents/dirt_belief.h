@@ -1,0 +1,108 @@
+#pragma once
+
+/// DirtBelief: what each cell holds that a clean would remove, as a posterior from noisy
+/// readings (docs/mdp.md#noise-aware-value-and-stopping).
+///
+/// A cell's reading is a class distribution p (k entries). What a clean removes of it is
+/// measured, not assumed: the removal rate ρ_j of class j is the net fraction of the class's
+/// pixels that cleans have taken away (ReadingModel). The removable dirt of a cell is then
+/// u = Σ_j ρ_j x_j over its *true* class fractions x, a number in [0, max_j ρ_j]: the fraction of
+/// its pixels a clean would change beyond noise. The reading measures it with noise:
+///
+///   z = Σ_j ρ_j p_j = offset + gain·u + N(0, sd²)
+///
+/// where offset = Σ_j ρ_j f_j is what noise shows on a cell without dirt, gain = 1 − Σ_j f_j (a
+/// dirt pixel read as itself), and sd the binomial noise of a clean cell's z over the cell's
+/// pixels. The floor f_j — how often noise shows class j where there is none — comes from the
+/// first observation, seen without acting: most cells of a table hold no dirt, so the lower
+/// half of the cells' readings of j is the lower half of noise-only readings (for a class that
+/// most cells show, the table itself, there is no floor: it is not what a clean removes).
+///
+/// The posterior of each cell's u lives on a grid of bins: 0, then from half a pixel's worth to
+/// u_max (a reading resolves whole pixels):
+///   - the prior of every cell at reset is fitted to the table's first readings (empirical
+///     Bayes: the nonparametric maximum-likelihood mixture, by EM), so that a table with few
+///     dirty cells makes a cell reading a few noise pixels of dirt probably clean — one prior
+///     each for the cells whose first reading stands out of the noise, their neighbours, and
+///     the rest (debris lies in clusters: a neighbour of a dirty cell holds slivers of dirt
+///     more often than a cell far from any);
+///   - each reading multiplies in its likelihood;
+///   - each clean maps u to (1 − ρ)·u with the binomial spread of what stays over the cell's
+///     pixels, mixed with a little of the prior (debris can come back: pushed from a
+///     neighbour, or the model is wrong);
+///   - a cell's reading is re-read as long as no clean came after it (readings of cells not
+///     cleaned may change: debris pushed in), and a clean whose outcome the camera has not seen
+///     yet (pending) has only its prediction.
+/// Everything is recomputed from the recorded readings under the current model at each
+/// Update(): the model sharpens as cleans are seen, and the past is re-read with it. The prior's
+/// fit starts from the previous one (EM is slow to converge, and the model changes little
+/// between steps), so the result depends on the sequence of models, deterministically.
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "env/core/step.h"
+
+namespace cleanarena::agents {
+
+/// What cleaning does, as learned from the counts.
+struct ReadingModel {
+  std::vector<double> removal;  // [k] ρ_j in [0, 1]: net fraction of class j's pixels a clean removes
+  double pixels = 0.0;          // pixels per cell (> 0 for a usable model)
+
+  /// z = Σ_j ρ_j p_j of one cell's reading (k entries).
+  double Reading(std::span<const float> probs) const;
+  /// The largest u a cell can hold: max_j ρ_j.
+  double MaxRemovable() const;
+};
+
+class DirtBelief {
+ public:
+  /// Bins of the posterior grid over [0, u_max] (denser near 0, where the decisions are).
+  static constexpr int kBins = 96;
+  /// Prior mass mixed into a cell's posterior by each clean.
+  static constexpr double kComeBack = 0.02;
+
+  /// Starts an episode from the first observation ([n][k] class_probs, n = rows·cols cells,
+  /// row-major as core::CellGrid).
+  void Reset(std::span<const float> class_probs, int k, int rows, int cols);
+
+  /// Records a step: `acted` the cell cleaned (-1 for none), `obs` what the camera showed
+  /// after it. The acted cell's outcome is seen when obs.observed[acted]; otherwise it is
+  /// pending until a later observation sees the cell.
+  void Observe(int acted, const core::Observation& obs);
+
+  struct Expectation {
+    std::vector<double> now;  // [n] E[u] per cell
+    double total = 0.0;       // Σ now
+    double variance = 0.0;    // Σ over cells of Var[u] (cells independent given the prior)
+    double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
+    std::vector<double> floor;  // [k] f_j, from the first readings
+    double sd = 0.0;            // sd of z on a clean cell
+  };
+  /// The expected removable dirt per cell under `model` (all zero when the model removes
+  /// nothing: u_max = 0 or no pixels); refits the prior.
+  Expectation Update(const ReadingModel& model);
+
+  /// Cleans per cell whose outcome has not been seen yet.
+  const std::vector<int>& pending() const { return pending_; }
+
+ private:
+  struct Reading {
+    std::vector<float> probs;  // k
+    int cleans_after = 0;      // cleans since this reading
+  };
+  int k_ = 0;
+  std::vector<std::vector<Reading>> history_;  // [n]: the cell's readings in order
+  std::vector<int> pending_;                   // [n]
+  // the priors' groups: cells whose first reading stands out of the noise, their neighbours,
+  // the rest
+  enum Group : uint8_t { kStandsOut, kNear, kFar };
+  static constexpr int kGroups = 3;
+  int rows_ = 0, cols_ = 0;
+  std::vector<uint8_t> group_;                    // [n]
+  std::vector<double> priors_[kGroups];           // [kBins] each: the last fits, over the bins' ranks
+};
+
+}  // namespace cleanarena::agents
