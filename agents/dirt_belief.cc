@@ -101,9 +101,11 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   }
 
   // the noise floors, from the first readings: what noise shows of class j on the cells that
-  // hold none. Most cells hold no dirt; the lower half of the cells' readings of j is taken as
-  // the low half of the noise-only readings, whose mean lies 0.798 sd below theirs (normal);
-  // classes most cells show (the table) get no floor, and remove nothing anyway.
+  // hold none, which are most cells of a table. Where noise is sparse (at least 5 % of the
+  // cells show no pixel of j), from the share that show none: (1 - f)^pixels. Otherwise the
+  // lower half of the cells' readings of j is taken as the lower half of the noise-only
+  // readings, whose mean lies 0.798 sd below theirs (normal). Classes most cells show (the
+  // table) get no floor, and cleaning does not remove them.
   out.floor.assign(k, 0.0);
   std::vector<float> values(n);
   for (size_t j = 0; j < k; ++j) {
@@ -111,11 +113,18 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     std::sort(values.begin(), values.end());
     const size_t half = (n + 1) / 2;
     if (values[half - 1] >= 0.5f) continue;
-    double low = 0.0;
-    for (size_t c = 0; c < half; ++c) low += values[c];
-    low /= static_cast<double>(half);
-    double f = low;
-    for (int it = 0; it < 3; ++it) f = low + 0.798 * std::sqrt(std::max(0.0, f * (1.0 - f)) / model.pixels);
+    const double none = static_cast<double>(
+        std::lower_bound(values.begin(), values.end(), static_cast<float>(0.5 / model.pixels)) - values.begin());
+    double f = 0.0;
+    if (none >= 0.05 * static_cast<double>(n)) {
+      f = 1.0 - std::pow(none / static_cast<double>(n), 1.0 / model.pixels);
+    } else {
+      double low = 0.0;
+      for (size_t c = 0; c < half; ++c) low += values[c];
+      low /= static_cast<double>(half);
+      f = low;
+      for (int it = 0; it < 3; ++it) f = low + 0.798 * std::sqrt(std::max(0.0, f * (1.0 - f)) / model.pixels);
+    }
     out.floor[j] = std::min(f, 1.0);
   }
   double offset = 0.0, floors = 0.0, var = 0.0;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <vector>
 
 namespace cleanarena::agents {
@@ -44,6 +45,19 @@ TEST(DirtBeliefTest, NoiseOnEveryCellIsNotDirt) {
   for (int c = 0; c < kN; ++c) rest += c == 55 ? 0.0 : e.now[c];
   EXPECT_LT(rest, 0.05 * e.now[55]) << "99 noisy cells together: a twentieth of one dirty cell at most";
   EXPECT_NEAR(e.at_reset, e.total, 1e-12) << "nothing cleaned yet";
+}
+
+// Sparse noise (most cells show no pixel of dirt): the floor is what makes that share show none,
+// 1 - P(none)^(1/pixels); the mean of the lower half would say 0 and make every noise pixel dirt.
+TEST(DirtBeliefTest, ASparseNoiseFloorComesFromTheCellsThatShowNone) {
+  Readings r(0.0f);
+  for (int c = 0; c < kN; c += 5) r.Set(c, 0.01f);  // a fifth of the cells show one pixel
+  r.Set(55, 0.3f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const auto e = belief.Update(Removes(0.9));
+  EXPECT_NEAR(e.floor[1], 1.0 - std::pow(80.0 / 100.0, 1.0 / 100.0), 1e-9) << "80 of 100 cells show none";
+  EXPECT_LT(e.now[5], 0.005) << "one pixel of dirt is noise here";
 }
 
 TEST(DirtBeliefTest, ACleanIsPredictedUntilItsOutcomeIsSeen) {
