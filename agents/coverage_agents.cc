@@ -11,7 +11,7 @@ namespace {
 // Privileged agents read info.privileged; an env without ground truth (a real robot) sends
 // an empty dirt_per_cell, which would read as a clean table.
 void RequireGroundTruth(const core::StepResult& first, const std::string& agent) {
-  if (first.info.privileged.dirt_per_cell.empty()) {
+  if (!first.info.privileged.available || first.info.privileged.dirt_per_cell.empty()) {
     throw std::invalid_argument(core::FieldError("agent", agent,
                                                  "needs the env's ground truth (info.privileged), which this env does "
                                                  "not provide (a real robot has none); pick a non-privileged agent"));

@@ -1,6 +1,7 @@
 #include "agents/episode.h"
 
 #include <algorithm>
+#include <limits>
 
 #include "env/core/rng.h"
 
@@ -22,6 +23,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
   record.privileged = agent.privileged();
   record.seed = seed;
   const core::StepResult& first = env.Reset(seed);
+  record.truth_available = first.info.privileged.available;
   record.dirt_fraction.push_back(first.info.privileged.dirt_fraction);
   agent.Reset(env.spec(), first, AgentSeed(seed));
   while (env.episode_running()) {
@@ -29,7 +31,9 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
     const core::StepResult& result = env.Step(action);
     agent.Observe(result);
     record.actions.push_back(action.index);
+    record.truth_available = record.truth_available && result.info.privileged.available;
     record.dirt_fraction.push_back(result.info.privileged.dirt_fraction);
+    record.fault = result.info.fault;
     record.total_reward += result.reward;
     record.travel_m += result.info.travel_m;
     record.seconds += result.info.action_seconds;
@@ -37,6 +41,10 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
     record.truncated = result.truncated;
   }
   record.final_dirt_fraction = record.dirt_fraction.back();
+  if (!record.truth_available) {  // zeros would read as a clean table
+    record.dirt_fraction.clear();
+    record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();
+  }
   record.cell_size_m = env.spec().grid.cell_size_m();
   record.rows = env.spec().grid.rows();
   record.cols = env.spec().grid.cols();

@@ -18,6 +18,9 @@ struct EpisodeRecord {
   bool privileged = false;     // Agent::privileged(): reads ground truth, a reference
   std::string agent_settings;  // Agent::settings(), e.g. "alpha=0.5 (env)"
   uint64_t seed = 0;
+  /// Whether the env had ground truth (info.privileged.available) at every step: a real robot
+  /// has none, and then dirt_fraction is empty and final_dirt_fraction NaN (reports: "n/a").
+  bool truth_available = true;
   /// Privileged dirt fraction: [0] at reset, [t] after action t (STOP included).
   std::vector<double> dirt_fraction;
   /// The action index of each step (n = STOP).
@@ -28,6 +31,8 @@ struct EpisodeRecord {
   bool stopped = false;      // ended by STOP (terminated)
   bool truncated = false;    // ended by max_actions
   double final_dirt_fraction = 0.0;
+  /// info.fault of the last step: "" unless the robot failed and ended the episode.
+  std::string fault;
   double cell_size_m = 0.0;
   int rows = 0;
   int cols = 0;

@@ -5,7 +5,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 # The commands' implementations, as a library so that tests can run them in-process.
 cleanarena_add_library(cleanarena_apps
   SOURCES report.cc perceive.cc tournament_report.cc
-  DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_cleaning_env cleanarena_grid_env
+  DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_sim_env cleanarena_grid_env
        cleanarena_server
        nlohmann_json::nlohmann_json
   PRIVATE_DEPS ${OpenCV_LIBS})

@@ -18,6 +18,7 @@
 #include "agents/tournament.h"
 #include "apps/report.h"
 #include "env/cleaning_env.h"
+#include "env/sim/sim_env.h"
 #include "env/core/atomic_file.h"
 #include "env/grid_env.h"
 #include "server/remote_env.h"
@@ -25,7 +26,9 @@
 namespace cleanarena::apps {
 namespace {
 
+// null ("n/a") when there is nothing to estimate from (no episode had ground truth)
 nlohmann::json EstimateJson(const std::vector<double>& v, uint64_t seed) {
+  if (v.empty()) return nullptr;
   const agents::Estimate e = agents::Summarize(v, seed);
   return {{"mean", e.mean}, {"iqm", e.iqm}, {"ci95", {e.ci95_lo, e.ci95_hi}}};
 }
@@ -52,8 +55,7 @@ std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::st
     if (mode != "retract" && mode != "occluded") {
       throw std::invalid_argument("--mode = " + mode + ": must be retract or occluded");
     }
-    return std::make_unique<env::CleaningEnv>(
-        scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract);
+    return sim::MakeSimCleaningEnv(scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract);
   }
   throw std::invalid_argument("--fidelity = " + fidelity + ": must be physics or grid");
 }
@@ -65,7 +67,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [key, eps] : groups) {
     const auto& [scenario, agent] = key;
     std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay;
-    int reached = 0, stopped = 0, stopped_clean = 0, stopped_promptly = 0;
+    int reached = 0, stopped = 0, stopped_clean = 0, stopped_promptly = 0, with_truth = 0;
     bool privileged = false;
     std::set<std::string> settings;
     size_t longest = 0;
@@ -74,15 +76,19 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
     for (const auto* e : eps) {
       privileged = privileged || (*e)["privileged"].get<bool>();
       if (const std::string s = (*e)["agent_settings"].get<std::string>(); !s.empty()) settings.insert(s);
+      travel.push_back((*e)["travel_m"].get<double>() / (*e)["cell_size_m"].get<double>());
+      seconds.push_back((*e)["seconds"].get<double>());
+      const bool stopped_here = (*e)["stopped"].get<bool>();
+      stopped += stopped_here;
+      // what follows needs ground truth, which an episode on a real robot does not have
+      if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;
+      ++with_truth;
       bool hit = false;
       const int t5 = ActionsTo5Pct(*e, &hit);
       to5.push_back(t5);
       reached += hit;
       final_dirt.push_back((*e)["final_dirt_fraction"].get<double>());
-      travel.push_back((*e)["travel_m"].get<double>() / (*e)["cell_size_m"].get<double>());
-      seconds.push_back((*e)["seconds"].get<double>());
-      if ((*e)["stopped"].get<bool>()) {
-        ++stopped;
+      if (stopped_here) {
         const double d = (*e)["final_dirt_fraction"].get<double>();
         stop_dirt.push_back(d);
         stopped_clean += d <= 0.05;
@@ -100,24 +106,27 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       }
     }
     const double n = static_cast<double>(eps.size());
+    // shares of what needs ground truth: over the episodes that had it; null when none did
+    auto share = [&](int count) { return with_truth > 0 ? nlohmann::json(count / static_cast<double>(with_truth)) : nlohmann::json(nullptr); };
     nlohmann::json curve_mean = nlohmann::json::array(), curve_2sd = nlohmann::json::array();
     for (size_t t = 0; t < longest; ++t) {
-      const double m = sum[t] / n;
+      const double m = sum[t] / with_truth;
       curve_mean.push_back(m);
-      curve_2sd.push_back(2.0 * std::sqrt(std::max(0.0, sq[t] / n - m * m)));
+      curve_2sd.push_back(2.0 * std::sqrt(std::max(0.0, sq[t] / with_truth - m * m)));
     }
     nlohmann::json s = {{"episodes", eps.size()},
                         {"privileged", privileged},
                         {"agent_settings", settings},
                         {"actions_to_5pct", EstimateJson(to5, 1)},
-                        {"reached_5pct_share", reached / n},
+                        {"truth_available_share", with_truth / n},
+                        {"reached_5pct_share", share(reached)},
                         {"final_dirt_fraction", EstimateJson(final_dirt, 2)},
                         {"travel_cells", EstimateJson(travel, 3)},
                         {"sim_seconds", EstimateJson(seconds, 4)},
                         {"stop_dirt_fraction", EstimateJson(stop_dirt, 5)},
                         {"stopped_share", stopped / n},
-                        {"stopped_clean_share", stopped_clean / n},
-                        {"stopped_within_5_of_clean_share", stopped_promptly / n},
+                        {"stopped_clean_share", share(stopped_clean)},
+                        {"stopped_within_5_of_clean_share", share(stopped_promptly)},
                         {"stop_delay_actions", EstimateJson(stop_delay, 6)},
                         {"dirt_curve", {{"mean", curve_mean}, {"two_sigma", curve_2sd}}}};
     // the learner's mean learned matrix
@@ -221,12 +230,17 @@ int RunTournamentCommand(const TournamentOptions& opt) {
               "travel", "sim [s]", "stop clean");
   for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
     for (const auto& [agent, s] : agents_json.items()) {
-      std::printf("%-14s %-28s %4d %8.1f [%4.0f,%4.0f] %13.1f%% %12.1f %10.1f %11.0f%%\n", scenario.c_str(),
-                  (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(), s["episodes"].get<int>(),
-                  s["actions_to_5pct"]["mean"].get<double>(), s["actions_to_5pct"]["ci95"][0].get<double>(),
-                  s["actions_to_5pct"]["ci95"][1].get<double>(), 100 * s["final_dirt_fraction"]["mean"].get<double>(),
-                  s["travel_cells"]["mean"].get<double>(), s["sim_seconds"]["mean"].get<double>(),
-                  100 * s["stopped_clean_share"].get<double>());
+      // what needs ground truth is "n/a" where the env had none (a real robot)
+      char to5[40] = "n/a", dirt[24] = "n/a", clean[24] = "n/a";
+      if (!s["actions_to_5pct"].is_null()) {
+        std::snprintf(to5, sizeof to5, "%8.1f [%4.0f,%4.0f]", s["actions_to_5pct"]["mean"].get<double>(),
+                      s["actions_to_5pct"]["ci95"][0].get<double>(), s["actions_to_5pct"]["ci95"][1].get<double>());
+        std::snprintf(dirt, sizeof dirt, "%.1f%%", 100 * s["final_dirt_fraction"]["mean"].get<double>());
+        std::snprintf(clean, sizeof clean, "%.0f%%", 100 * s["stopped_clean_share"].get<double>());
+      }
+      std::printf("%-14s %-28s %4d %18s %14s %12.1f %10.1f %12s\n", scenario.c_str(),
+                  (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(), s["episodes"].get<int>(), to5,
+                  dirt, s["travel_cells"]["mean"].get<double>(), s["sim_seconds"]["mean"].get<double>(), clean);
     }
   }
   for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "env/cleaning_env.h"
+#include "env/sim/sim_env.h"
 #include "env/core/scenario.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
@@ -23,7 +24,8 @@ int NextCell(int i) { return (i * 37 + 11) % 135; }
 void EnvStep(benchmark::State& state, env::ObservationMode mode) {
   core::Scenario s = core::LoadScenario(core::kDefaultScenario);
   s.mutable_mdp()->set_max_actions(40);
-  env::CleaningEnv env(s, mode);
+  auto owned = sim::MakeSimCleaningEnv(s, mode);
+  env::CleaningEnv& env = *owned;
   env.Reset(0);
   int i = 0;
   uint64_t episode = 0;

@@ -9,6 +9,8 @@ cleanarena_add_library(cleanarena_grid_env
   SOURCES grid_env.cc
   DEPS cleanarena_core cleanarena_model)
 
+# CleaningEnv knows robots only through the Robot seam: it must not link the simulator
+# (docs/architecture.md#the-seams); env/sim's cleanarena_sim_env puts it on a SimRobot.
 cleanarena_add_library(cleanarena_cleaning_env
   SOURCES cleaning_env.cc
-  DEPS cleanarena_core cleanarena_model cleanarena_sim cleanarena_perception cleanarena_robot)
+  DEPS cleanarena_core cleanarena_model cleanarena_perception cleanarena_robot)

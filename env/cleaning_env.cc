@@ -11,7 +11,6 @@
 #include "env/perception/color_classifier.h"
 #include "env/perception/table_detector.h"
 #include "env/robot/cleaning_motion.h"
-#include "env/sim/sim_robot.h"
 
 namespace cleanarena::env {
 
@@ -19,7 +18,8 @@ struct CleaningEnv::Impl {
   core::Scenario scenario;
   ObservationMode mode;
   core::CellGrid grid;
-  sim::SimRobot robot;
+  std::unique_ptr<robot::Robot> owned;
+  robot::Robot& robot;
   robot::CleaningMotion motion;
   int k = 0;
   std::unique_ptr<perception::CellStateEstimator> estimator;
@@ -30,17 +30,54 @@ struct CleaningEnv::Impl {
   std::vector<uint8_t> dirt_class; // per perceived class: matches a dirt colour (privileged)
   std::vector<int32_t> scratch;
 
-  Impl(const core::Scenario& s, ObservationMode m)
-      : scenario(s), mode(m), grid(core::MakeCellGrid(s)), robot(s), motion(robot::MakeCleaningMotion(s)),
-        k(s.mdp().num_classes()) {}
+  Impl(const core::Scenario& s, std::unique_ptr<robot::Robot> r, ObservationMode m)
+      : scenario(s), mode(m), grid(core::MakeCellGrid(s)), owned(std::move(r)), robot(*owned),
+        motion(robot::MakeCleaningMotion(s)), k(s.mdp().num_classes()) {}
 
-  robot::RgbdFrame Observe() {
+  // A frame to perceive: after retracting the arm in retract mode. A failure is a value.
+  robot::ExecStatus Observe(robot::RgbdFrame& frame) {
     if (mode == ObservationMode::kRetract) {
-      const robot::ExecStatus st = robot.Retract();
-      if (!st.ok()) throw std::runtime_error("retract failed: " + st.message);
+      robot::ExecStatus st = robot.Retract();
+      if (!st.ok()) {
+        st.message = "retract failed: " + st.message;
+        return st;
+      }
     }
-    return robot.Capture();
+    robot::ExecStatus st = robot.Capture(frame);
+    if (st.ok()) st.message = ValidateFrame(frame);
+    if (!st.message.empty() && st.ok()) st.code = robot::ExecStatus::Code::kFault;
+    if (!st.ok() && st.message.rfind("capture", 0) != 0) st.message = "capture failed: " + st.message;
+    return st;
   }
+
+  // "" for a frame perception can use: the scenario's camera size, finite depth, sane pose.
+  std::string ValidateFrame(const robot::RgbdFrame& f) const {
+    const int w = scenario.camera().width_px(), h = scenario.camera().height_px();
+    const size_t px = static_cast<size_t>(w) * static_cast<size_t>(h);
+    auto field = [](const std::string& name, const std::string& value, const std::string& allowed) {
+      return "capture: frame field " + name + " = " + value + " " + allowed;
+    };
+    if (f.rgb.width != w || f.rgb.height != h || f.rgb.channels != 3 || f.rgb.data.size() != px * 3) {
+      return field("rgb", std::to_string(f.rgb.width) + "x" + std::to_string(f.rgb.height) + "x" + std::to_string(f.rgb.channels),
+                   "must be " + std::to_string(w) + "x" + std::to_string(h) + "x3 (the scenario's camera)");
+    }
+    if (f.depth.width != w || f.depth.height != h || f.depth.channels != 1 || f.depth.data.size() != px) {
+      return field("depth", std::to_string(f.depth.width) + "x" + std::to_string(f.depth.height), "must be " +
+                   std::to_string(w) + "x" + std::to_string(h) + "x1");
+    }
+    for (float d : f.depth.data) {
+      if (!std::isfinite(d) || d < 0.0f) return field("depth", std::to_string(d), "must be finite and >= 0 m (0: no measurement)");
+    }
+    if (!f.X_BC.matrix().allFinite()) return field("X_BC", "non-finite", "must be a finite pose");
+    const CameraIntrinsicsCheck c{f.intrinsics};
+    if (!c.ok()) return field("intrinsics", c.what(), "must have fx, fy > 0 and the frame's size");
+    return "";
+  }
+  struct CameraIntrinsicsCheck {
+    robot::CameraIntrinsics i;
+    bool ok() const { return i.fx > 0 && i.fy > 0 && std::isfinite(i.cx) && std::isfinite(i.cy) && i.width > 0; }
+    std::string what() const { return "fx=" + std::to_string(i.fx) + " fy=" + std::to_string(i.fy); }
+  };
 
   // Merges a new observation into the published distributions: observed rows replace the
   // old ones, hidden rows stay; last_seen keeps each cell's latest visible labels.
@@ -55,26 +92,46 @@ struct CleaningEnv::Impl {
     }
   }
 
+  // Evaluation-only truth, where the robot has it; otherwise marked unavailable (never zeros
+  // that would read as "clean").
   void FillTruth(core::StepResult& result) {
-    const sim::SimGroundTruth g = robot.world().GroundTruth();
     core::GroundTruth& truth = result.info.privileged;
+    const robot::GroundTruthSource* source = robot.ground_truth();
+    robot::EvalTruth g;
+    if (source == nullptr || !source->Truth(g).ok()) {
+      truth.available = false;
+      truth.dirt_fraction = 0.0;
+      truth.table_clean = false;
+      truth.dirt_per_cell.clear();
+      truth.dirt_classes.clear();
+      return;
+    }
+    truth.available = true;
     truth.dirt_fraction = g.dirt_fraction;
-    truth.table_clean = g.initial == 0 || std::all_of(g.on_table_per_kind.begin(), g.on_table_per_kind.end(),
-                                                      [](int n) { return n == 0; });
+    truth.table_clean = g.table_clean;
     // debris per cell of the env's grid, which lies on the *detected* table
-    std::fill(truth.dirt_per_cell.begin(), truth.dirt_per_cell.end(), 0.0f);
+    truth.dirt_per_cell.assign(static_cast<size_t>(grid.num_cells()), 0.0f);
     const Eigen::Isometry3d X_TB = estimator->table().X_BT.inverse();
     const double cell_area = grid.cell_size_m() * grid.cell_size_m();
-    for (const sim::DebrisState& d : robot.world().Debris()) {
-      if (d.status != sim::DebrisStatus::kOnTable) continue;
-      const Eigen::Vector3d p = X_TB * d.X_BD.translation();
+    for (const robot::EvalTruth::Body& d : g.on_table) {
+      const Eigen::Vector3d p = X_TB * d.p_B;
       const int cell = grid.CellAt({p.x(), p.y()});
       if (cell < 0) continue;
-      const auto& kind = scenario.debris_kinds(d.kind);
       float& f = truth.dirt_per_cell[static_cast<size_t>(cell)];
-      f = std::min(1.0f, f + static_cast<float>(kind.size_x_m() * kind.size_y_m() * M_PI / 4 / cell_area));
+      f = std::min(1.0f, f + static_cast<float>(d.area_m2 / cell_area));
     }
     truth.dirt_classes = dirt_class;
+  }
+
+  // A robot failure ends the episode: truncated, info.fault naming it, the tool where the
+  // executed part of the path left it, the rest of the observation as it was.
+  void Fail(core::StepResult& result, const robot::ExecStatus& st) {
+    robot.Stop();  // whatever the robot did, nothing moves now
+    result.truncated = true;
+    result.info.fault = std::string(robot::ExecCodeName(st.code)) + ": " + st.message;
+    std::fill(result.observation.observed.begin(), result.observation.observed.end(), 0);
+    std::fill(result.info.cell_transitions.begin(), result.info.cell_transitions.end(), 0);
+    result.info.changed_fraction = 0.0;
   }
 };
 
@@ -91,8 +148,13 @@ core::Spec PhysicsSpec(const core::Scenario& scenario) {
 
 }  // namespace
 
-CleaningEnv::CleaningEnv(const core::Scenario& scenario, ObservationMode mode)
-    : core::Env(PhysicsSpec(scenario)), impl_(std::make_unique<Impl>(scenario, mode)) {}
+CleaningEnv::CleaningEnv(const core::Scenario& scenario, std::unique_ptr<robot::Robot> robot, ObservationMode mode)
+    : core::Env(PhysicsSpec(scenario)) {
+  if (!robot) throw std::invalid_argument("CleaningEnv: robot must not be null");
+  impl_ = std::make_unique<Impl>(scenario, std::move(robot), mode);
+}
+
+robot::Robot& CleaningEnv::robot() { return impl_->robot; }
 
 CleaningEnv::~CleaningEnv() = default;
 
@@ -110,11 +172,20 @@ std::vector<float> CleaningEnv::class_colors() const {
 
 void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   Impl& e = *impl_;
-  e.robot.Reset(seed);
+  // a robot that cannot start an episode is an error of Reset (never a silent episode)
+  auto require = [](const robot::ExecStatus& st, const std::string& what) {
+    if (!st.ok()) throw RobotFault(what + " failed: " + std::string(robot::ExecCodeName(st.code)) + ": " + st.message);
+  };
+  require(e.robot.Reset(seed), "reset");
   // perception is set up on a clear view whatever the mode: table, pixel map, colour classes
-  const robot::ExecStatus st = e.robot.Retract();
-  if (!st.ok()) throw std::runtime_error("retract failed: " + st.message);
-  robot::RgbdFrame frame = e.robot.Capture();
+  require(e.robot.Retract(), "retract");
+  robot::RgbdFrame frame;
+  robot::ExecStatus captured = e.robot.Capture(frame);
+  if (captured.ok() && !e.ValidateFrame(frame).empty()) {
+    captured.code = robot::ExecStatus::Code::kFault;
+    captured.message = e.ValidateFrame(frame);
+  }
+  require(captured, "capture");
   perception::TableDetectorOptions detector;
   detector.seed = seed;
   e.estimator = std::make_unique<perception::CellStateEstimator>(frame, perception::DetectTable(frame, detector), e.grid);
@@ -160,22 +231,36 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
     // the episode starts with the arm back over the table, as it will be from now on
     robot::ToolPath home = robot::CleanCellPath(e.estimator->table().X_BT, e.grid, e.scenario.mdp().start_cell(), e.motion);
     home.waypoints.resize(1);
-    e.robot.Execute(home);
+    require(e.robot.Execute(home), "moving to the start cell");
   }
 }
 
 void CleaningEnv::DoStep(int cell, core::StepResult& result) {
   Impl& e = *impl_;
   core::Info& info = result.info;
-  info.travel_m = spec().grid.Distance(result.observation.tool_cell, cell);
-  result.observation.tool_cell = cell;
-  const double t0 = e.robot.world().time_s();
+  const int from = result.observation.tool_cell;
+  const double t0 = e.robot.Status().time_s;
   const robot::ExecStatus st =
       e.robot.Execute(robot::CleanCellPath(e.estimator->table().X_BT, e.grid, cell, e.motion));
-  if (!st.ok()) throw std::runtime_error("cleaning cell " + std::to_string(cell) + " failed: " + st.message);
+  // the tool is where the executed part of the path left it: at the cell once it moved at all
+  const bool moved = st.ok() || st.waypoints_done > 0;
+  info.travel_m = moved ? spec().grid.Distance(from, cell) : 0.0;
+  if (moved) result.observation.tool_cell = cell;
+  if (!st.ok()) {
+    info.action_seconds = st.seconds;
+    e.Fail(result, st);
+    result.reward = model::Reward(0.0, info.travel_m, spec().reward_alpha);
+    return;
+  }
   e.pending[static_cast<size_t>(cell)] = 1;
-  robot::RgbdFrame frame = e.Observe();
-  info.action_seconds = e.robot.world().time_s() - t0;
+  robot::RgbdFrame frame;
+  const robot::ExecStatus seen = e.Observe(frame);
+  info.action_seconds = e.robot.Status().time_s - t0;
+  if (!seen.ok()) {
+    e.Fail(result, seen);
+    result.reward = model::Reward(0.0, info.travel_m, spec().reward_alpha);
+    return;
+  }
   e.estimator->Estimate(frame, *e.classes, e.now);
   result.observation.rgb = std::move(frame.rgb);  // the frame's last use
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "env/cleaning_env.h"
+#include "env/sim/sim_env.h"
 #include "env/core/errors.h"
 #include "env/core/log.h"
 #include "env/core/rng.h"
@@ -47,6 +48,9 @@ class ResultsWriter {
     actions_taken_ = Shape(out->mutable_actions_taken(), "int32", {N}, sizeof(int32_t));
     dirt_fraction_ = Shape(out->mutable_privileged_dirt_fraction(), "float64", {N}, sizeof(double));
     table_clean_ = Shape(out->mutable_privileged_table_clean(), "uint8", {N}, 1);
+    available_ = Shape(out->mutable_privileged_available(), "uint8", {N}, 1);
+    for (int i = 0; i < num_envs; ++i) out->add_fault();  // one string per env: disjoint writes
+    fault_ = out->mutable_fault();
     if (images && spec.rgb) {
       image_bytes_ = static_cast<size_t>(spec.rgb->num_elements());
       image_ = Shape(out->mutable_image(), "uint8", {N, spec.rgb->shape[0], spec.rgb->shape[1], 3}, 1);
@@ -61,7 +65,9 @@ class ResultsWriter {
     Slot(observed_, e, r.observation.observed.data(), n_);
     Slot(action_mask_, e, r.info.action_mask.data(), n_ + 1);
     Slot(cell_transitions_, e, r.info.cell_transitions.data(), k_ * k_);
-    const uint8_t flag = reset, clean = r.info.privileged.table_clean;
+    const uint8_t flag = reset, clean = r.info.privileged.table_clean, available = r.info.privileged.available;
+    *fault_->Mutable(i) = r.info.fault;
+    Slot(available_, e, &available, 1);
     const int32_t taken = r.info.actions_taken;
     Slot(reset_, e, &flag, 1);
     Slot(changed_fraction_, e, &r.info.changed_fraction, 1);
@@ -112,7 +118,8 @@ class ResultsWriter {
   size_t image_bytes_ = 0;
   char *class_probs_, *tool_cell_, *observed_, *reward_, *terminated_, *truncated_, *reset_, *action_mask_,
       *cell_transitions_, *changed_fraction_, *travel_m_, *action_seconds_, *actions_taken_, *dirt_fraction_,
-      *table_clean_, *image_ = nullptr;
+      *table_clean_, *available_, *image_ = nullptr;
+  google::protobuf::RepeatedPtrField<std::string>* fault_;
 };
 
 void FillSpace(v1::Space* s, const core::BoxSpace& b) {
@@ -426,7 +433,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
       if (req->fidelity() == v1::GRID) {
         session->envs.push_back(std::make_unique<env::GridEnv>(scenario));
       } else {
-        session->envs.push_back(std::make_unique<env::CleaningEnv>(
+        session->envs.push_back(sim::MakeSimCleaningEnv(
             scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract));
       }
     }

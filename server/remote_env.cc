@@ -52,11 +52,14 @@ void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, core::S
   Decode(r.action_mask(), "uint8", n + 1, "action_mask", out.info.action_mask.data());
   Decode(r.cell_transitions(), "int32", k * k, "cell_transitions", out.info.cell_transitions.data());
   int32_t tool = 0, taken = 0;
-  uint8_t terminated = 0, clean = 0;
+  uint8_t terminated = 0, truncated = 0, clean = 0, available = 1;
   Decode(r.tool_cell(), "int32", 1, "tool_cell", &tool);
   Decode(r.actions_taken(), "int32", 1, "actions_taken", &taken);
   Decode(r.reward(), "float64", 1, "reward", &out.reward);
   Decode(r.terminated(), "uint8", 1, "terminated", &terminated);
+  Decode(r.truncated(), "uint8", 1, "truncated", &truncated);
+  if (r.has_privileged_available()) Decode(r.privileged_available(), "uint8", 1, "privileged_available", &available);
+  out.info.fault = r.fault_size() == 1 ? r.fault(0) : "";
   Decode(r.changed_fraction(), "float64", 1, "changed_fraction", &out.info.changed_fraction);
   Decode(r.travel_m(), "float64", 1, "travel_m", &out.info.travel_m);
   Decode(r.action_seconds(), "float64", 1, "action_seconds", &out.info.action_seconds);
@@ -66,7 +69,11 @@ void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, core::S
     throw std::runtime_error("server reply: tool_cell = " + std::to_string(tool) + " outside the grid");
   }
   out.observation.tool_cell = tool;
-  out.terminated = terminated != 0;  // the base class sets truncated and actions_taken itself
+  out.terminated = terminated != 0;
+  // the base class adds truncation at max_actions and sets actions_taken; a robot failure
+  // ends the episode truncated on the server, and so here
+  out.truncated = truncated != 0 && !out.info.fault.empty();
+  out.info.privileged.available = available != 0;
   out.info.privileged.table_clean = clean != 0;
   // EnvService sends only the dirt fraction and the clean flag of the ground truth: the
   // per-cell and per-class parts are unavailable here, and empty says so (not zeros, which

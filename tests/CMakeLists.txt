@@ -79,9 +79,13 @@ cleanarena_add_test(perception_test
   SOURCES env/perception/perception_test.cc
   DEPS cleanarena_perception cleanarena_sim cleanarena_apps
   TIMEOUT 300)
+cleanarena_add_test(robot_seam_test
+  SOURCES env/robot_seam_test.cc
+  DEPS cleanarena_cleaning_env cleanarena_sim cleanarena_agents
+  TIMEOUT 300)
 cleanarena_add_test(apps_test
   SOURCES apps/tournament_test.cc
-  DEPS cleanarena_apps cleanarena_cleaning_env
+  DEPS cleanarena_apps cleanarena_sim_env
   TIMEOUT 300)
 cleanarena_add_test(server_test
   SOURCES server/env_server_test.cc server/work_pool_test.cc

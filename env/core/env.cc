@@ -29,6 +29,8 @@ const StepResult& Env::Reset(uint64_t seed) {
   info.changed_fraction = 0.0;
   info.travel_m = 0.0;
   info.action_seconds = 0.0;
+  info.fault.clear();
+  info.privileged.available = true;
   info.privileged.dirt_fraction = 0.0;
   info.privileged.dirt_per_cell.assign(n, 0.0f);
   info.privileged.dirt_classes.assign(k, 0);
@@ -72,11 +74,13 @@ const StepResult& Env::Step(const Action& action) {
     info.action_seconds = 0.0;
   } else {
     result_.terminated = false;
-    DoStep(action.index, result_);
+    result_.truncated = false;
+    info.fault.clear();
+    DoStep(action.index, result_);  // may end the episode truncated (a robot failure)
     info.acted_cell = action.index;
   }
   ++info.actions_taken;
-  result_.truncated = !result_.terminated && info.actions_taken >= spec_.max_actions;
+  result_.truncated = !result_.terminated && (result_.truncated || info.actions_taken >= spec_.max_actions);
   running_ = !result_.done();
   return result_;
 }

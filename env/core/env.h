@@ -56,7 +56,9 @@ class Env {
   /// Moves the tool to `cell` (in [0, n), allowed by the mask), cleans it and observes.
   /// Updates result in place: observation, reward, info (acted_cell, cell_transitions,
   /// changed_fraction, travel_m, action_seconds, privileged, action_mask). May set
-  /// terminated (e.g. terminate_when_clean); the base sets truncated and actions_taken.
+  /// terminated (e.g. terminate_when_clean), or truncated with info.fault for a failure that
+  /// ends the episode (a robot fault); the base adds truncation at max_actions and
+  /// actions_taken.
   virtual void DoStep(int cell, StepResult& result) = 0;
 
   Spec spec_;

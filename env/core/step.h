@@ -4,6 +4,7 @@
 /// privileged GroundTruth kept apart) and StepResult.
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace cleanarena::core {
@@ -40,6 +41,9 @@ struct Observation {
 /// Ground truth for evaluation only: never part of what an agent may learn from. Only agents
 /// that declare themselves privileged (the Oracle) read it.
 struct GroundTruth {
+  /// False where the env has no ground truth (a real robot): every field below is then
+  /// meaningless (not "clean"), and reports show "n/a".
+  bool available = true;
   /// Dirt left / dirt at reset, in [0, 1] (the quantity of the paper's Fig. 7). 0 when the
   /// scenario has no dirt.
   double dirt_fraction = 0.0;
@@ -71,6 +75,9 @@ struct Info {
   double action_seconds = 0.0;
   /// Actions taken in this episode so far, STOP included.
   int32_t actions_taken = 0;
+  /// "" unless the robot failed (a fault, a stop, a driver gone): the episode then ended
+  /// truncated, and this names the failure.
+  std::string fault;
   /// Privileged: for evaluation only.
   GroundTruth privileged;
 };

@@ -6,7 +6,9 @@
 /// failures are values (ExecStatus), never exceptions through a control loop.
 
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "env/robot/rgbd_frame.h"
 #include "env/robot/tool_path.h"
@@ -15,18 +17,44 @@ namespace cleanarena::robot {
 
 struct RobotStatus {
   bool ready = true;        // accepts paths
-  bool estopped = false;    // a latched stop: Reset (sim) or an operator (real) clears it
+  bool estopped = false;    // a latched stop: only ClearStop() clears it, never Reset()
   std::string fault;        // "" when none
   Eigen::Isometry3d X_BTool = Eigen::Isometry3d::Identity();  // tool pose now, base frame
   double time_s = 0.0;      // robot clock, seconds
+};
+
+/// Ground truth for evaluation only, from a robot that knows it (the simulator; a real robot
+/// does not). Never an input to perception or to an agent's choices.
+struct EvalTruth {
+  /// A debris body on the table: centre in the base frame (m) and its footprint area (m²).
+  struct Body {
+    Eigen::Vector3d p_B = Eigen::Vector3d::Zero();
+    double area_m2 = 0.0;
+  };
+  std::vector<Body> on_table;
+  double dirt_fraction = 0.0;  // dirt not removed (on the table or fallen) / dirt at reset, [0, 1]
+  bool table_clean = false;    // no debris on the table
+};
+
+/// The optional interface behind which a robot offers EvalTruth (docs/architecture.md#the-seams).
+class GroundTruthSource {
+ public:
+  virtual ~GroundTruthSource() = default;
+  /// Fails (a value, not an exception) when the truth cannot be read now (a remote driver gone).
+  virtual ExecStatus Truth(EvalTruth& truth) const = 0;
 };
 
 class Robot {
  public:
   virtual ~Robot() = default;
 
-  /// One RGB-D frame as the robot's camera sees it now.
-  virtual RgbdFrame Capture() = 0;
+  /// Starts an episode. In simulation the world is rebuilt from `seed`; a real robot homes the
+  /// arm and starts from the table as it is (the seed seeds only cleanarena's own randomness).
+  /// A latched stop or fault is never cleared here: Reset fails while one is latched.
+  virtual ExecStatus Reset(uint64_t seed) = 0;
+
+  /// One RGB-D frame as the robot's camera sees it now, into `frame`.
+  virtual ExecStatus Capture(RgbdFrame& frame) = 0;
 
   /// Executes a tool path (waypoints in the base frame); returns how it ended.
   virtual ExecStatus Execute(const ToolPath& path) = 0;
@@ -34,10 +62,16 @@ class Robot {
   /// Moves the arm out of the camera's view (for unoccluded captures).
   virtual ExecStatus Retract() = 0;
 
-  /// Stops any motion and latches the robot stopped until it is reset.
+  /// Stops any motion and latches the robot stopped. Idempotent.
   virtual void Stop() = 0;
 
+  /// The explicit call that clears a latched stop or fault (an operator's decision).
+  virtual ExecStatus ClearStop() = 0;
+
   virtual RobotStatus Status() const = 0;
+
+  /// Evaluation-only ground truth, where the robot has it (a simulator); nullptr on hardware.
+  virtual const GroundTruthSource* ground_truth() const { return nullptr; }
 };
 
 }  // namespace cleanarena::robot

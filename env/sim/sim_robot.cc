@@ -100,13 +100,46 @@ SimRobot::SimRobot(const core::Scenario& scenario)
   core::Rng table_rng(0x6A55);
   gaussian_.resize(kGaussianTable);
   for (float& g : gaussian_) g = static_cast<float>(table_rng.Normal());
-  Reset(0);
+  ResetWorld(0);
 }
 
-void SimRobot::Reset(uint64_t seed) {
+void SimRobot::ResetWorld(uint64_t seed) {
   world_.Reset(seed);
   noise_rng_.Seed(core::DeriveSeed(seed, kCameraStream));
+}
+
+robot::ExecStatus SimRobot::Reset(uint64_t seed) {
+  robot::ExecStatus st;
+  if (estopped_) {
+    st.code = robot::ExecStatus::Code::kStopped;
+    st.message = "the robot is stopped (latched): ClearStop() clears it, Reset does not";
+    return st;
+  }
+  ResetWorld(seed);
+  return st;
+}
+
+robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
+  frame = Capture();
+  return {};
+}
+
+robot::ExecStatus SimRobot::ClearStop() {
   estopped_ = false;
+  return {};
+}
+
+robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {
+  const SimGroundTruth g = world_.GroundTruth();
+  truth.dirt_fraction = g.dirt_fraction;
+  truth.table_clean = std::all_of(g.on_table_per_kind.begin(), g.on_table_per_kind.end(), [](int n) { return n == 0; });
+  truth.on_table.clear();
+  for (const DebrisState& d : world_.Debris()) {
+    if (d.status != DebrisStatus::kOnTable) continue;
+    const auto& kind = world_.scenario().debris_kinds(d.kind);
+    truth.on_table.push_back({d.X_BD.translation(), kind.size_x_m() * kind.size_y_m() * M_PI / 4});
+  }
+  return {};
 }
 
 robot::RgbdFrame SimRobot::Capture() {
@@ -142,7 +175,7 @@ robot::ExecStatus SimRobot::Execute(const robot::ToolPath& path) {
   if (estopped_) {
     robot::ExecStatus st;
     st.code = robot::ExecStatus::Code::kStopped;
-    st.message = "the robot is stopped (latched): Reset clears it";
+    st.message = "the robot is stopped (latched): ClearStop() clears it";
     return st;
   }
   return world_.Execute(path);

@@ -19,19 +19,27 @@ namespace cleanarena::sim {
 /// each surface (table, stains, debris) and render::kArmLabel for the arm.
 render::Scene MakeScene(const SimWorld& world);
 
-class SimRobot final : public robot::Robot {
+class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
  public:
   /// Throws std::invalid_argument for a bad scenario, std::runtime_error without EGL.
   explicit SimRobot(const core::Scenario& scenario);
 
-  /// A new episode: the world and the camera noise from the seed.
-  void Reset(uint64_t seed);
+  /// A new episode: the world and the camera noise from the seed (fails while stopped).
+  robot::ExecStatus Reset(uint64_t seed) override;
+  /// The world and the camera noise from the seed, whatever the stop latch (for tools and
+  /// tests that drive the simulator directly).
+  void ResetWorld(uint64_t seed);
 
-  robot::RgbdFrame Capture() override;
+  robot::ExecStatus Capture(robot::RgbdFrame& frame) override;
+  /// Capture that cannot fail (the simulator's camera always answers).
+  robot::RgbdFrame Capture();
   robot::ExecStatus Execute(const robot::ToolPath& path) override;
   robot::ExecStatus Retract() override;
   void Stop() override;
+  robot::ExecStatus ClearStop() override;
   robot::RobotStatus Status() const override;
+  const robot::GroundTruthSource* ground_truth() const override { return this; }
+  robot::ExecStatus Truth(robot::EvalTruth& truth) const override;
 
   SimWorld& world() { return world_; }
   const SimWorld& world() const { return world_; }

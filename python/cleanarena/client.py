@@ -128,19 +128,26 @@ class _Batch:
         self.truncated = _array(r.truncated).astype(bool)
         self.info = {k: _array(getattr(r, k)) for k in _INFO}
         self.info["reset"] = self.info["reset"].astype(bool)
+        available = (_array(r.privileged_available).astype(bool) if r.HasField("privileged_available")
+                     else np.ones(num_envs, dtype=bool))
         self.info["privileged"] = {"dirt_fraction": _array(r.privileged_dirt_fraction),
-                                   "table_clean": _array(r.privileged_table_clean).astype(bool)}
+                                   "table_clean": _array(r.privileged_table_clean).astype(bool),
+                                   "available": available}
+        # "" unless env i's robot failed: its episode then ended truncated, and this says why
+        self.fault = list(r.fault) if len(r.fault) == num_envs else [""] * num_envs
+        self.info["fault"] = np.array(self.fault, dtype=object)
         self.image = _array(r.image) if r.HasField("image") else None
 
     def env(self, i):
         """Env i's observation and info, Gymnasium's single-env types."""
         obs = {k: v[i, ...] for k, v in self.obs.items()}  # [i, ...]: tool_cell stays a 0-d array
-        info = {k: v[i, ...] for k, v in self.info.items() if k != "privileged"}
+        info = {k: v[i, ...] for k, v in self.info.items() if k not in ("privileged", "fault")}
         for k in ("changed_fraction", "travel_m", "action_seconds"):
             info[k] = float(info[k])
         info["actions_taken"] = int(info["actions_taken"])
         info["reset"] = bool(info["reset"])
         info["privileged"] = {k: v[i].item() for k, v in self.info["privileged"].items()}
+        info["fault"] = self.fault[i]
         return obs, info
 
 

@@ -15,6 +15,7 @@
 #include "agents/episode.h"
 #include "agents/transition_learner.h"
 #include "env/cleaning_env.h"
+#include "env/sim/sim_env.h"
 
 namespace cleanarena::apps {
 namespace {
@@ -107,15 +108,15 @@ TEST(TournamentTest, ResumesAfterAKillWithoutLosingOrDoublingEpisodes) {
 TEST(CleaningEnvTest, AWholeEpisodeIsDeterministic) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_mdp()->set_max_actions(12);
-  env::CleaningEnv a(s), b(s);
+  auto a = sim::MakeSimCleaningEnv(s), b = sim::MakeSimCleaningEnv(s);
   agents::TransitionLearner la, lb;
-  const agents::EpisodeRecord ra = agents::RunEpisode(a, la, 3), rb = agents::RunEpisode(b, lb, 3);
+  const agents::EpisodeRecord ra = agents::RunEpisode(*a, la, 3), rb = agents::RunEpisode(*b, lb, 3);
   EXPECT_EQ(ra.actions, rb.actions);
   EXPECT_EQ(ra.dirt_fraction, rb.dirt_fraction);
   EXPECT_EQ(ra.total_reward, rb.total_reward);
   EXPECT_EQ(ra.learned_transition, rb.learned_transition);
-  EXPECT_EQ(a.spec().fidelity, "physics");
-  EXPECT_EQ(core::CheckObservation(a.spec(), a.last().observation), "");
+  EXPECT_EQ(a->spec().fidelity, "physics");
+  EXPECT_EQ(core::CheckObservation(a->spec(), a->last().observation), "");
 }
 
 // The learner with the arm in view (occluded) against the same episode with the arm retracted:
@@ -125,9 +126,9 @@ TEST(CleaningEnvTest, TheLearnerCleansWithTheArmInViewAboutAsFastAsRetracted) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_mdp()->set_max_actions(25);
   auto run = [&](env::ObservationMode mode) {
-    env::CleaningEnv env(s, mode);
+    auto env = sim::MakeSimCleaningEnv(s, mode);
     agents::TransitionLearner learner;
-    return agents::RunEpisode(env, learner, 1);
+    return agents::RunEpisode(*env, learner, 1);
   };
   const agents::EpisodeRecord retract = run(env::ObservationMode::kRetract);
   const agents::EpisodeRecord occluded = run(env::ObservationMode::kOccluded);
@@ -151,7 +152,8 @@ int Sum(const std::vector<int32_t>& v) { return std::accumulate(v.begin(), v.end
 // saw change and the travel between the cells' centres.
 TEST(CleaningEnvTest, CleaningTheDirtyCellsRemovesDirtAndPaysForWhatWasSeen) {
   const core::Scenario s = core::LoadScenario("paper-env-1");
-  env::CleaningEnv env(s);
+  auto owned = sim::MakeSimCleaningEnv(s);
+  env::CleaningEnv& env = *owned;
   const core::StepResult& first = env.Reset(2);
   const std::vector<float> dirt0 = first.info.privileged.dirt_per_cell;
   std::vector<int> order(dirt0.size());
@@ -205,7 +207,8 @@ TEST(CleaningEnvTest, OccludedModeHidesCellsUnderTheArmAndCatchesUpLater) {
   const std::vector<int> cells = {60, 61, 74, 120, 8, 130};
   std::map<int, int> pixels;  // cell -> pixels it counts when seen
   {
-    env::CleaningEnv retract(s, env::ObservationMode::kRetract);
+    auto owned_retract = sim::MakeSimCleaningEnv(s, env::ObservationMode::kRetract);
+    env::CleaningEnv& retract = *owned_retract;
     retract.Reset(0);
     for (int cell : cells) {
       const core::StepResult& r = retract.Step({cell});
@@ -214,7 +217,8 @@ TEST(CleaningEnvTest, OccludedModeHidesCellsUnderTheArmAndCatchesUpLater) {
       ASSERT_GT(pixels[cell], 0);
     }
   }
-  env::CleaningEnv env(s, env::ObservationMode::kOccluded);
+  auto owned = sim::MakeSimCleaningEnv(s, env::ObservationMode::kOccluded);
+  env::CleaningEnv& env = *owned;
   env.Reset(0);
   std::set<int> owed;
   int hidden_at_clean = 0, delivered_later = 0;

@@ -1,0 +1,148 @@
+// CleaningEnv through the Robot seam: failures are values that end the episode, a latched stop
+// survives Reset, and a robot without ground truth says so. The robot is the simulator with
+// faults injected into its answers (FaultyRobot), not a stand-in.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+
+#include "agents/coverage_agents.h"
+#include "agents/transition_learner.h"
+#include "env/cleaning_env.h"
+#include "env/core/errors.h"
+#include "env/core/scenario.h"
+#include "env/sim/sim_robot.h"
+
+namespace cleanarena {
+namespace {
+
+// A SimRobot whose answers can be made to fail: the n-th Execute (0-based) faults after a
+// number of waypoints, a capture returns a NaN depth, and the ground truth can be withheld.
+class FaultyRobot final : public robot::Robot {
+ public:
+  explicit FaultyRobot(const core::Scenario& s) : sim_(s) {}
+
+  int fail_execute_at = -1;      // which Execute faults (-1: none)
+  int fail_after_waypoints = 2;  // how far that path gets
+  int nan_depth_at_capture = -1; // which Capture returns a NaN depth (-1: none)
+  bool hide_truth = false;
+  int executes = 0, captures = 0;
+
+  robot::ExecStatus Reset(uint64_t seed) override { return sim_.Reset(seed); }
+  robot::ExecStatus Capture(robot::RgbdFrame& frame) override {
+    const robot::ExecStatus st = sim_.Capture(frame);
+    if (captures++ == nan_depth_at_capture) frame.depth.data[1234] = std::numeric_limits<float>::quiet_NaN();
+    return st;
+  }
+  robot::ExecStatus Execute(const robot::ToolPath& path) override {
+    if (executes++ != fail_execute_at) return sim_.Execute(path);
+    robot::ToolPath part = path;
+    part.waypoints.resize(static_cast<size_t>(fail_after_waypoints));
+    robot::ExecStatus st = sim_.Execute(part);
+    st.code = robot::ExecStatus::Code::kFault;
+    st.message = "joint 3 over its torque limit";
+    sim_.Stop();  // a faulted robot latches
+    return st;
+  }
+  robot::ExecStatus Retract() override { return sim_.Retract(); }
+  void Stop() override { sim_.Stop(); }
+  robot::ExecStatus ClearStop() override { return sim_.ClearStop(); }
+  robot::RobotStatus Status() const override { return sim_.Status(); }
+  const robot::GroundTruthSource* ground_truth() const override { return hide_truth ? nullptr : sim_.ground_truth(); }
+
+ private:
+  sim::SimRobot sim_;
+};
+
+struct Rig {
+  core::Scenario scenario = core::LoadScenario("paper-env-1");
+  FaultyRobot* robot = nullptr;
+  std::unique_ptr<env::CleaningEnv> env;
+  Rig() {
+    auto r = std::make_unique<FaultyRobot>(scenario);
+    robot = r.get();
+    env = std::make_unique<env::CleaningEnv>(scenario, std::move(r));
+  }
+};
+
+TEST(RobotSeamTest, AFaultMidPathEndsTheEpisodeTruncatedWithTheToolWhereItGot) {
+  Rig rig;
+  rig.env->Reset(0);
+  rig.robot->fail_execute_at = rig.robot->executes + 1;  // the second clean
+  rig.env->Step({60});
+  const double travel_before = rig.env->last().info.travel_m;
+  EXPECT_GT(travel_before, 0.0);
+  core::StepResult r;
+  ASSERT_NO_THROW(r = rig.env->Step({70}));
+  EXPECT_TRUE(r.truncated);
+  EXPECT_FALSE(r.terminated);
+  EXPECT_NE(r.info.fault.find("fault"), std::string::npos) << r.info.fault;
+  EXPECT_NE(r.info.fault.find("torque"), std::string::npos) << r.info.fault;
+  EXPECT_EQ(r.observation.tool_cell, 70) << "the tool got there before the fault";
+  EXPECT_DOUBLE_EQ(r.info.travel_m, rig.env->spec().grid.Distance(60, 70));
+  EXPECT_TRUE(rig.robot->Status().estopped) << "nothing moves after a fault";
+  EXPECT_FALSE(rig.env->episode_running());
+  EXPECT_THROW(rig.env->Step({71}), core::FailedPrecondition);
+  // a latched stop survives Reset; only the explicit call clears it
+  EXPECT_THROW(rig.env->Reset(1), env::RobotFault);
+  ASSERT_TRUE(rig.env->robot().ClearStop().ok());
+  EXPECT_NO_THROW(rig.env->Reset(1));
+  EXPECT_TRUE(rig.env->last().info.fault.empty());
+}
+
+TEST(RobotSeamTest, APathThatNeverStartedLeavesTheToolWhereItWas) {
+  Rig rig;
+  rig.env->Reset(0);
+  rig.robot->fail_execute_at = rig.robot->executes;
+  rig.robot->fail_after_waypoints = 0;
+  const core::StepResult& r = rig.env->Step({100});
+  EXPECT_TRUE(r.truncated);
+  EXPECT_EQ(r.observation.tool_cell, rig.scenario.mdp().start_cell());
+  EXPECT_EQ(r.info.travel_m, 0.0);
+  EXPECT_DOUBLE_EQ(r.reward, 0.0);
+}
+
+TEST(RobotSeamTest, AFramePerceptionCannotUseIsAFaultNamingTheField) {
+  Rig rig;
+  rig.env->Reset(0);
+  rig.robot->nan_depth_at_capture = rig.robot->captures;
+  const core::StepResult& r = rig.env->Step({60});
+  EXPECT_TRUE(r.truncated);
+  EXPECT_NE(r.info.fault.find("depth"), std::string::npos) << r.info.fault;
+  EXPECT_NE(r.info.fault.find("finite"), std::string::npos) << r.info.fault;
+  // at reset the same frame makes Reset fail, with the same words
+  ASSERT_TRUE(rig.env->robot().ClearStop().ok());
+  rig.robot->nan_depth_at_capture = rig.robot->captures;
+  try {
+    rig.env->Reset(2);
+    ADD_FAILURE() << "Reset perceived a NaN depth frame";
+  } catch (const env::RobotFault& e) {
+    EXPECT_NE(std::string(e.what()).find("depth"), std::string::npos) << e.what();
+  }
+}
+
+TEST(RobotSeamTest, WithoutGroundTruthPrivilegedSaysUnavailableAndTheOracleRefuses) {
+  Rig rig;
+  rig.robot->hide_truth = true;
+  const core::StepResult& first = rig.env->Reset(0);
+  EXPECT_FALSE(first.info.privileged.available);
+  EXPECT_TRUE(first.info.privileged.dirt_per_cell.empty()) << "not zeros that read as clean";
+  agents::Oracle oracle;
+  try {
+    oracle.Reset(rig.env->spec(), first, 0);
+    ADD_FAILURE() << "the oracle started without ground truth";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("ground truth"), std::string::npos) << e.what();
+  }
+  agents::TransitionLearner learner;  // agents that need none run
+  learner.Reset(rig.env->spec(), first, 0);
+  const core::StepResult& r = rig.env->Step(learner.Act(first));
+  EXPECT_FALSE(r.info.privileged.available);
+  rig.robot->hide_truth = false;
+  EXPECT_TRUE(rig.env->Step({5}).info.privileged.available);
+}
+
+}  // namespace
+}  // namespace cleanarena
