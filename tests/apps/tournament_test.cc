@@ -56,6 +56,11 @@ TEST(TournamentTest, GridSummaryHasEveryField) {
       EXPECT_EQ(s["episodes"], 3);
       for (const char* field : {"actions_to_5pct", "final_dirt_fraction", "travel_cells", "sim_seconds", "stop_dirt_fraction"}) {
         ASSERT_TRUE(s.contains(field)) << field;
+        if (s[field].is_null()) {  // n/a: nothing to estimate from (an agent that never stops)
+          EXPECT_EQ(std::string(field), "stop_dirt_fraction");
+          EXPECT_EQ(s["stopped_share"].get<double>(), 0.0);
+          continue;
+        }
         EXPECT_TRUE(s[field].contains("mean") && s[field].contains("iqm") && s[field]["ci95"].size() == 2) << field;
         EXPECT_LE(s[field]["ci95"][0].get<double>(), s[field]["ci95"][1].get<double>());
       }
