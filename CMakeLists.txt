@@ -36,6 +36,7 @@ find_package(Eigen3 CONFIG REQUIRED)
 add_subdirectory(proto)
 add_subdirectory(env)
 add_subdirectory(agents)
+add_subdirectory(driver)
 add_subdirectory(server)
 add_subdirectory(apps)
 

@@ -21,6 +21,7 @@
 #include "agents/tournament.h"
 #include "apps/perceive.h"
 #include "apps/report.h"
+#include "apps/robot_commands.h"
 #include "apps/tournament_report.h"
 #include "server/env_server.h"
 #include "server/serve.h"
@@ -282,6 +283,32 @@ int main(int argc, char** argv) {
   serve_cmd->add_flag("--reflection", serve.serve.reflection, "Serve gRPC server reflection (grpcurl, grpc_cli)");
 
   std::vector<std::string> check;
+  apps::ServeRobotSimOptions robot_sim;
+  CLI::App* robot_sim_cmd = app.add_subcommand(
+      "serve-robot-sim", "Serve the RobotDriver protocol from the simulator (a driver to test robots against)");
+  robot_sim_cmd->add_option("--scenario", robot_sim.scenario, "Scenario name or .textproto path")->capture_default_str();
+  robot_sim_cmd->add_option("--seed", robot_sim.seed, "The world's seed until a client resets it")->capture_default_str();
+  robot_sim_cmd->add_option("--address", robot_sim.address, "host:port to listen on (port 0: any free one)")->capture_default_str();
+  robot_sim_cmd->add_option("--lease-ms", robot_sim.lease_ms, "Watchdog lease: halt when the client is quiet this long")
+      ->check(CLI::Range(10, 10000))->capture_default_str();
+  robot_sim_cmd->add_option("--inject", robot_sim.inject,
+                            "Faults, key=n,...: latency_ms, stall_path, nan_frame, malformed_frame, die_in_path (the n-th call, from 0)");
+
+  apps::DriveOptions drive;
+  drive.plot_script = CLEANARENA_PLOT_SCRIPT;
+  CLI::App* drive_cmd = app.add_subcommand("drive", "One cleaning episode of an agent on a robot through its driver (dry run unless --execute)");
+  drive_cmd->add_option("--driver", drive.driver, "host:port of the robot's RobotDriver")->required();
+  drive_cmd->add_option("--scenario", drive.scenario, "Scenario: grid, MDP, classes, camera")->capture_default_str();
+  drive_cmd->add_option("--agent", drive.agent, "A built-in agent")->capture_default_str();
+  drive_cmd->add_option("--mode", drive.mode, "retract or occluded")->check(CLI::IsMember({"retract", "occluded"}))->capture_default_str();
+  drive_cmd->add_option("--seed", drive.seed, "Seeds the agent (and a simulated driver's world)")->capture_default_str();
+  drive_cmd->add_flag("--execute", drive.execute, "Send motion to the robot (without it: validate and log only)");
+  drive_cmd->add_flag("--clear-stop", drive.clear_stop, "Clear a latched stop or fault first (an operator's decision)");
+  drive_cmd->add_option("--out", drive.out, "Report directory (episodes.jsonl, summary.json, commands.log)")->capture_default_str();
+  drive_cmd->add_option("--max-tool-speed", drive.max_tool_speed_mps, "Safety cap on tool speed, m/s")
+      ->check(CLI::Range(0.001, 2.0))->capture_default_str();
+  drive_cmd->add_option("--max-actions", drive.max_actions, "Override the action limit (0: keep)")->check(CLI::Range(0, 100000));
+
   CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
   scen_cmd->add_option("--check", check, "Scenario names or files to validate");
 
@@ -299,6 +326,8 @@ int main(int argc, char** argv) {
     if (*serve_cmd) return RunServe(serve);
     if (*sim_cmd) return RunSimClean(sim_clean);
     if (*perceive_cmd) return apps::RunPerceive(perceive);
+    if (*robot_sim_cmd) return apps::RunServeRobotSim(robot_sim);
+    if (*drive_cmd) return apps::RunDrive(drive);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cleanarena: %s\n", e.what());
     return 2;

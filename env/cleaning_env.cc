@@ -189,6 +189,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   perception::TableDetectorOptions detector;
   detector.seed = seed;
   e.estimator = std::make_unique<perception::CellStateEstimator>(frame, perception::DetectTable(frame, detector), e.grid);
+  e.robot.SetTable(e.estimator->table().X_BT, e.estimator->table().size_x_m, e.estimator->table().size_y_m);
   std::vector<uint8_t> samples;
   for (const auto& pixels : e.estimator->cell_pixels()) {
     for (int32_t i : pixels) {

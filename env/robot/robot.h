@@ -70,6 +70,11 @@ class Robot {
 
   virtual RobotStatus Status() const = 0;
 
+  /// The table the env detected: frame T (origin at the top's centre, z up) in B, and its
+  /// extents (m). Called after each Reset's detection; a robot may bound its motion by it
+  /// (RemoteRobot's safety layer does). The simulator needs nothing from it.
+  virtual void SetTable(const Eigen::Isometry3d& /*X_BT*/, double /*size_x_m*/, double /*size_y_m*/) {}
+
   /// Evaluation-only ground truth, where the robot has it (a simulator); nullptr on hardware.
   virtual const GroundTruthSource* ground_truth() const { return nullptr; }
 };

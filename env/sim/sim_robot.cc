@@ -178,7 +178,7 @@ robot::ExecStatus SimRobot::Execute(const robot::ToolPath& path) {
     st.message = "the robot is stopped (latched): ClearStop() clears it";
     return st;
   }
-  return world_.Execute(path);
+  return world_.Execute(path, &estopped_);
 }
 
 robot::ExecStatus SimRobot::Retract() {

@@ -38,6 +38,8 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   void Stop() override;
   robot::ExecStatus ClearStop() override;
   robot::RobotStatus Status() const override;
+  /// The stop latch alone (safe from any thread, unlike Status, which reads the world).
+  bool estopped() const { return estopped_; }
   const robot::GroundTruthSource* ground_truth() const override { return this; }
   robot::ExecStatus Truth(robot::EvalTruth& truth) const override;
 
@@ -56,7 +58,7 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   render::RenderOutput render_;
   core::Rng noise_rng_;
   std::vector<float> gaussian_;  // a fixed table of N(0, 1) draws the noise indexes into
-  bool estopped_ = false;
+  std::atomic<bool> estopped_{false};  // Stop() may come from another thread (a driver's)
 };
 
 }  // namespace cleanarena::sim

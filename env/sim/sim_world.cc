@@ -532,7 +532,7 @@ SimWorld::~SimWorld() = default;
 
 void SimWorld::Reset(uint64_t seed) { impl_->Build(seed); }
 
-robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path) {
+robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path, const std::atomic<bool>* abort) {
   Impl& w = *impl_;
   robot::ExecStatus status;
   if (std::string why = robot::ValidateToolPath(path, kMaxToolSpeed); !why.empty()) {
@@ -566,6 +566,12 @@ robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path) {
     const Eigen::Vector3d z0 = w.z_cmd_B, z1 = wp.z_BTool;
     const int n = std::max(1, static_cast<int>(std::ceil((p1 - p0).norm() / (wp.speed_mps * w.dt))));
     for (int k = 1; k <= n; ++k) {
+      if (abort != nullptr && abort->load(std::memory_order_relaxed)) {
+        status.code = robot::ExecStatus::Code::kStopped;
+        status.message = "stopped during waypoints[" + std::to_string(status.waypoints_done) + "]";
+        status.seconds = static_cast<double>(ticks) * w.dt;
+        return status;
+      }
       const double s = static_cast<double>(k) / n;
       const Eigen::Vector3d p = p0 + s * (p1 - p0);
       const Eigen::Vector3d z = (z0 + s * (z1 - z0)).normalized();

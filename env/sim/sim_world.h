@@ -9,6 +9,7 @@
 /// table's top surface. Times in seconds of simulated time, lengths in metres.
 
 #include <Eigen/Geometry>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -56,7 +57,9 @@ class SimWorld {
 
   /// Moves the tool along the path (from wherever it is to the first waypoint, then on),
   /// vacuum as the waypoints say. Every waypoint is checked for reach before the arm moves.
-  robot::ExecStatus Execute(const robot::ToolPath& path);
+  /// `abort`, when given, is read at every physics tick: once it is set the arm holds where it
+  /// is, the vacuum goes off, and the execution ends kStopped (another thread may set it).
+  robot::ExecStatus Execute(const robot::ToolPath& path, const std::atomic<bool>* abort = nullptr);
 
   /// Advances the world with the arm holding still and the vacuum off.
   void StepIdle(double seconds);

@@ -1,0 +1,149 @@
+#include "driver/proto_convert.h"
+
+#include <cmath>
+#include <cstring>
+
+namespace cleanarena::driver {
+
+void ToProto(const Eigen::Vector3d& v, v1::Vec3* out) {
+  out->set_x(v.x());
+  out->set_y(v.y());
+  out->set_z(v.z());
+}
+
+void ToProto(const Eigen::Isometry3d& X, v1::Pose* out) {
+  ToProto(Eigen::Vector3d(X.translation()), out->mutable_p());
+  const Eigen::Quaterniond q(X.linear());
+  out->set_qw(q.w());
+  out->set_qx(q.x());
+  out->set_qy(q.y());
+  out->set_qz(q.z());
+}
+
+Eigen::Vector3d FromProto(const v1::Vec3& v) { return {v.x(), v.y(), v.z()}; }
+
+Eigen::Isometry3d FromProto(const v1::Pose& p) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  const Eigen::Quaterniond q(p.qw(), p.qx(), p.qy(), p.qz());
+  X.linear() = q.norm() > 0 ? q.normalized().toRotationMatrix() : Eigen::Matrix3d::Constant(NAN);
+  X.translation() = FromProto(p.p());
+  return X;
+}
+
+std::string CheckPose(const v1::Pose& p, const std::string& field) {
+  const double v[] = {p.p().x(), p.p().y(), p.p().z(), p.qw(), p.qx(), p.qy(), p.qz()};
+  for (double x : v) {
+    if (!std::isfinite(x)) return field + " has a non-finite number (" + std::to_string(x) + "): must be finite";
+  }
+  const double n = std::sqrt(p.qw() * p.qw() + p.qx() * p.qx() + p.qy() * p.qy() + p.qz() * p.qz());
+  if (std::abs(n - 1.0) > 1e-6) return field + " quaternion has norm " + std::to_string(n) + ": must be 1";
+  return "";
+}
+
+void ToProto(const robot::CameraIntrinsics& c, v1::CameraIntrinsics* out) {
+  out->set_width(c.width);
+  out->set_height(c.height);
+  out->set_fx(c.fx);
+  out->set_fy(c.fy);
+  out->set_cx(c.cx);
+  out->set_cy(c.cy);
+}
+
+robot::CameraIntrinsics FromProto(const v1::CameraIntrinsics& c) {
+  return {c.width(), c.height(), c.fx(), c.fy(), c.cx(), c.cy()};
+}
+
+void ToProto(const robot::Waypoint& w, v1::Waypoint* out) {
+  ToProto(w.p_BTool, out->mutable_p_b());
+  ToProto(w.z_BTool, out->mutable_axis_b());
+  out->set_speed_mps(w.speed_mps);
+  out->set_vacuum_on(w.vacuum_on);
+}
+
+robot::Waypoint FromProto(const v1::Waypoint& w) {
+  robot::Waypoint out;
+  out.p_BTool = FromProto(w.p_b());
+  out.z_BTool = FromProto(w.axis_b());
+  out.speed_mps = w.speed_mps();
+  out.vacuum_on = w.vacuum_on();
+  return out;
+}
+
+void ToProto(const robot::RgbdFrame& f, v1::Frame* out) {
+  out->set_width(f.rgb.width);
+  out->set_height(f.rgb.height);
+  out->set_rgb(std::string(f.rgb.data.begin(), f.rgb.data.end()));
+  std::string* depth = out->mutable_depth();
+  depth->resize(f.depth.data.size() * sizeof(float));
+  std::memcpy(depth->data(), f.depth.data.data(), depth->size());  // little-endian hosts
+  ToProto(f.intrinsics, out->mutable_intrinsics());
+  ToProto(f.X_BC, out->mutable_x_bc());
+  out->set_timestamp_s(f.timestamp_s);
+}
+
+std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f) {
+  const int64_t w = m.width(), h = m.height();
+  if (w < 1 || h < 1 || w > 8192 || h > 8192) {
+    return "frame size " + std::to_string(w) + "x" + std::to_string(h) + ": must be within 1..8192 pixels a side";
+  }
+  const size_t px = static_cast<size_t>(w * h);
+  if (m.rgb().size() != px * 3) {
+    return "frame rgb has " + std::to_string(m.rgb().size()) + " bytes: must be width*height*3 = " + std::to_string(px * 3);
+  }
+  if (m.depth().size() != px * sizeof(float)) {
+    return "frame depth has " + std::to_string(m.depth().size()) + " bytes: must be width*height*4 = " +
+           std::to_string(px * sizeof(float));
+  }
+  if (std::string why = CheckPose(m.x_bc(), "frame X_BC"); !why.empty()) return why;
+  const auto& c = m.intrinsics();
+  if (c.width() != w || c.height() != h || !(c.fx() > 0) || !(c.fy() > 0) || !std::isfinite(c.fx()) ||
+      !std::isfinite(c.fy()) || !std::isfinite(c.cx()) || !std::isfinite(c.cy())) {
+    return "frame intrinsics (" + std::to_string(c.width()) + "x" + std::to_string(c.height()) + ", fx " +
+           std::to_string(c.fx()) + ", fy " + std::to_string(c.fy()) + "): must match the frame size, fx and fy > 0";
+  }
+  if (!std::isfinite(m.timestamp_s())) return "frame timestamp_s is not finite";
+  f.rgb.width = f.depth.width = static_cast<int>(w);
+  f.rgb.height = f.depth.height = static_cast<int>(h);
+  f.rgb.channels = 3;
+  f.depth.channels = 1;
+  f.rgb.data.assign(m.rgb().begin(), m.rgb().end());
+  f.depth.data.resize(px);
+  std::memcpy(f.depth.data.data(), m.depth().data(), m.depth().size());
+  f.intrinsics = FromProto(c);
+  f.X_BC = FromProto(m.x_bc());
+  f.timestamp_s = m.timestamp_s();
+  return "";
+}
+
+robot::ExecStatus::Code FromProto(v1::PathCode code) {
+  switch (code) {
+    case v1::PATH_OK:
+      return robot::ExecStatus::Code::kOk;
+    case v1::PATH_INVALID:
+      return robot::ExecStatus::Code::kInvalidPath;
+    case v1::PATH_UNREACHABLE:
+      return robot::ExecStatus::Code::kUnreachable;
+    case v1::PATH_STOPPED:
+      return robot::ExecStatus::Code::kStopped;
+    default:
+      return robot::ExecStatus::Code::kFault;  // faults, stale epochs, codes from a newer driver
+  }
+}
+
+v1::PathCode ToProto(robot::ExecStatus::Code code) {
+  switch (code) {
+    case robot::ExecStatus::Code::kOk:
+      return v1::PATH_OK;
+    case robot::ExecStatus::Code::kInvalidPath:
+      return v1::PATH_INVALID;
+    case robot::ExecStatus::Code::kUnreachable:
+      return v1::PATH_UNREACHABLE;
+    case robot::ExecStatus::Code::kStopped:
+      return v1::PATH_STOPPED;
+    case robot::ExecStatus::Code::kFault:
+      return v1::PATH_FAULT;
+  }
+  return v1::PATH_FAULT;
+}
+
+}  // namespace cleanarena::driver
