@@ -148,6 +148,7 @@ Status SimDriver::Heartbeat(grpc::ServerContext*, const v1::HeartbeatRequest*, v
 
 Status SimDriver::Reset(grpc::ServerContext*, const v1::ResetRobotRequest* req, v1::DriverState* out) {
   Contact();
+  ++resets_;
   {
     std::lock_guard<std::mutex> state(state_mu_);
     if (!fault_.empty()) return Status(StatusCode::FAILED_PRECONDITION, "a fault is latched (" + fault_ + "): ClearFault first");

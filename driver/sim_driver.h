@@ -58,6 +58,8 @@ class SimDriver final : public v1::RobotDriver::Service {
 
   /// Paths the watchdog halted (for tests).
   int watchdog_halts() const { return watchdog_halts_; }
+  /// Motion calls received: paths, retracts and resets (for tests: a dry run sends none).
+  int motions_received() const { return paths_ + resets_; }
 
  private:
   void Contact();   // a call from the client: renews the lease, applies the latency fault
@@ -76,7 +78,7 @@ class SimDriver final : public v1::RobotDriver::Service {
   double time_s_ = 0.0;
   std::atomic<bool> moving_{false};
   std::atomic<int64_t> contact_ns_{0};
-  std::atomic<int> paths_{0}, captures_{0}, watchdog_halts_{0};
+  std::atomic<int> paths_{0}, captures_{0}, resets_{0}, watchdog_halts_{0};
   std::atomic<bool> quit_{false};
   std::thread watchdog_;
 };

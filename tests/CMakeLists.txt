@@ -83,6 +83,10 @@ cleanarena_add_test(robot_seam_test
   SOURCES env/robot_seam_test.cc
   DEPS cleanarena_cleaning_env cleanarena_sim cleanarena_agents
   TIMEOUT 300)
+cleanarena_add_test(driver_test
+  SOURCES driver/driver_test.cc
+  DEPS cleanarena_sim_driver cleanarena_sim_env cleanarena_agents
+  TIMEOUT 300)
 cleanarena_add_test(apps_test
   SOURCES apps/tournament_test.cc
   DEPS cleanarena_apps cleanarena_sim_env

@@ -564,7 +564,9 @@ robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path, const std::atom
   for (const robot::Waypoint& wp : path.waypoints) {
     const Eigen::Vector3d p0 = w.p_cmd_B, p1 = wp.p_BTool + offset_B;
     const Eigen::Vector3d z0 = w.z_cmd_B, z1 = wp.z_BTool;
-    const int n = std::max(1, static_cast<int>(std::ceil((p1 - p0).norm() / (wp.speed_mps * w.dt))));
+    // ticks for the segment; a length that is a whole number of ticks (a cell's sweep) must not
+    // gain one from rounding noise in the path (a pose sent as a quaternion and back)
+    const int n = std::max(1, static_cast<int>(std::ceil((p1 - p0).norm() / (wp.speed_mps * w.dt) - 1e-6)));
     for (int k = 1; k <= n; ++k) {
       if (abort != nullptr && abort->load(std::memory_order_relaxed)) {
         status.code = robot::ExecStatus::Code::kStopped;
