@@ -213,9 +213,11 @@ Status SimDriver::Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch
     return retract ? robot_.Retract() : robot_.Execute(path);
   });
   const bool stall = n == options_.faults.stall_path && !retract;
-  int ticks = 0;
+  if (n == options_.faults.die_in_path) {  // the driver process dies with the arm moving
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::_Exit(3);
+  }
   while (done.wait_for(std::chrono::milliseconds(kProgressMs)) != std::future_status::ready) {
-    if (n == options_.faults.die_in_path && ++ticks == 2) std::_Exit(3);  // the driver process dies mid-path
     if (stall || ctx->IsCancelled()) continue;  // a wedged stream says nothing
     v1::PathProgress p;
     p.set_path_id(path_id);

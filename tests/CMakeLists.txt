@@ -22,6 +22,8 @@ cleanarena_add_test(agents_test
 
 # scripts/setup against stand-ins for dpkg-query, apt-get, id and sudo (a fresh machine's case).
 add_test(NAME scripts.setup COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/setup_test.sh)
+add_test(NAME scripts.drive COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/drive_test.sh $<TARGET_FILE:cleanarena>)
+set_tests_properties(scripts.drive PROPERTIES TIMEOUT 300)
 set_tests_properties(scripts.setup PROPERTIES PASS_REGULAR_EXPRESSION "setup_test: [0-9]+ passed, 0 failed")
 
 # The command-line tool, end to end. cleanarena_cli_test(NAME STATUS REGEX ARGS...): the tool
