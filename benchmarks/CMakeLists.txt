@@ -21,3 +21,5 @@ cleanarena_add_benchmark(bench_grpc
   SOURCES grpc_bench.cc ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.pb.cc ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.grpc.pb.cc
   DEPS cleanarena_server cleanarena_grid_env)
 target_include_directories(bench_grpc SYSTEM PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
+cleanarena_add_benchmark(bench_driver SOURCES driver_bench.cc
+  DEPS cleanarena_sim_driver cleanarena_sim_env)

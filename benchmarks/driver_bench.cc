@@ -1,0 +1,133 @@
+// Real-robot execution over the RobotDriver protocol, against its in-process floor in the same
+// run: a CleaningEnv step on RemoteRobot (through serve-robot-sim's SimDriver on loopback) vs on
+// the in-process SimRobot (goal <= 1.1x); a frame over the wire vs the same capture in
+// process; and the watchdog's latch time (the adapter's, on a driver that goes quiet mid-path:
+// median and worst of 100, reported as counters).
+
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <vector>
+
+#include "driver/remote_robot.h"
+#include "driver/sim_driver.h"
+#include "env/cleaning_env.h"
+#include "env/core/scenario.h"
+#include "env/sim/sim_env.h"
+
+namespace cleanarena {
+namespace {
+
+int NextCell(int i) { return (i * 37 + 11) % 135; }
+
+core::Scenario Scenario() {
+  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
+  s.mutable_mdp()->set_max_actions(40);
+  return s;
+}
+
+driver::RemoteRobotOptions Options() {
+  driver::RemoteRobotOptions o;
+  o.limits.max_tool_speed_mps = 0.5;
+  return o;
+}
+
+struct Served {
+  std::unique_ptr<driver::SimDriver> sim;
+  std::unique_ptr<grpc::Server> server;
+  std::string target;
+  explicit Served(const core::Scenario& s, driver::SimDriverOptions o = {}) {
+    sim = std::make_unique<driver::SimDriver>(s, 0, o);
+    int port = 0;
+    server = driver::StartDriverServer("127.0.0.1:0", *sim, &port);
+    target = "127.0.0.1:" + std::to_string(port);
+  }
+};
+
+void Steps(benchmark::State& state, env::CleaningEnv& env) {
+  env.Reset(0);
+  int i = 0;
+  uint64_t episode = 0;
+  for (auto _ : state) {
+    if (!env.episode_running()) {
+      state.PauseTiming();
+      env.Reset(++episode);
+      state.ResumeTiming();
+    }
+    benchmark::DoNotOptimize(env.Step({NextCell(i++)}).reward);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+void StepRemote(benchmark::State& state) {
+  const core::Scenario s = Scenario();
+  Served served(s);
+  env::CleaningEnv env(s, driver::RemoteRobot::Connect(served.target, Options()));
+  Steps(state, env);
+}
+
+void StepInProcess(benchmark::State& state) {
+  auto env = sim::MakeSimCleaningEnv(Scenario());
+  Steps(state, *env);
+}
+
+void FrameRemote(benchmark::State& state) {
+  Served served(Scenario());
+  auto robot = driver::RemoteRobot::Connect(served.target, Options());
+  robot::RgbdFrame frame;
+  for (auto _ : state) benchmark::DoNotOptimize(robot->Capture(frame).ok());
+  state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(frame.rgb.data.size() + 4 * frame.depth.data.size()));
+}
+
+void FrameInProcess(benchmark::State& state) {
+  sim::SimRobot robot(Scenario());
+  robot::RgbdFrame frame;
+  for (auto _ : state) benchmark::DoNotOptimize(robot.Capture(frame).ok());
+  state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(frame.rgb.data.size() + 4 * frame.depth.data.size()));
+}
+
+// 100 drivers that go quiet on their first path: how long after the driver's last word the
+// adapter latches (its limit: 200 ms).
+void WatchdogLatch(benchmark::State& state) {
+  const core::Scenario s = Scenario();
+  driver::SimDriverOptions o;
+  o.faults.stall_path = 0;
+  std::vector<double> latch;
+  for (auto _ : state) {
+    for (int trial = 0; trial < 100; ++trial) {
+      state.PauseTiming();
+      Served served(s, o);
+      auto robot = driver::RemoteRobot::Connect(served.target, Options());
+      robot::ToolPath path;
+      robot::Waypoint w;
+      w.p_BTool = robot->Status().X_BTool.translation() + Eigen::Vector3d(0, 0, -0.05);
+      path.waypoints = {w};
+      state.ResumeTiming();
+      robot->Execute(path);
+      latch.push_back(robot->last_watchdog_latch_ms());
+      served.server->Shutdown(std::chrono::system_clock::now());
+    }
+  }
+  std::sort(latch.begin(), latch.end());
+  state.counters["latch_median_ms"] = latch[latch.size() / 2];
+  state.counters["latch_worst_ms"] = latch.back();
+  state.counters["limit_ms"] = 200;
+}
+
+}  // namespace
+}  // namespace cleanarena
+
+int main(int argc, char** argv) {
+  using namespace cleanarena;
+  benchmark::RegisterBenchmark("robot_step_retract/ours", StepRemote)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+  benchmark::RegisterBenchmark("robot_step_retract/floor", StepInProcess)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+  benchmark::RegisterBenchmark("robot_frame_640x480/ours", FrameRemote)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+  benchmark::RegisterBenchmark("robot_frame_640x480/floor", FrameInProcess)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+  benchmark::RegisterBenchmark("robot_watchdog_latch", WatchdogLatch)->Unit(benchmark::kMillisecond)->Iterations(1);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
