@@ -30,6 +30,7 @@ core::Scenario Scenario() {
 driver::RemoteRobotOptions Options() {
   driver::RemoteRobotOptions o;
   o.limits.max_tool_speed_mps = 0.5;
+  if (const char* log = getenv("CLEANARENA_BENCH_LOG")) o.log_path = log;
   return o;
 }
 
@@ -120,11 +121,12 @@ void WatchdogLatch(benchmark::State& state) {
 
 int main(int argc, char** argv) {
   using namespace cleanarena;
-  benchmark::RegisterBenchmark("robot_step_retract/ours", StepRemote)->Unit(benchmark::kMillisecond)->MinTime(3.0);
-  benchmark::RegisterBenchmark("robot_step_retract/floor", StepInProcess)->Unit(benchmark::kMillisecond)->MinTime(3.0);
-  benchmark::RegisterBenchmark("robot_frame_640x480/ours", FrameRemote)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-  benchmark::RegisterBenchmark("robot_frame_640x480/floor", FrameInProcess)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-  benchmark::RegisterBenchmark("robot_watchdog_latch", WatchdogLatch)->Unit(benchmark::kMillisecond)->Iterations(1);
+  // real time: the remote work happens on the driver's threads, not this one
+  benchmark::RegisterBenchmark("robot_step_retract/ours", StepRemote)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+  benchmark::RegisterBenchmark("robot_step_retract/floor", StepInProcess)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+  benchmark::RegisterBenchmark("robot_frame_640x480/ours", FrameRemote)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
+  benchmark::RegisterBenchmark("robot_frame_640x480/floor", FrameInProcess)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
+  benchmark::RegisterBenchmark("robot_watchdog_latch", WatchdogLatch)->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

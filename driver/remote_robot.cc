@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <stdexcept>
 #include <thread>
 
@@ -244,12 +245,15 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
   std::atomic<bool> finished{false}, silent{false};
   std::atomic<int64_t> last_word_ns{Clock::now().time_since_epoch().count()};
   double quiet_ms = 0.0;
+  std::mutex wake_mu;
+  std::condition_variable wake;  // the end of the path wakes the heartbeat at once
   std::thread heartbeat([&] {
-    while (!finished) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(options_.heartbeat_ms));
-      if (finished) break;
+    std::unique_lock<std::mutex> lock(wake_mu);
+    while (!wake.wait_for(lock, std::chrono::milliseconds(options_.heartbeat_ms), [&] { return finished.load(); })) {
+      lock.unlock();
       v1::DriverState s;
       if (stub_->Heartbeat(Context(options_.heartbeat_ms * 2).get(), v1::HeartbeatRequest(), &s).ok()) Remember(s);
+      lock.lock();
     }
   });
   std::thread watchdog([&] {
@@ -276,7 +280,11 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
       ended = true;
     }
   }
-  finished = true;
+  {
+    std::lock_guard<std::mutex> lock(wake_mu);
+    finished = true;
+  }
+  wake.notify_all();
   watchdog.join();
   heartbeat.join();
   const grpc::Status st = reader->Finish();
