@@ -156,9 +156,10 @@ int RunServe(ServeCommand opt) {
   server::EnvServiceImpl service(opt.server);
   int port = 0;
   const std::unique_ptr<grpc::Server> srv = server::StartServer(opt.serve, service, &port);
-  std::printf("cleanarena serve: listening on %s (port %d)%s%s%s\n", opt.serve.address.c_str(), port,
+  std::printf("cleanarena serve: listening on %s (port %d)%s%s%s%s%s\n", opt.serve.address.c_str(), port,
               opt.serve.tls_cert.empty() ? "" : (opt.serve.tls_client_ca.empty() ? ", TLS" : ", mutual TLS"),
-              opt.server.token.empty() ? "" : ", bearer token required", opt.serve.reflection ? ", reflection on" : "");
+              opt.server.token.empty() ? "" : ", bearer token required", opt.serve.reflection ? ", reflection on" : "",
+              opt.server.robot_driver.empty() ? "" : ", robot at ", opt.server.robot_driver.c_str());
   std::fflush(stdout);
   int sig = 0;
   sigwait(&signals, &sig);
@@ -281,6 +282,13 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--tls-key", serve.tls_key, "PEM private key of --tls-cert");
   serve_cmd->add_option("--tls-client-ca", serve.tls_client_ca, "PEM CA: require client certificates it signed");
   serve_cmd->add_flag("--reflection", serve.serve.reflection, "Serve gRPC server reflection (grpcurl, grpc_cli)");
+  serve_cmd->add_option("--robot-driver", serve.server.robot_driver,
+                        "host:port of a RobotDriver: sessions of fidelity ROBOT drive it, one at a time (docs/robot-driver.md)");
+  serve_cmd->add_option("--robot-max-tool-speed", serve.server.robot_options.limits.max_tool_speed_mps,
+                        "Safety cap on the robot's tool speed, m/s")->check(CLI::Range(0.001, 2.0))->capture_default_str();
+  serve_cmd->add_flag("--robot-dry-run", serve.server.robot_options.dry_run,
+                      "Robot sessions validate and log motion but send none");
+  serve_cmd->add_option("--robot-log", serve.server.robot_options.log_path, "The robot's command log (append-only)");
 
   std::vector<std::string> check;
   apps::ServeRobotSimOptions robot_sim;

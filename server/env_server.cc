@@ -149,6 +149,7 @@ void FillSpec(const core::Spec& spec, bool images, v1::EnvSpec* out) {
 }
 
 struct Session {
+  std::shared_ptr<void> robot_lease;   // a ROBOT session's lease on the robot: released last
   std::timed_mutex mutex;              // one request at a time; waited for until the call's deadline
   std::vector<std::unique_ptr<core::Env>> envs;
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
@@ -167,6 +168,7 @@ struct Session {
 
 struct EnvServiceImpl::Impl {
   EnvServerOptions options;
+  std::atomic<bool> robot_leased{false};  // a ROBOT session holds the robot (outlives the sessions)
   mutable std::mutex mutex;
   std::map<std::string, std::shared_ptr<Session>> sessions;  // shared: a request keeps its session alive
   core::Rng ids{static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count())};
@@ -192,6 +194,8 @@ struct EnvServiceImpl::Impl {
       } catch (const std::invalid_argument& e) {
         fail(i, Status(StatusCode::INVALID_ARGUMENT, e.what()));
       } catch (const core::FailedPrecondition& e) {
+        fail(i, Status(StatusCode::FAILED_PRECONDITION, e.what()));
+      } catch (const env::RobotFault& e) {  // a latched stop, a driver gone: the robot's state, not a bug
         fail(i, Status(StatusCode::FAILED_PRECONDITION, e.what()));
       } catch (const std::exception& e) {
         fail(i, Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what()));
@@ -391,6 +395,15 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("num_envs", req->num_envs(),
                                                                  "must be in [1, " + std::to_string(impl_->options.max_envs_per_session) + "]"));
   }
+  if (req->fidelity() == v1::ROBOT) {
+    if (impl_->options.robot_driver.empty()) {
+      return Status(StatusCode::FAILED_PRECONDITION,
+                    "fidelity = ROBOT: this server drives no robot (its operator starts it with --robot-driver)");
+    }
+    if (n_envs != 1) {
+      return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("num_envs", n_envs, "must be 1 for fidelity ROBOT (one robot)"));
+    }
+  }
   if (req->send_images() && req->fidelity() == v1::GRID) {
     return Status(StatusCode::INVALID_ARGUMENT, "send_images = true: fidelity GRID has no camera (use PHYSICS)");
   }
@@ -406,6 +419,14 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     }
   }
   auto session = std::make_shared<Session>();
+  if (req->fidelity() == v1::ROBOT) {
+    // the exclusive lease: held by the session object, released when it goes (closed, reaped)
+    bool expected = false;
+    if (!impl_->robot_leased.compare_exchange_strong(expected, true)) {
+      return Status(StatusCode::RESOURCE_EXHAUSTED, "the robot is leased to another session: try again when it is closed");
+    }
+    session->robot_lease = std::shared_ptr<void>(nullptr, [impl = impl_.get()](void*) { impl->robot_leased = false; });
+  }
   try {
     core::Scenario scenario;
     if (req->has_scenario()) {
@@ -432,6 +453,16 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     for (int i = 0; i < n_envs; ++i) {
       if (req->fidelity() == v1::GRID) {
         session->envs.push_back(std::make_unique<env::GridEnv>(scenario));
+      } else if (req->fidelity() == v1::ROBOT) {
+        std::unique_ptr<driver::RemoteRobot> robot;
+        try {
+          robot = driver::RemoteRobot::Connect(impl_->options.robot_driver, impl_->options.robot_options);
+        } catch (const std::runtime_error& e) {
+          core::Log(core::LogLevel::kWarning, std::string("robot session: ") + e.what());
+          return Status(StatusCode::UNAVAILABLE, "the robot's driver does not answer; ask the server's operator");
+        }
+        session->envs.push_back(std::make_unique<env::CleaningEnv>(
+            scenario, std::move(robot), mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract));
       } else {
         session->envs.push_back(sim::MakeSimCleaningEnv(
             scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract));

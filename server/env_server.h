@@ -10,6 +10,8 @@
 #include <memory>
 #include <string>
 
+#include "driver/remote_robot.h"
+
 #include "cleanarena/v1/env_service.grpc.pb.h"
 
 namespace cleanarena::server {
@@ -22,6 +24,10 @@ struct EnvServerOptions {
   std::string token;                            // non-empty: "authorization: Bearer <token>" required
   int worker_threads = 0;                       // threads stepping vector sessions; 0: the cores
   int64_t max_reply_bytes = int64_t{64} << 20;  // sessions whose replies would be larger are refused
+  /// The robot sessions of fidelity ROBOT drive (host:port of its RobotDriver); "" : none. Only
+  /// the server's operator names it; clients cannot.
+  std::string robot_driver;
+  driver::RemoteRobotOptions robot_options;    // the safety limits, dry run and log for it
 };
 
 class EnvServiceImpl final : public v1::EnvService::Service {

@@ -151,7 +151,8 @@ class _Batch:
         return obs, info
 
 
-_FIDELITY = {"physics": pb.PHYSICS, "grid": pb.GRID}
+# "robot": the robot the server's operator named (serve --robot-driver); one env, one session at a time
+_FIDELITY = {"physics": pb.PHYSICS, "grid": pb.GRID, "robot": pb.ROBOT}
 _AUTORESET = {"disabled": pb.AUTORESET_DISABLED, "next_step": pb.NEXT_STEP, "same_step": pb.SAME_STEP}
 
 

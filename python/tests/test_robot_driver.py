@@ -164,3 +164,34 @@ def test_the_lease_halts_a_path_when_the_client_goes_quiet(driver):
     assert s.fault and not s.vacuum_on and s.epoch > req.epoch, "latched, vacuum off, a new epoch"
     final, _ = _run(driver, req)
     assert final.code in (pb.PATH_STALE_EPOCH, pb.PATH_FAULT), "the old path is never resumed"
+
+
+def test_a_policy_runs_on_the_robot_by_changing_only_the_fidelity():
+    """`serve --robot-driver`: a session of fidelity "robot" drives serve-robot-sim's arm; the
+    robot is leased to one session at a time; a server without a robot refuses the fidelity."""
+    import cleanarena
+    proc, target = _start([BINARY, "serve-robot-sim", "--address", "127.0.0.1:0"])
+    try:
+        with cleanarena.LocalServer("--robot-driver", target, "--robot-max-tool-speed", "0.5", binary=BINARY) as server:
+            env = cleanarena.make("paper-env-1", address=server.address, fidelity="robot", seed=0)
+            obs, info = env.reset(seed=0)
+            assert info["privileged"]["available"], "serve-robot-sim offers its ground truth"
+            with pytest.raises(grpc.RpcError) as e:
+                cleanarena.make("paper-env-1", address=server.address, fidelity="robot")
+            assert e.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED and "leased" in e.value.details()
+            total = 0.0
+            for cell in (60, 61, 70):
+                obs, reward, terminated, truncated, info = env.step(cell)
+                assert not truncated and info["fault"] == "", info["fault"]
+                total += reward
+            assert info["privileged"]["dirt_fraction"] < 1.0, "the arm cleaned"
+            env.close()
+            again = cleanarena.make("paper-env-1", address=server.address, fidelity="robot")  # the lease is back
+            again.close()
+        with cleanarena.LocalServer(binary=BINARY) as plain:
+            with pytest.raises(grpc.RpcError) as e:
+                cleanarena.make("paper-env-1", address=plain.address, fidelity="robot")
+            assert e.value.code() == grpc.StatusCode.FAILED_PRECONDITION and "--robot-driver" in e.value.details()
+    finally:
+        proc.terminate()
+        proc.wait(10)
