@@ -111,8 +111,8 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   for (size_t j = 0; j < k; ++j) {
     for (size_t c = 0; c < n; ++c) values[c] = history_[c].front().probs[j];
     std::sort(values.begin(), values.end());
-    const size_t half = (n + 1) / 2;
-    if (values[half - 1] >= 0.5f) continue;
+    const size_t lower = (n + 1) / 2;  // the lower half of the cells
+    if (values[lower - 1] >= 0.5f) continue;
     const double none = static_cast<double>(
         std::lower_bound(values.begin(), values.end(), static_cast<float>(0.5 / model.pixels)) - values.begin());
     double f = 0.0;
@@ -120,8 +120,8 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       f = 1.0 - std::pow(none / static_cast<double>(n), 1.0 / model.pixels);
     } else {
       double low = 0.0;
-      for (size_t c = 0; c < half; ++c) low += values[c];
-      low /= static_cast<double>(half);
+      for (size_t c = 0; c < lower; ++c) low += values[c];
+      low /= static_cast<double>(lower);
       f = low;
       for (int it = 0; it < 3; ++it) f = low + 0.798 * std::sqrt(std::max(0.0, f * (1.0 - f)) / model.pixels);
     }
@@ -210,10 +210,10 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   std::vector<double> clean(B * B);  // [from][to]
   for (size_t i = 0; i < B; ++i) {
     const double mean = stay * u[i];
-    const double var = u_max * u[i] * stay * (1.0 - stay) / model.pixels;
+    const double spread = u_max * u[i] * stay * (1.0 - stay) / model.pixels;  // binomial variance
     double sum = 0.0;
     for (size_t t = 0; t < B; ++t) {
-      const double v = var + half[t] * half[t];
+      const double v = spread + half[t] * half[t];
       const double d = u[t] - mean;
       clean[i * B + t] = std::exp(-0.5 * d * d / v) * half[t];
       sum += clean[i * B + t];

@@ -45,6 +45,24 @@ echo "$out"
 check "a driver dying mid-path is a non-zero exit" [ "$rc" -eq 1 ]
 check "naming the failure" grep -Eq "robot failure: fault: (driver: path [0-9]+ ended without a status|watchdog)" <<<"$out"
 
+# a stopped driver process (SIGSTOP mid-episode): the adapter's watchdog ends the episode
+start_driver --inject latency_ms=20
+driver_pid=${pids[-1]}
+"$bin" drive --driver 127.0.0.1:$port --execute --max-tool-speed 0.5 --max-actions 40 --out "$work/frozen" >"$work/frozen.out" 2>&1 &
+drive_pid=$!
+pids+=($drive_pid)
+for _ in $(seq 200); do
+  grep -q '"kind":"path"' "$work/frozen/commands.log" 2>/dev/null && break
+  sleep 0.02
+done
+kill -STOP "$driver_pid"
+wait $drive_pid
+rc=$?
+kill -CONT "$driver_pid"
+cat "$work/frozen.out"
+check "a frozen driver is a non-zero exit" [ "$rc" -eq 1 ]
+check "by the watchdog, or the call's deadline" grep -Eq "robot failure: .*(watchdog|deadline|Deadline|ended without a status)|cannot start" "$work/frozen.out"
+
 start_driver --inject latency_ms=40
 "$bin" drive --driver 127.0.0.1:$port --execute --max-tool-speed 0.5 --max-actions 40 --out "$work/killed" >/dev/null 2>&1 &
 drive_pid=$!
