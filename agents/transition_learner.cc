@@ -138,9 +138,7 @@ double TransitionLearner::StopStatistic(const core::Observation& obs) const {
       return model::StopLambda(counts_, obs.class_probs, model::LambdaForm::kPrinted);
     case StopRule::kLambdaWeighted:
       return model::StopLambda(counts_, obs.class_probs, model::LambdaForm::kWeighted);
-    case StopRule::kExcess:
-      // nothing removable was seen at all: nothing is left either
-    {
+    case StopRule::kExcess: {
       // the one-sided upper bound at stop_confidence (normal approximation of the sum), over
       // what the table showed — or one pixel's worth, when it showed less: a bare table
       const ReadingModel m = Reading();
