@@ -34,7 +34,19 @@ struct CleaningEnv::Impl {
       : scenario(s), mode(m), grid(core::MakeCellGrid(s)), owned(std::move(r)), robot(*owned),
         motion(robot::MakeCleaningMotion(s)), k(s.mdp().num_classes()) {}
 
-  // A frame to perceive: after retracting the arm in retract mode. A failure is a value.
+  // A frame from the robot that perception can use; a failure (or a frame it cannot use) is a value.
+  robot::ExecStatus Capture(robot::RgbdFrame& frame) {
+    robot::ExecStatus st = robot.Capture(frame);
+    if (!st.ok()) {
+      st.message = "capture failed: " + st.message;
+    } else if (std::string why = ValidateFrame(frame); !why.empty()) {
+      st.code = robot::ExecStatus::Code::kFault;
+      st.message = why;
+    }
+    return st;
+  }
+
+  // A frame to perceive: after retracting the arm in retract mode.
   robot::ExecStatus Observe(robot::RgbdFrame& frame) {
     if (mode == ObservationMode::kRetract) {
       robot::ExecStatus st = robot.Retract();
@@ -43,14 +55,11 @@ struct CleaningEnv::Impl {
         return st;
       }
     }
-    robot::ExecStatus st = robot.Capture(frame);
-    if (st.ok()) st.message = ValidateFrame(frame);
-    if (!st.message.empty() && st.ok()) st.code = robot::ExecStatus::Code::kFault;
-    if (!st.ok() && st.message.rfind("capture", 0) != 0) st.message = "capture failed: " + st.message;
-    return st;
+    return Capture(frame);
   }
 
-  // "" for a frame perception can use: the scenario's camera size, finite depth, sane pose.
+  // "" for a frame perception can use: the scenario's camera size, finite non-negative depth,
+  // a finite pose and usable intrinsics; else what is wrong, naming the field.
   std::string ValidateFrame(const robot::RgbdFrame& f) const {
     const int w = scenario.camera().width_px(), h = scenario.camera().height_px();
     const size_t px = static_cast<size_t>(w) * static_cast<size_t>(h);
@@ -69,15 +78,12 @@ struct CleaningEnv::Impl {
       if (!std::isfinite(d) || d < 0.0f) return field("depth", std::to_string(d), "must be finite and >= 0 m (0: no measurement)");
     }
     if (!f.X_BC.matrix().allFinite()) return field("X_BC", "non-finite", "must be a finite pose");
-    const CameraIntrinsicsCheck c{f.intrinsics};
-    if (!c.ok()) return field("intrinsics", c.what(), "must have fx, fy > 0 and the frame's size");
+    const robot::CameraIntrinsics& c = f.intrinsics;
+    if (!(c.fx > 0 && c.fy > 0 && std::isfinite(c.fx) && std::isfinite(c.fy) && std::isfinite(c.cx) && std::isfinite(c.cy))) {
+      return field("intrinsics", "fx=" + std::to_string(c.fx) + " fy=" + std::to_string(c.fy), "must have finite fx, fy > 0");
+    }
     return "";
   }
-  struct CameraIntrinsicsCheck {
-    robot::CameraIntrinsics i;
-    bool ok() const { return i.fx > 0 && i.fy > 0 && std::isfinite(i.cx) && std::isfinite(i.cy) && i.width > 0; }
-    std::string what() const { return "fx=" + std::to_string(i.fx) + " fy=" + std::to_string(i.fy); }
-  };
 
   // Merges a new observation into the published distributions: observed rows replace the
   // old ones, hidden rows stay; last_seen keeps each cell's latest visible labels.
@@ -180,12 +186,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   // perception is set up on a clear view whatever the mode: table, pixel map, colour classes
   require(e.robot.Retract(), "retract");
   robot::RgbdFrame frame;
-  robot::ExecStatus captured = e.robot.Capture(frame);
-  if (captured.ok() && !e.ValidateFrame(frame).empty()) {
-    captured.code = robot::ExecStatus::Code::kFault;
-    captured.message = e.ValidateFrame(frame);
-  }
-  require(captured, "capture");
+  require(e.Capture(frame), "capture");
   perception::TableDetectorOptions detector;
   detector.seed = seed;
   e.estimator = std::make_unique<perception::CellStateEstimator>(frame, perception::DetectTable(frame, detector), e.grid);
