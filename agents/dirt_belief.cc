@@ -227,8 +227,10 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     std::vector<double> belief = prior;
     double at_reset = -1.0;
     for (const Reading& r : history_[c]) {
-      likelihood(r.probs, l);
-      for (size_t i = 0; i < B; ++i) belief[i] *= l[i];
+      const bool front = &r == &history_[c].front();
+      if (!front) likelihood(r.probs, l);
+      const std::vector<double>& lr = front ? first[c] : l;  // the prior's fit computed the first
+      for (size_t i = 0; i < B; ++i) belief[i] *= lr[i];
       Normalise(belief, prior);
       if (at_reset < 0.0) {  // what the first reading alone says
         at_reset = 0.0;
