@@ -72,10 +72,9 @@ robot::Waypoint FromProto(const v1::Waypoint& w) {
 void ToProto(const robot::RgbdFrame& f, v1::Frame* out) {
   out->set_width(f.rgb.width);
   out->set_height(f.rgb.height);
-  out->set_rgb(std::string(f.rgb.data.begin(), f.rgb.data.end()));
-  std::string* depth = out->mutable_depth();
-  depth->resize(f.depth.data.size() * sizeof(float));
-  std::memcpy(depth->data(), f.depth.data.data(), depth->size());  // little-endian hosts
+  // one copy each (no zero-fill, no element loop): a frame is 2.15 MB
+  out->set_rgb(reinterpret_cast<const char*>(f.rgb.data.data()), f.rgb.data.size());
+  out->set_depth(reinterpret_cast<const char*>(f.depth.data.data()), f.depth.data.size() * sizeof(float));  // little-endian hosts
   ToProto(f.intrinsics, out->mutable_intrinsics());
   ToProto(f.X_BC, out->mutable_x_bc());
   out->set_timestamp_s(f.timestamp_s);
@@ -106,7 +105,8 @@ std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f) {
   f.rgb.height = f.depth.height = static_cast<int>(h);
   f.rgb.channels = 3;
   f.depth.channels = 1;
-  f.rgb.data.assign(m.rgb().begin(), m.rgb().end());
+  f.rgb.data.resize(px * 3);
+  std::memcpy(f.rgb.data.data(), m.rgb().data(), m.rgb().size());
   f.depth.data.resize(px);
   std::memcpy(f.depth.data.data(), m.depth().data(), m.depth().size());
   f.intrinsics = FromProto(c);

@@ -114,6 +114,7 @@ void RemoteRobot::Log(const std::string& kind, nlohmann::json body) const {
 void RemoteRobot::Remember(const v1::DriverState& s) const {
   std::lock_guard<std::mutex> lock(mu_);
   state_ = s;
+  state_at_ = Clock::now();
 }
 
 robot::ExecStatus RemoteRobot::Latch(Code code, const std::string& message) {
@@ -311,7 +312,9 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
   out.message = last.message();
   out.seconds = last.seconds();
   out.waypoints_done = last.waypoints_done();
-  {
+  if (last.has_state() && CheckPose(last.state().x_btool(), "X_BTool").empty()) {
+    Remember(last.state());  // the driver's whole state after the path: Status() need not ask
+  } else {
     std::lock_guard<std::mutex> lock(mu_);
     if (last.has_x_btool()) *state_.mutable_x_btool() = last.x_btool();
     state_.set_time_s(last.time_s());
@@ -353,10 +356,18 @@ robot::ExecStatus RemoteRobot::ClearStop() {
 }
 
 robot::RobotStatus RemoteRobot::Status() const {
-  v1::DriverState s;
   robot::RobotStatus out;
-  const grpc::Status st = stub_->GetState(Context(options_.call_deadline_ms).get(), v1::GetStateRequest(), &s);
-  if (st.ok() && CheckPose(s.x_btool(), "X_BTool").empty()) Remember(s);
+  bool fresh;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    fresh = state_at_ && Clock::now() - *state_at_ <= std::chrono::milliseconds(options_.heartbeat_ms);
+  }
+  grpc::Status st;  // OK when the state is fresh enough not to ask
+  if (!fresh) {
+    v1::DriverState s;
+    st = stub_->GetState(Context(options_.call_deadline_ms).get(), v1::GetStateRequest(), &s);
+    if (st.ok() && CheckPose(s.x_btool(), "X_BTool").empty()) Remember(s);
+  }
   std::lock_guard<std::mutex> lock(mu_);
   out.estopped = estopped_ || state_.estopped();
   out.fault = !fault_.empty() ? fault_ : state_.fault();

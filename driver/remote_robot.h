@@ -15,6 +15,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <atomic>
+#include <chrono>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -54,6 +55,8 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   robot::ExecStatus Retract() override;
   void Stop() override;
   robot::ExecStatus ClearStop() override;
+  /// The driver's state no older than heartbeat_ms (a path's last message carries it; else a
+  /// GetState), with the adapter's own latch on top.
   robot::RobotStatus Status() const override;
   void SetTable(const Eigen::Isometry3d& X_BT, double size_x_m, double size_y_m) override;
   const robot::GroundTruthSource* ground_truth() const override { return has_truth_ ? this : nullptr; }
@@ -84,6 +87,9 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   uint64_t next_path_id_ = 1;
   mutable std::mutex mu_;  // what follows
   mutable v1::DriverState state_;
+  /// When state_ was last read whole from the driver (GetState, a heartbeat, a path's end):
+  /// Status() asks again only when it is older than heartbeat_ms.
+  mutable std::optional<std::chrono::steady_clock::time_point> state_at_;
   std::string fault_;  // latched here (the driver's, or the adapter's own: a watchdog, a bad reply)
   std::atomic<bool> estopped_{false};
   double last_latch_ms_ = -1.0;

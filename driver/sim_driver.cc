@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "driver/proto_convert.h"
+#include "env/core/allocator.h"
 #include "env/core/errors.h"
 
 namespace cleanarena::driver {
@@ -249,6 +250,7 @@ Status SimDriver::Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch
     while (!ctx->IsCancelled() && !quit_) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     return Status(StatusCode::CANCELLED, "stalled (injected)");
   }
+  FillState(last.mutable_state());
   writer->Write(last);
   return Status::OK;
 }
@@ -304,6 +306,7 @@ Status SimDriver::EvalTruth(grpc::ServerContext*, const v1::EvalTruthRequest*, v
 }
 
 std::unique_ptr<grpc::Server> StartDriverServer(const std::string& address, SimDriver& driver, int* port) {
+  core::KeepLargeBuffersInHeap();  // frames are built on gRPC's threads (process-wide)
   grpc::ServerBuilder builder;
   builder.AddListeningPort(address, grpc::InsecureServerCredentials(), port);
   builder.SetMaxReceiveMessageSize(64 << 20);

@@ -1,10 +1,11 @@
 #include "server/serve.h"
 
 #include <dlfcn.h>
-#include <malloc.h>
 #include <grpcpp/health_check_service_interface.h>
 
 #include <stdexcept>
+
+#include "env/core/allocator.h"
 
 namespace cleanarena::server {
 namespace {
@@ -20,15 +21,6 @@ void LoadReflection() {
   }
 }
 
-// Replies of vector sessions are 0.1–60 MB, allocated and freed on every call. glibc maps
-// blocks that large afresh each time and trims the heap after freeing them: page faults and
-// madvise calls that cost more than the stepping (perf, bench_grpc vector_64: 723 µs → 256 µs
-// per step with these settings). Keep them in the heap instead; the price is up to 256 MiB
-// the process holds on to after a burst.
-void TuneAllocatorForServing() {
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
-}
 
 }  // namespace
 
@@ -51,7 +43,7 @@ std::unique_ptr<grpc::Server> StartServer(const ServeOptions& options, EnvServic
     ssl.pem_key_cert_pairs.push_back({options.tls_key, options.tls_cert});
     credentials = grpc::SslServerCredentials(ssl);
   }
-  TuneAllocatorForServing();                    // process-wide, like the next two
+  core::KeepLargeBuffersInHeap();               // process-wide, like the next two
   grpc::EnableDefaultHealthCheckService(true);  // read by the next BuildAndStart
   if (options.reflection) LoadReflection();
   grpc::ServerBuilder builder;

@@ -255,9 +255,11 @@ class Driver(pb_grpc.RobotDriverServicer):
         if result.get("halted"):
             with self.lock:
                 code, message = (pb.PATH_FAULT, self.fault) if self.fault else (pb.PATH_STOPPED, "stopped")
-            yield done(code, message, n, self.arm.clock - start)
         else:
-            yield done(pb.PATH_OK, "", n, self.arm.clock - start)
+            code, message = pb.PATH_OK, ""
+        last = done(code, message, n, self.arm.clock - start)
+        last.state.CopyFrom(self._state())  # saves the client a GetState
+        yield last
 
     def ExecutePath(self, request, context):
         self._touch()
