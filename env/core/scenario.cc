@@ -3,7 +3,12 @@
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -82,6 +87,19 @@ void CheckClassIndex(Checker& c, const std::string& field, int value, int k) {
   c.IntRange(field, value, 0, k - 1);
 }
 
+}  // namespace
+
+double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m) {
+  auto inside = [&](double center, double half) {
+    if (!(spread_m > 0.0)) return std::abs(center) <= half ? 1.0 : 0.0;
+    const double s = spread_m * std::sqrt(2.0);
+    return 0.5 * (std::erf((half - center) / s) - std::erf((-half - center) / s));
+  };
+  return inside(center_x_m, size_x_m / 2) * inside(center_y_m, size_y_m / 2);
+}
+
+namespace {
+
 void Check(Checker& c, const Scenario& s) {
   if (s.name().empty()) c.Fail("name", "\"\"", "must be non-empty");
 
@@ -140,6 +158,7 @@ void Check(Checker& c, const Scenario& s) {
     c.Fail("grid", value.str(), allowed.str());
   }
 
+  c.IntRange("stains (entries)", s.stains_size(), 0, kMaxStains);
   for (int i = 0; i < s.stains_size(); ++i) {
     const auto& stain = s.stains(i);
     const std::string f = Index("stains", i);
@@ -177,15 +196,35 @@ void Check(Checker& c, const Scenario& s) {
     }
   }
 
+  c.IntRange("debris_kinds (entries)", s.debris_kinds_size(), 0, kMaxDebrisKinds);
+  c.IntRange("debris (clusters)", s.debris_size(), 0, kMaxDebrisClusters);
+  int64_t bodies = 0;
   for (int i = 0; i < s.debris_size(); ++i) {
     const auto& cluster = s.debris(i);
     const std::string f = Index("debris", i);
     if (!kind_names.count(cluster.kind())) {
       c.Fail(f + ".kind", "\"" + cluster.kind() + "\"", "must name one of debris_kinds");
     }
-    c.IntRange(f + ".count", cluster.count(), 0, 10000);
+    c.IntRange(f + ".count", cluster.count(), 0, kMaxDebris);
+    bodies += std::max(0, cluster.count());
     CheckOnTable(c, f + ".center", cluster.center_x_m(), cluster.center_y_m(), table);
     c.Range(f + ".spread_m", cluster.spread_m(), 0.0, 1.0);
+    // bodies are drawn around the centre until one lands on the table: refuse clusters that
+    // would need more than 1000 draws a body on average (never spin on a scenario)
+    const bool on_table = std::abs(cluster.center_x_m()) <= table.size_x_m() / 2 && std::abs(cluster.center_y_m()) <= table.size_y_m() / 2;
+    if (cluster.count() > 0 && cluster.spread_m() > 0.0 && on_table) {
+      const double on = PlacementAcceptance(cluster.center_x_m(), cluster.center_y_m(), cluster.spread_m(),
+                                            table.size_x_m(), table.size_y_m());
+      if (!(on >= 1e-3)) {
+        c.Fail(f + ".spread_m", cluster.spread_m(),
+               "puts " + std::to_string(on * 100.0) + " % of the cluster's draws on the table: must be at least 0.1 % "
+               "(a smaller spread, or a centre further inside the table)");
+      }
+    }
+  }
+  if (bodies > kMaxDebris) {
+    c.Fail("debris (all clusters)", std::to_string(bodies) + " bodies",
+           "must be at most " + std::to_string(kMaxDebris) + " debris bodies in all");
   }
 
   const v1::GridFidelity& gf = s.grid_fidelity();
@@ -212,7 +251,7 @@ void Check(Checker& c, const Scenario& s) {
   }
 
   const v1::Arm& arm = s.arm();
-  if (arm.urdf().empty()) c.Fail("arm.urdf", "\"\"", "must name a URDF file");
+  if (std::string why = CheckDataPath(arm.urdf()); !why.empty()) c.Fail("arm.urdf", "\"" + arm.urdf() + "\"", why);
   if (arm.tool_link().empty()) c.Fail("arm.tool_link", "\"\"", "must name a link of the URDF");
   c.Range("arm.base_x_m", arm.base_x_m(), -5.0, 5.0);
   c.Range("arm.base_y_m", arm.base_y_m(), -5.0, 5.0);
@@ -333,10 +372,69 @@ std::vector<std::string> ListScenarios() {
   return names;
 }
 
-std::string ResolveDataPath(const std::string& path) {
-  if (path.empty() || path.front() == '/') return path;
+std::string DataDir() {
   const char* dir = std::getenv("CLEANARENA_DATA_DIR");
-  return (fs::path(dir && *dir ? dir : CLEANARENA_SOURCE_DATA_DIR) / path).string();
+  return dir && *dir ? dir : CLEANARENA_SOURCE_DATA_DIR;
+}
+
+std::string CheckDataPath(const std::string& relative) {
+  if (relative.empty()) return "must name a file";
+  if (relative.size() > 256) return "must be at most 256 characters";
+  for (char ch : relative) {
+    if (ch < 0x21 || ch > 0x7e || ch == '\\') return "must be printable ASCII without spaces or backslashes";
+  }
+  if (relative.front() == '/') return "must be relative to the data directory (no absolute paths)";
+  for (const auto& part : fs::path(relative)) {
+    if (part == ".." || part == "." || part.empty()) return "must not contain \"..\" or \".\" components";
+  }
+  if (relative.back() == '/') return "must name a file, not a directory";
+  return "";
+}
+
+std::string ReadDataFile(const std::string& relative, const std::string& field) {
+  auto fail = [&](const std::string& why) { return std::invalid_argument(FieldError(field, "\"" + relative + "\"", why)); };
+  if (std::string why = CheckDataPath(relative); !why.empty()) throw fail(why);
+  std::error_code ec;
+  const fs::path root = fs::canonical(DataDir(), ec);
+  if (ec) throw fail("the data directory cannot be read (ask the operator)");
+  const fs::path file = fs::weakly_canonical(root / relative, ec);
+  const auto [end, _] = std::mismatch(root.begin(), root.end(), file.begin(), file.end());
+  if (ec || end != root.end()) throw fail("must stay inside the data directory");
+  // O_NONBLOCK: a FIFO opens at once (and is refused below) instead of waiting for a writer
+  const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) throw fail("no such file in the data directory");
+  struct stat st {};
+  std::string text;
+  const bool regular = ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode);
+  if (regular && static_cast<size_t>(st.st_size) <= kMaxDataFileBytes) {
+    text.resize(static_cast<size_t>(st.st_size));
+    size_t got = 0;
+    while (got < text.size()) {
+      const ssize_t r = ::read(fd, text.data() + got, text.size() - got);
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) break;
+      got += static_cast<size_t>(r);
+    }
+    text.resize(got);
+  }
+  ::close(fd);
+  if (!regular) throw fail("must be a regular file (not a directory, device or FIFO)");
+  if (static_cast<size_t>(st.st_size) > kMaxDataFileBytes) {
+    throw fail("is " + std::to_string(st.st_size) + " bytes: must be at most " + std::to_string(kMaxDataFileBytes));
+  }
+  return text;
+}
+
+std::vector<std::string> ShippedRobotFiles() {
+  std::vector<std::string> files;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(fs::path(DataDir()) / "robots", ec)) {
+    if (entry.path().extension() == ".urdf" && entry.is_regular_file(ec)) {
+      files.push_back("robots/" + entry.path().filename().string());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  return files;
 }
 
 CellGrid MakeCellGrid(const Scenario& scenario) {

@@ -4,6 +4,7 @@
 /// and validating them, in one place. Every error names the field path, its value and the
 /// allowed range; all errors of a scenario are reported together.
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,18 @@ using Scenario = cleanarena::v1::Scenario;
 
 /// The scenario every command uses when none is named.
 inline constexpr const char* kDefaultScenario = "paper-env-1";
+
+/// Limits that keep every valid scenario simulable (docs/architecture.md#limits): debris bodies
+/// in all clusters together, clusters, debris kinds, stains. The physics world's broadphase is sized
+/// from the scenario within them.
+inline constexpr int kMaxDebris = 5000;
+inline constexpr int kMaxDebrisClusters = 256;
+inline constexpr int kMaxDebrisKinds = 32;
+inline constexpr int kMaxStains = 256;
+
+/// The probability that one draw of a debris cluster (centre ± spread, normal per axis, m,
+/// table frame) lands on the table (size_x_m × size_y_m around its centre).
+double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m);
 
 /// Throws std::invalid_argument listing every invalid field ("grid.rows = -3: must be in
 /// [1, 200]", one per line), prefixed with the scenario's name.
@@ -35,9 +48,27 @@ std::string ScenarioDir();
 /// Names of the scenarios in ScenarioDir(), sorted.
 std::vector<std::string> ListScenarios();
 
-/// Resolves a data file named in a scenario (a URDF, say): absolute paths as they are,
-/// relative ones against $CLEANARENA_DATA_DIR, else the source tree's root.
-std::string ResolveDataPath(const std::string& path);
+/// Where data files named in scenarios live (robots/*.urdf): $CLEANARENA_DATA_DIR, else the
+/// source tree's root.
+std::string DataDir();
+
+/// The largest data file a scenario may name, bytes.
+inline constexpr size_t kMaxDataFileBytes = size_t{1} << 20;
+
+/// "" when `relative` may name a data file (a relative path, no "..", no empty or "."
+/// components, printable ASCII); else what is wrong with it.
+std::string CheckDataPath(const std::string& relative);
+
+/// The contents of a data file a scenario names: `relative` (CheckDataPath) resolved in
+/// DataDir() and staying inside it (symlinks included), a regular file (no device, FIFO or
+/// directory: it is opened without blocking and checked before it is read) of at most
+/// kMaxDataFileBytes. Throws std::invalid_argument naming `field` and the value as given —
+/// never the directories it looked in.
+std::string ReadDataFile(const std::string& relative, const std::string& field);
+
+/// The robot files shipped in the data directory (robots/*.urdf), relative to it, sorted: the
+/// only arm.urdf values a server accepts in a client's inline scenario.
+std::vector<std::string> ShippedRobotFiles();
 
 /// The scenario's grid with its distance metric.
 CellGrid MakeCellGrid(const Scenario& scenario);

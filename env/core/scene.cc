@@ -1,5 +1,7 @@
 #include "env/core/scene.h"
 
+#include <stdexcept>
+
 #include <cmath>
 #include <numbers>
 
@@ -20,7 +22,13 @@ std::vector<DebrisPlacement> PlaceDebris(const Scenario& scenario, Rng& rng) {
     for (int i = 0; i < cluster.count(); ++i) {
       DebrisPlacement d;
       d.kind = kind;
-      do {  // the centre is on the table, so this ends
+      // ValidateScenario refuses clusters with under 0.1 % of their draws on the table: 10^6
+      // draws fail with probability below e^-1000 there, and bound the loop everywhere
+      int draws = 0;
+      do {
+        if (++draws > 1000000) {
+          throw std::invalid_argument("debris cluster of \"" + cluster.kind() + "\": no draw of 10^6 landed on the table");
+        }
         d.p_T = {cluster.center_x_m() + cluster.spread_m() * rng.Normal(),
                  cluster.center_y_m() + cluster.spread_m() * rng.Normal()};
       } while (std::abs(d.p_T.x) > half_x || std::abs(d.p_T.y) > half_y);

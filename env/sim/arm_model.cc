@@ -79,12 +79,8 @@ void MergeInto(ArmLink& target, const urdf::Link& link, const Eigen::Isometry3d&
 
 }  // namespace
 
-ArmModel ArmModel::FromUrdf(const std::string& path, const std::string& tool_link) {
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument("arm.urdf = " + path + ": cannot read the file");
-  std::ostringstream text;
-  text << in.rdbuf();
-  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(text.str());
+ArmModel ArmModel::FromUrdf(const std::string& text, const std::string& path, const std::string& tool_link) {
+  const urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(text);
   if (!model) throw std::invalid_argument("arm.urdf = " + path + ": not a valid URDF");
   const urdf::LinkConstSharedPtr root = model->getRoot();
   if (!root) throw std::invalid_argument("arm.urdf = " + path + ": no root link");

@@ -45,11 +45,12 @@ struct ArmJoint {
 
 class ArmModel {
  public:
-  /// Parses a URDF describing a serial chain of revolute (or continuous) joints from its root
-  /// link to `tool_link`; fixed joints are merged into their parent link. Throws
-  /// std::invalid_argument naming the file and the problem (unparseable, branching chain,
-  /// prismatic joints, missing tool link, missing inertia).
-  static ArmModel FromUrdf(const std::string& path, const std::string& tool_link);
+  /// Parses a URDF (its text; `origin` names it in messages, as the scenario's arm.urdf does)
+  /// describing a serial chain of revolute (or continuous) joints from its root link to
+  /// `tool_link`; fixed joints are merged into their parent link. Throws std::invalid_argument
+  /// naming the file and the problem (unparseable, branching chain, prismatic joints, missing
+  /// tool link, missing inertia).
+  static ArmModel FromUrdf(const std::string& text, const std::string& origin, const std::string& tool_link);
 
   int num_joints() const { return static_cast<int>(joints_.size()); }
   const std::vector<ArmJoint>& joints() const { return joints_; }

@@ -11,6 +11,7 @@
 #include <Eigen/Dense>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
@@ -146,7 +147,7 @@ struct SimWorld::Impl {
 SimWorld::Impl::Impl(const core::Scenario& s)
     : scenario((core::ValidateScenario(s), s)),
       grid(core::MakeCellGrid(s)),
-      arm(ArmModel::FromUrdf(core::ResolveDataPath(s.arm().urdf()), s.arm().tool_link())) {
+      arm(ArmModel::FromUrdf(core::ReadDataFile(s.arm().urdf(), "arm.urdf"), s.arm().urdf(), s.arm().tool_link())) {
   const auto& t = s.table();
   X_BT = PlanarPose(t.pose().x_m(), t.pose().y_m(), t.height_m(), t.pose().yaw_deg() * kDegToRad);
   const auto& a = s.arm();
@@ -213,8 +214,10 @@ void SimWorld::Impl::Build(uint64_t seed) {
   // Bullet inflates every AABB by this much and unites overlapping bodies into one simulation
   // island: its 2 cm default chains millimetre debris all over the table into one island that
   // wakes whenever the arm comes near any of it. It is a process-wide Bullet setting; 2 mm
-  // suits the scale of everything this library simulates.
-  gContactBreakingThreshold = btScalar(0.002);
+  // suits the scale of everything this library simulates. Written once, before the first world
+  // steps: worlds of other sessions read it while they simulate.
+  static std::once_flag threshold_once;
+  std::call_once(threshold_once, [] { gContactBreakingThreshold = btScalar(0.002); });
   config = std::make_unique<btDefaultCollisionConfiguration>();
   dispatcher = std::make_unique<btCollisionDispatcher>(config.get());
   // tight world bounds around arm and table: the default broadphase's 5 cm inflation would
@@ -222,7 +225,12 @@ void SimWorld::Impl::Build(uint64_t seed) {
   const Eigen::Vector3d t = X_BT.translation(), r = X_BR.translation();
   const Eigen::Vector3d lo = t.cwiseMin(r) - Eigen::Vector3d(1.5, 1.5, 1.5);
   const Eigen::Vector3d hi = t.cwiseMax(r) + Eigen::Vector3d(1.5, 1.5, 1.5);
-  broadphase = std::make_unique<btAxisSweep3>(Bt(lo), Bt(hi), 4096);
+  // one handle per body: the debris (at most core::kMaxDebris), the arm's links, the table
+  int bodies = 0;
+  for (const auto& cluster : scenario.debris()) bodies += cluster.count();
+  const int handles = bodies + static_cast<int>(arm.links().size()) + 64;
+  CLEANARENA_CHECK(handles < 32767);  // btAxisSweep3's 16-bit handles; ValidateScenario keeps it
+  broadphase = std::make_unique<btAxisSweep3>(Bt(lo), Bt(hi), static_cast<unsigned short>(handles));
   solver = std::make_unique<btMultiBodyConstraintSolver>();
   world = std::make_unique<btMultiBodyDynamicsWorld>(dispatcher.get(), broadphase.get(),
                                                      solver.get(), config.get());

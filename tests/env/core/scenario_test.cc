@@ -1,15 +1,23 @@
 #include "env/core/scenario.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cctype>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace cleanarena::core {
 namespace {
+
+using ::testing::HasSubstr;
 
 TEST(ScenarioTest, ShippedScenariosLoadAndValidate) {
   const std::vector<std::string> names = ListScenarios();
@@ -130,7 +138,31 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"cluster off table", [](Scenario& s) { s.mutable_debris(0)->set_center_y_m(-0.3); },
                 "debris[0].center = (0.075, -0.3): must lie on the table"},
         BadCase{"cluster count", [](Scenario& s) { s.mutable_debris(2)->set_count(-1); },
-                "debris[2].count = -1: must be in [0, 10000]"},
+                "debris[2].count = -1: must be in [0, 5000]"},
+        BadCase{"debris in all", [](Scenario& s) {
+                  for (auto& c : *s.mutable_debris()) c.set_count(2000);
+                }, "debris (all clusters) = 6000 bodies: must be at most 5000 debris bodies in all"},
+        BadCase{"too many clusters", [](Scenario& s) {
+                  for (int i = 0; i < 300; ++i) *s.add_debris() = s.debris(0);
+                }, "debris (clusters) = 303: must be in [0, 256]"},
+        BadCase{"unplaceable cluster", [](Scenario& s) {
+                  // a 2 cm table and a spread of 1 m: 0.0064 % of the draws land on it
+                  s.clear_stains();
+                  s.mutable_grid()->set_rows(1);
+                  s.mutable_grid()->set_cols(1);
+                  s.mutable_grid()->set_cell_size_m(0.02);
+                  s.mutable_mdp()->set_start_cell(0);
+                  s.mutable_table()->set_size_x_m(0.02);
+                  s.mutable_table()->set_size_y_m(0.02);
+                  s.mutable_debris(0)->set_center_x_m(0.0);
+                  s.mutable_debris(0)->set_center_y_m(0.0);
+                  s.mutable_debris(0)->set_spread_m(1.0);
+                }, "debris[0].spread_m = 1: puts 0.006366 % of the cluster's draws on the table: must be at least 0.1 %"},
+        BadCase{"absolute urdf", [](Scenario& s) { s.mutable_arm()->set_urdf("/etc/passwd"); },
+                "arm.urdf = \"/etc/passwd\": must be relative to the data directory"},
+        BadCase{"urdf up", [](Scenario& s) { s.mutable_arm()->set_urdf("robots/../../x.urdf"); },
+                "arm.urdf = \"robots/../../x.urdf\": must not contain \"..\""},
+        BadCase{"empty urdf", [](Scenario& s) { s.mutable_arm()->set_urdf(""); }, "arm.urdf = \"\": must name a file"},
         BadCase{"pixels", [](Scenario& s) { s.mutable_grid_fidelity()->set_pixels_per_cell(0); },
                 "grid_fidelity.pixels_per_cell = 0: must be in [1, 1000]"},
         BadCase{"noise", [](Scenario& s) { s.mutable_grid_fidelity()->set_observation_noise(0.7); },
@@ -175,6 +207,66 @@ TEST(ScenarioTest, ReportsEveryErrorAtOnce) {
     EXPECT_NE(m.find("grid.rows = 0"), std::string::npos) << m;
     EXPECT_NE(m.find("mdp.alpha = -1"), std::string::npos) << m;
   }
+}
+
+
+// Data files a scenario names are read from the data directory only, without blocking, and the
+// errors do not show where the server keeps its files.
+class DataFileTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = std::filesystem::temp_directory_path() /
+            ("cleanarena_data_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    std::filesystem::remove_all(root_);
+    std::filesystem::create_directories(root_ / "robots");
+    std::ofstream(root_ / "robots" / "arm.urdf") << "<robot name='r'/>";
+    setenv("CLEANARENA_DATA_DIR", root_.c_str(), 1);
+  }
+  void TearDown() override {
+    unsetenv("CLEANARENA_DATA_DIR");
+    std::filesystem::remove_all(root_);
+  }
+  std::string Error(const std::string& relative) {
+    try {
+      ReadDataFile(relative, "arm.urdf");
+    } catch (const std::invalid_argument& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.find(root_.string()), std::string::npos) << "reveals the data directory: " << m;
+      return m;
+    }
+    ADD_FAILURE() << relative << " was read";
+    return "";
+  }
+  std::filesystem::path root_;
+};
+
+TEST_F(DataFileTest, ReadsAShippedFileAndListsTheShippedRobots) {
+  EXPECT_EQ(ReadDataFile("robots/arm.urdf", "arm.urdf"), "<robot name='r'/>");
+  EXPECT_EQ(ShippedRobotFiles(), std::vector<std::string>{"robots/arm.urdf"});
+}
+
+TEST_F(DataFileTest, RefusesWhatIsNotARegularFileInsideTheDataDirectory) {
+  EXPECT_THAT(Error("robots/none.urdf"), HasSubstr("arm.urdf = \"robots/none.urdf\": no such file in the data directory"));
+  EXPECT_THAT(Error("robots"), HasSubstr("must be a regular file"));
+  ASSERT_EQ(mkfifo((root_ / "robots" / "fifo.urdf").c_str(), 0600), 0);
+  EXPECT_THAT(Error("robots/fifo.urdf"), HasSubstr("must be a regular file"));  // and did not block
+  std::filesystem::create_symlink("/dev/zero", root_ / "robots" / "zero.urdf");
+  EXPECT_THAT(Error("robots/zero.urdf"), HasSubstr("must stay inside the data directory"));
+  std::filesystem::create_symlink("/etc/hostname", root_ / "robots" / "out.urdf");
+  EXPECT_THAT(Error("robots/out.urdf"), HasSubstr("must stay inside the data directory"));
+  std::ofstream(root_ / "robots" / "big.urdf") << std::string(kMaxDataFileBytes + 1, ' ');
+  EXPECT_THAT(Error("robots/big.urdf"), HasSubstr("bytes: must be at most 1048576"));
+  EXPECT_THAT(Error("/etc/hostname"), HasSubstr("must be relative to the data directory"));
+  EXPECT_THAT(Error("robots/../../etc/hostname"), HasSubstr("must not contain"));
+}
+
+TEST(PlacementTest, AcceptanceIsTheNormalMassOverTheTable) {
+  EXPECT_DOUBLE_EQ(PlacementAcceptance(0.0, 0.0, 0.0, 0.4, 0.6), 1.0);
+  EXPECT_DOUBLE_EQ(PlacementAcceptance(0.3, 0.0, 0.0, 0.4, 0.6), 0.0);
+  // centred, half-size = 1 sd per axis: (erf(1/√2))² = 0.6827²
+  EXPECT_NEAR(PlacementAcceptance(0.0, 0.0, 0.1, 0.2, 0.2), std::pow(std::erf(1.0 / std::sqrt(2.0)), 2), 1e-12);
+  // on the edge with a tiny spread: half of the draws per axis
+  EXPECT_NEAR(PlacementAcceptance(0.2, 0.3, 1e-6, 0.4, 0.6), 0.25, 1e-9);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include "env/core/rng.h"
@@ -16,8 +17,16 @@ namespace {
 using ::testing::HasSubstr;
 using ::testing::ThrowsMessage;
 
-ArmModel DefaultArm() {
-  return ArmModel::FromUrdf(core::ResolveDataPath("robots/cleanarena_arm.urdf"), "nozzle_mouth");
+constexpr const char* kShippedArm = "robots/cleanarena_arm.urdf";
+
+ArmModel DefaultArm() { return ArmModel::FromUrdf(core::ReadDataFile(kShippedArm, "arm.urdf"), kShippedArm, "nozzle_mouth"); }
+
+// A URDF written by a test (outside the data directory): read as is.
+ArmModel FromFile(const std::string& path, const std::string& tool_link) {
+  std::ifstream in(path);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return ArmModel::FromUrdf(text.str(), path, tool_link);
 }
 
 Eigen::VectorXd RandomQ(const ArmModel& arm, core::Rng& rng, double shrink = 0.8) {
@@ -110,9 +119,7 @@ class BadUrdfTest : public ::testing::Test {
 
 TEST_F(BadUrdfTest, UnparseableFileIsAClearError) {
   const std::string p = Write("<robot name='x'><link name='a'></robot");
-  EXPECT_THAT([&] { ArmModel::FromUrdf(p, "a"); },
-              ThrowsMessage<std::invalid_argument>(HasSubstr("not a valid URDF")));
-  EXPECT_THROW(ArmModel::FromUrdf("/no/such/arm.urdf", "tool"), std::invalid_argument);
+  EXPECT_THAT([&] { FromFile(p, "a"); }, ThrowsMessage<std::invalid_argument>(HasSubstr("not a valid URDF")));
 }
 
 TEST_F(BadUrdfTest, MissingToolLinkAndMasslessLinksAreRejected) {
@@ -122,9 +129,9 @@ TEST_F(BadUrdfTest, MissingToolLinkAndMasslessLinksAreRejected) {
       <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
     <link name="a"/>
   </robot>)");
-  EXPECT_THAT([&] { ArmModel::FromUrdf(p, "a"); },
+  EXPECT_THAT([&] { FromFile(p, "a"); },
               ThrowsMessage<std::invalid_argument>(HasSubstr("has no mass")));
-  EXPECT_THAT([&] { ArmModel::FromUrdf(core::ResolveDataPath("robots/cleanarena_arm.urdf"), "gripper"); },
+  EXPECT_THAT([&] { ArmModel::FromUrdf(core::ReadDataFile(kShippedArm, "arm.urdf"), kShippedArm, "gripper"); },
               ThrowsMessage<std::invalid_argument>(HasSubstr("arm.tool_link = gripper")));
 }
 

@@ -47,6 +47,22 @@ TEST(SimWorldTest, DebrisSettlesOnTheTableAndStays) {
   }
 }
 
+// The broadphase is sized from the scenario: the most debris a scenario may hold is simulated
+// (a fixed 4096-handle broadphase once ended the process on more).
+TEST(SimWorldTest, TheMostDebrisAScenarioMayHoldIsSimulated) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_physics()->set_settle_max_s(0.0);
+  const int per = core::kMaxDebris / s.debris_size();
+  for (auto& cluster : *s.mutable_debris()) cluster.set_count(per);
+  s.mutable_debris(0)->set_count(core::kMaxDebris - per * (s.debris_size() - 1));
+  core::ValidateScenario(s);
+  SimWorld w(s);
+  w.Reset(0);
+  ASSERT_EQ(w.Debris().size(), static_cast<size_t>(core::kMaxDebris));
+  w.StepIdle(0.01);
+  EXPECT_EQ(w.Debris().size(), static_cast<size_t>(core::kMaxDebris));
+}
+
 TEST(SimWorldTest, ToolReachesEveryCellCentreInsideLimitsWithoutTouchingTheTable) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_arm()->set_motion_noise_m(0.0);
