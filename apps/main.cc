@@ -131,6 +131,7 @@ struct ServeCommand {
   server::ServeOptions serve;
   server::EnvServerOptions server;
   int idle_timeout_s = 300;
+  int64_t memory_budget_mb = 0;  // 0: half the machine's memory
   std::string tls_cert, tls_key, tls_client_ca;  // PEM file paths
 };
 
@@ -140,6 +141,7 @@ int RunServe(ServeCommand opt) {
   if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) opt.server.token = token;
   opt.server.idle_timeout = std::chrono::seconds(opt.idle_timeout_s);
   opt.server.max_reply_bytes = int64_t{opt.serve.max_message_mb} << 20;
+  opt.server.memory_budget_bytes = opt.memory_budget_mb << 20;
   if (!opt.tls_cert.empty()) opt.serve.tls_cert = core::ReadFile(opt.tls_cert, "--tls-cert");
   if (!opt.tls_key.empty()) opt.serve.tls_key = core::ReadFile(opt.tls_key, "--tls-key");
   if (!opt.tls_client_ca.empty()) opt.serve.tls_client_ca = core::ReadFile(opt.tls_client_ca, "--tls-client-ca");
@@ -278,6 +280,17 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--worker-threads", serve.server.worker_threads,
                         "Threads stepping the envs of vector sessions (0: one per core)")
       ->check(CLI::Range(0, 1024))->capture_default_str();
+  serve_cmd->add_option("--memory-budget-mb", serve.memory_budget_mb,
+                        "Memory all sessions may hold together, as admission estimates it (0: half the machine's)")
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 30))->capture_default_str();
+  serve_cmd->add_option("--max-step-cpu-s", serve.server.max_step_cpu_s,
+                        "Refuse sessions whose vector step would take longer, CPU seconds")
+      ->check(CLI::Range(0.001, 86400.0))->capture_default_str();
+  serve_cmd->add_option("--max-threads", serve.serve.max_threads,
+                        "gRPC's handler threads (a ResourceQuota): calls beyond them are refused, not queued")
+      ->check(CLI::Range(4, 4096))->capture_default_str();
+  serve_cmd->add_option("--max-concurrent-streams", serve.serve.max_concurrent_streams, "Concurrent calls per connection")
+      ->check(CLI::Range(1, 10000))->capture_default_str();
   serve_cmd->add_option("--tls-cert", serve.tls_cert, "PEM certificate chain: serve TLS (with --tls-key)");
   serve_cmd->add_option("--tls-key", serve.tls_key, "PEM private key of --tls-cert");
   serve_cmd->add_option("--tls-client-ca", serve.tls_client_ca, "PEM CA: require client certificates it signed");

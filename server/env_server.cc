@@ -1,5 +1,8 @@
 #include "server/env_server.h"
 
+#include "server/admission.h"
+
+#include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <cstring>
@@ -149,6 +152,7 @@ void FillSpec(const core::Spec& spec, bool images, v1::EnvSpec* out) {
 }
 
 struct Session {
+  std::shared_ptr<void> admission;     // its reservation of the server's budget: released last
   std::shared_ptr<void> robot_lease;   // a ROBOT session's lease on the robot: released last
   std::timed_mutex mutex;              // one request at a time; waited for until the call's deadline
   std::vector<std::unique_ptr<core::Env>> envs;
@@ -167,8 +171,13 @@ struct Session {
 }  // namespace
 
 struct EnvServiceImpl::Impl {
+  explicit Impl(EnvServerOptions o)
+      : options(std::move(o)),
+        admission(options.memory_budget_bytes > 0 ? options.memory_budget_bytes : DefaultMemoryBudget(), options.max_step_cpu_s) {}
+
   EnvServerOptions options;
   std::atomic<bool> robot_leased{false};  // a ROBOT session holds the robot (outlives the sessions)
+  Admission admission;
   mutable std::mutex mutex;
   std::map<std::string, std::shared_ptr<Session>> sessions;  // shared: a request keeps its session alive
   core::Rng ids{static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count())};
@@ -314,8 +323,7 @@ struct EnvServiceImpl::Impl {
   }
 };
 
-EnvServiceImpl::EnvServiceImpl(EnvServerOptions options) : impl_(std::make_unique<Impl>()) {
-  impl_->options = std::move(options);
+EnvServiceImpl::EnvServiceImpl(EnvServerOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {
   const int threads = impl_->options.worker_threads > 0 ? impl_->options.worker_threads
                                                         : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   impl_->pool = std::make_unique<WorkPool>(threads);
@@ -346,6 +354,8 @@ bool EnvServiceImpl::SessionBusy(const std::string& id) const {
   std::unique_lock session_lock(it->second->mutex, std::try_to_lock);
   return !session_lock.owns_lock();
 }
+
+int64_t EnvServiceImpl::reserved_bytes() const { return impl_->admission.reserved_bytes(); }
 
 int EnvServiceImpl::num_sessions() const {
   std::lock_guard lock(impl_->mutex);
@@ -432,6 +442,15 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     if (req->has_scenario()) {
       scenario = req->scenario();
       core::ValidateScenario(scenario);
+      // a client's scenario names only files the server ships
+      const std::vector<std::string> robots = core::ShippedRobotFiles();
+      if (std::find(robots.begin(), robots.end(), scenario.arm().urdf()) == robots.end()) {
+        std::string list;
+        for (const std::string& r : robots) list += (list.empty() ? "" : ", ") + r;
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      core::FieldError("scenario.arm.urdf", "\"" + scenario.arm().urdf() + "\"",
+                                       "must be one of the server's robot files: " + list));
+      }
     } else {
       const std::string& name = req->scenario_name().empty() ? std::string(core::kDefaultScenario) : req->scenario_name();
       if (name.find('/') != std::string::npos || name.ends_with(".textproto")) {
@@ -439,17 +458,17 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
       }
       scenario = core::LoadScenario(name);
     }
-    // a reply carries every env's results (and frames): refuse sessions whose replies could not be sent
-    const int64_t n = static_cast<int64_t>(scenario.grid().rows()) * scenario.grid().cols(), k = scenario.mdp().num_classes();
-    const int64_t frame = req->send_images() ? int64_t{3} * scenario.camera().width_px() * scenario.camera().height_px() : 0;
-    const int64_t reply = n_envs * (n * k * 4 + 2 * n + 1 + k * k * 4 + 64 + frame) + 1024;
-    if (reply > impl_->options.max_reply_bytes) {
+    // admission: what the session costs, before anything is built. A reply carries every env's
+    // results (and frames): sessions whose replies could not be sent are refused
+    const SessionCost cost = EstimateCost(scenario, req->fidelity(), n_envs, req->send_images());
+    if (cost.reply_bytes > impl_->options.max_reply_bytes) {
       return Status(StatusCode::INVALID_ARGUMENT,
                     core::FieldError("num_envs", n_envs,
-                                     "gives replies of " + std::to_string(reply >> 10) + " KiB" + (frame ? " with images" : "") +
-                                         ", more than the server's largest message, " +
+                                     "gives replies of " + std::to_string(cost.reply_bytes >> 10) + " KiB" +
+                                         (req->send_images() ? " with images" : "") + ", more than the server's largest message, " +
                                          std::to_string(impl_->options.max_reply_bytes >> 10) + " KiB: use fewer envs"));
     }
+    if (Status st = impl_->admission.Reserve(cost, &session->admission); !st.ok()) return st;
     for (int i = 0; i < n_envs; ++i) {
       if (req->fidelity() == v1::GRID) {
         session->envs.push_back(std::make_unique<env::GridEnv>(scenario));

@@ -24,6 +24,10 @@ struct EnvServerOptions {
   std::string token;                            // non-empty: "authorization: Bearer <token>" required
   int worker_threads = 0;                       // threads stepping vector sessions; 0: the cores
   int64_t max_reply_bytes = int64_t{64} << 20;  // sessions whose replies would be larger are refused
+  /// Admission (server/admission.h): the memory all live sessions may hold together, and the
+  /// longest a session's vector step may take, CPU seconds. 0: half the machine's memory.
+  int64_t memory_budget_bytes = 0;
+  double max_step_cpu_s = 60.0;
   /// The robot sessions of fidelity ROBOT drive (host:port of its RobotDriver); "" : none. Only
   /// the server's operator names it; clients cannot.
   std::string robot_driver;
@@ -52,6 +56,8 @@ class EnvServiceImpl final : public v1::EnvService::Service {
   /// every reaper_period, and by tests.
   int ReapIdle();
   int num_sessions() const;
+  /// Memory reserved by the live sessions (admission), bytes.
+  int64_t reserved_bytes() const;
   /// Whether a call of session `id` is running now (false for an unknown id): for tests that
   /// must order calls, and monitoring.
   bool SessionBusy(const std::string& id) const;

@@ -50,6 +50,18 @@ std::unique_ptr<grpc::Server> StartServer(const ServeOptions& options, EnvServic
   builder.AddListeningPort(options.address, credentials, port);
   builder.SetMaxReceiveMessageSize(options.max_message_mb * 1024 * 1024);
   builder.SetMaxSendMessageSize(options.max_message_mb * 1024 * 1024);
+  if (options.max_threads < 4 || options.max_concurrent_streams < 1 || options.max_metadata_bytes < 1024) {
+    throw std::invalid_argument("server limits: max_threads >= 4, max_concurrent_streams >= 1, max_metadata_bytes >= 1024");
+  }
+  grpc::ResourceQuota quota("cleanarena-serve");
+  quota.SetMaxThreads(options.max_threads);
+  builder.SetResourceQuota(quota);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, options.max_concurrent_streams);
+  builder.AddChannelArgument(GRPC_ARG_MAX_METADATA_SIZE, options.max_metadata_bytes);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60000);  // half-open client connections are found
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20000);
   builder.RegisterService(&service);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (!server || *port == 0) {

@@ -22,6 +22,13 @@ struct ServeOptions {
   std::string tls_cert;
   std::string tls_key;
   std::string tls_client_ca;
+  /// gRPC's own limits: handler threads (a ResourceQuota; calls beyond them get
+  /// RESOURCE_EXHAUSTED), concurrent streams per connection, request metadata (bytes).
+  /// Keepalive pings from clients more often than every 10 s without calls are refused, and a
+  /// client that keeps sending them is disconnected.
+  int max_threads = 256;
+  int max_concurrent_streams = 100;
+  int max_metadata_bytes = 16 << 10;
   bool reflection = false;  // serve grpc.reflection.v1alpha (grpcurl, grpc_cli); once on, on for
                             // every later server of the process
 };

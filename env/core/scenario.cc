@@ -355,8 +355,9 @@ Scenario LoadScenario(const std::string& name_or_path) {
   if (!fs::is_regular_file(path)) {
     std::string known;
     for (const std::string& name : ListScenarios()) known += (known.empty() ? "" : ", ") + name;
+    // a name's error does not show the directory: servers pass it to remote clients
     throw std::invalid_argument("scenario = \"" + name_or_path + "\": no such " +
-                                (is_path ? "file" : "scenario in " + ScenarioDir()) +
+                                (is_path ? "file" : "scenario (`cleanarena scenarios` lists them and their directory)") +
                                 "; known scenarios: " + known);
   }
   return Parse(ReadFile(path.string(), "scenario file"), path.string(), path.stem().string());

@@ -18,7 +18,7 @@ using Scenario = cleanarena::v1::Scenario;
 /// The scenario every command uses when none is named.
 inline constexpr const char* kDefaultScenario = "paper-env-1";
 
-/// Limits that keep every valid scenario simulable (docs/architecture.md#limits): debris bodies
+/// Limits that keep every valid scenario simulable (docs/protocol.md#admission): debris bodies
 /// in all clusters together, clusters, debris kinds, stains. The physics world's broadphase is sized
 /// from the scenario within them.
 inline constexpr int kMaxDebris = 5000;

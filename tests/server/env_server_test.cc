@@ -7,6 +7,7 @@
 #include "agents/transition_learner.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
+#include "server/admission.h"
 #include "server/remote_env.h"
 #include "server/serve.h"
 #include "tests/test_main.h"
@@ -248,6 +249,109 @@ TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
   EXPECT_EQ(Step(id, {0, 0}).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_TRUE(Healthy());
   EXPECT_TRUE(Reset(id).ok()) << "the session survived its bad requests";
+}
+
+// Admission: a session is costed from its request before anything is built, against the
+// server's memory budget across live sessions and its CPU limit per step.
+TEST_F(EnvServerTest, SessionsThatTheServerCannotAffordAreRefusedBeforeAnythingIsBuilt) {
+  const core::Scenario paper = core::LoadScenario("paper-env-1");
+  const SessionCost grid100 = EstimateCost(paper, v1::GRID, 100, false);
+  EnvServerOptions options;
+  options.memory_budget_bytes = grid100.memory_bytes * 5 / 2;  // two such sessions, not three
+  options.max_step_cpu_s = 1.0;
+  Start(options);
+  auto create = [&](v1::Fidelity fidelity, int envs, const core::Scenario* inline_scenario, std::string* id) {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    if (inline_scenario) *req.mutable_scenario() = *inline_scenario; else req.set_scenario_name("paper-env-1");
+    req.set_fidelity(fidelity);
+    req.set_num_envs(envs);
+    v1::CreateSessionResponse resp;
+    const grpc::Status st = stub_->CreateSession(&ctx, req, &resp);
+    if (id) *id = resp.session_id();
+    return st;
+  };
+  std::string a, b;
+  ASSERT_TRUE(create(v1::GRID, 100, nullptr, &a).ok());
+  ASSERT_TRUE(create(v1::GRID, 100, nullptr, &b).ok());
+  EXPECT_EQ(service_->reserved_bytes(), 2 * grid100.memory_bytes);
+  const grpc::Status full = create(v1::GRID, 100, nullptr, nullptr);
+  EXPECT_EQ(full.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << full.error_message();
+  EXPECT_NE(full.error_message().find("memory: this session needs about"), std::string::npos) << full.error_message();
+  EXPECT_NE(full.error_message().find("budget left"), std::string::npos) << full.error_message();
+  {
+    grpc::ClientContext ctx;
+    v1::SessionRequest req;
+    req.set_session_id(a);
+    v1::CloseSessionResponse resp;
+    ASSERT_TRUE(stub_->CloseSession(&ctx, req, &resp).ok());
+  }
+  EXPECT_EQ(service_->reserved_bytes(), grid100.memory_bytes) << "closing released the reservation";
+  EXPECT_TRUE(create(v1::GRID, 100, nullptr, nullptr).ok()) << "room again";
+  // never affordable: more than the whole budget, or a step over the CPU limit
+  const grpc::Status huge = create(v1::PHYSICS, 64, nullptr, nullptr);
+  EXPECT_EQ(huge.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << huge.error_message();
+  EXPECT_TRUE(huge.error_message().find("CPU seconds, more than the server's limit of 1.0 s") != std::string::npos)
+      << huge.error_message();
+  const grpc::Status big = create(v1::PHYSICS, 8, nullptr, nullptr);
+  EXPECT_EQ(big.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << big.error_message();
+  EXPECT_NE(big.error_message().find("physics env(s) of"), std::string::npos) << big.error_message();
+  EXPECT_NE(big.error_message().find("more than the server's whole budget"), std::string::npos) << big.error_message();
+  // inline scenarios name only the server's robot files, and hold what it can simulate
+  core::Scenario hostile = paper;
+  hostile.set_name("hostile");
+  hostile.mutable_arm()->set_urdf("/dev/zero");
+  grpc::Status st = create(v1::PHYSICS, 1, &hostile, nullptr);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("arm.urdf = \"/dev/zero\": must be relative"), std::string::npos) << st.error_message();
+  hostile.mutable_arm()->set_urdf("scenarios/paper-env-1.textproto");
+  st = create(v1::PHYSICS, 1, &hostile, nullptr);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("must be one of the server's robot files: robots/cleanarena_arm.urdf"), std::string::npos)
+      << st.error_message();
+  hostile = paper;
+  hostile.set_name("hostile");
+  for (auto& cluster : *hostile.mutable_debris()) cluster.set_count(5000);
+  st = create(v1::PHYSICS, 1, &hostile, nullptr);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("must be at most 5000 debris bodies in all"), std::string::npos) << st.error_message();
+  EXPECT_TRUE(Healthy());
+  EXPECT_EQ(service_->num_sessions(), 2);
+}
+
+TEST(AdmissionTest, ReservationsAddUpAndAreReleasedWithTheirLastToken) {
+  Admission admission(1000, 10.0);
+  SessionCost cost;
+  cost.memory_bytes = 400;
+  cost.step_cpu_s = 1.0;
+  std::shared_ptr<void> a, b, c;
+  ASSERT_TRUE(admission.Reserve(cost, &a).ok());
+  ASSERT_TRUE(admission.Reserve(cost, &b).ok());
+  EXPECT_EQ(admission.reserved_bytes(), 800);
+  EXPECT_EQ(admission.Reserve(cost, &c).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(c, nullptr);
+  std::shared_ptr<void> copy = a;
+  a.reset();
+  EXPECT_EQ(admission.reserved_bytes(), 800) << "a copy still holds it";
+  copy.reset();
+  EXPECT_EQ(admission.reserved_bytes(), 400);
+  cost.memory_bytes = 1001;
+  EXPECT_EQ(admission.Reserve(cost, &c).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  cost.memory_bytes = 1;
+  cost.step_cpu_s = 11.0;
+  EXPECT_EQ(admission.Reserve(cost, &c).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+TEST(AdmissionTest, TheCostGrowsWithEnvsPixelsAndBodies) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  const SessionCost one = EstimateCost(s, v1::PHYSICS, 1, false);
+  EXPECT_EQ(EstimateCost(s, v1::PHYSICS, 4, false).memory_bytes - 2 * EstimateCost(s, v1::PHYSICS, 4, false).reply_bytes,
+            4 * (one.memory_bytes - 2 * one.reply_bytes));
+  s.mutable_debris(0)->set_count(s.debris(0).count() + 100);
+  EXPECT_EQ(EstimateCost(s, v1::PHYSICS, 1, false).memory_bytes - one.memory_bytes, 100 * (80 << 10));
+  s.mutable_camera()->set_width_px(s.camera().width_px() * 2);
+  EXPECT_GT(EstimateCost(s, v1::PHYSICS, 1, true).reply_bytes, one.reply_bytes + 3 * 640 * 480);
+  EXPECT_LT(EstimateCost(s, v1::GRID, 1, false).memory_bytes, one.memory_bytes / 100);
 }
 
 TEST_F(EnvServerTest, SessionLimitsReapingAndAutoreset) {

@@ -1,0 +1,104 @@
+#include "server/admission.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <stdexcept>
+
+namespace cleanarena::server {
+namespace {
+
+using grpc::Status;
+using grpc::StatusCode;
+
+std::string MiB(int64_t bytes) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.1f MiB", static_cast<double>(bytes) / (1 << 20));
+  return text;
+}
+
+}  // namespace
+
+SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num_envs, bool images) {
+  SessionCost cost;
+  const int64_t n = int64_t{s.grid().rows()} * s.grid().cols(), k = s.mdp().num_classes();
+  const int64_t pixels = int64_t{s.camera().width_px()} * s.camera().height_px();
+  int64_t bodies = 0;
+  for (const auto& cluster : s.debris()) bodies += cluster.count();
+  const int64_t frame = images ? 3 * pixels : 0;
+  // the reply: per env its class_probs (float), observed mask and mask (bytes), reward and
+  // flags, the k×k transitions (int32), a frame when asked, and framing
+  cost.reply_bytes = num_envs * (n * k * 4 + 2 * n + 1 + k * k * 4 + 64 + frame) + 1024;
+  int64_t per_env = 0;
+  double step_s = 0.0;
+  switch (fidelity) {
+    case v1::GRID:
+      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64);
+      step_s = 1e-7 + 5e-9 * static_cast<double>(n);
+      cost.breakdown = std::to_string(num_envs) + " grid env(s) of " + std::to_string(n) + " cells";
+      break;
+    case v1::ROBOT:
+      per_env = (int64_t{12} << 20) + 50 * pixels;
+      step_s = 0.010 + 35e-9 * static_cast<double>(pixels);
+      cost.breakdown = "a robot env with a " + std::to_string(s.camera().width_px()) + "x" +
+                       std::to_string(s.camera().height_px()) + " camera";
+      break;
+    default:  // PHYSICS
+      per_env = (int64_t{12} << 20) + 50 * pixels + (int64_t{80} << 10) * bodies;
+      step_s = 0.010 + 35e-9 * static_cast<double>(pixels) + 1e-4 * static_cast<double>(bodies);
+      cost.breakdown = std::to_string(num_envs) + " physics env(s) of " + MiB(per_env) + " (camera " +
+                       std::to_string(s.camera().width_px()) + "x" + std::to_string(s.camera().height_px()) + ", " +
+                       std::to_string(bodies) + " debris bodies)";
+      break;
+  }
+  cost.memory_bytes = num_envs * per_env + 2 * cost.reply_bytes;
+  cost.step_cpu_s = num_envs * step_s;
+  return cost;
+}
+
+int64_t DefaultMemoryBudget() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return int64_t{4} << 30;  // unknown: 4 GiB
+  return static_cast<int64_t>(pages) * page / 2;
+}
+
+Admission::Admission(int64_t memory_budget_bytes, double max_step_cpu_s)
+    : budget_(memory_budget_bytes), max_step_cpu_s_(max_step_cpu_s) {
+  if (budget_ <= 0) throw std::invalid_argument("memory budget: must be > 0 bytes");
+  if (!(max_step_cpu_s_ > 0.0)) throw std::invalid_argument("max_step_cpu_s: must be > 0");
+}
+
+Status Admission::Reserve(const SessionCost& cost, std::shared_ptr<void>* token) {
+  if (cost.step_cpu_s > max_step_cpu_s_) {
+    char text[160];
+    std::snprintf(text, sizeof text, "a step of this session would take about %.1f CPU seconds, more than the server's limit of %.1f s",
+                  cost.step_cpu_s, max_step_cpu_s_);
+    return Status(StatusCode::INVALID_ARGUMENT, std::string(text) + " (" + cost.breakdown + "): use fewer envs or a lighter scenario");
+  }
+  if (cost.memory_bytes > budget_) {
+    return Status(StatusCode::INVALID_ARGUMENT, "memory: this session needs about " + MiB(cost.memory_bytes) + " (" +
+                                                    cost.breakdown + "), more than the server's whole budget of " +
+                                                    MiB(budget_) + ": use fewer envs or a smaller camera");
+  }
+  std::lock_guard lock(ledger_->mu);
+  if (ledger_->reserved + cost.memory_bytes > budget_) {
+    return Status(StatusCode::RESOURCE_EXHAUSTED, "memory: this session needs about " + MiB(cost.memory_bytes) + " (" +
+                                                      cost.breakdown + "); the server has " +
+                                                      MiB(budget_ - ledger_->reserved) + " of its " + MiB(budget_) +
+                                                      " budget left: try later or use fewer envs");
+  }
+  ledger_->reserved += cost.memory_bytes;
+  const int64_t bytes = cost.memory_bytes;
+  *token = std::shared_ptr<void>(nullptr, [ledger = ledger_, bytes](void*) {
+    std::lock_guard release(ledger->mu);
+    ledger->reserved -= bytes;
+  });
+  return Status::OK;
+}
+
+int64_t Admission::reserved_bytes() const {
+  std::lock_guard lock(ledger_->mu);
+  return ledger_->reserved;
+}
+
+}  // namespace cleanarena::server
