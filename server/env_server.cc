@@ -2,8 +2,12 @@
 
 #include "server/admission.h"
 
+#include <sys/random.h>
+
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <string_view>
 #include <condition_variable>
 #include <cstring>
 #include <functional>
@@ -15,6 +19,7 @@
 
 #include "env/cleaning_env.h"
 #include "env/sim/sim_env.h"
+#include "env/core/check.h"
 #include "env/core/errors.h"
 #include "env/core/log.h"
 #include "env/core/rng.h"
@@ -151,7 +156,37 @@ void FillSpec(const core::Spec& spec, bool images, v1::EnvSpec* out) {
   if (images && spec.rgb) FillSpace(out->mutable_image(), *spec.rgb);
 }
 
+// 128 bits from the kernel's CSPRNG, as 32 hex digits: a session id cannot be guessed.
+std::string NewSessionId() {
+  uint8_t bytes[16];
+  size_t got = 0;
+  while (got < sizeof bytes) {
+    const ssize_t r = getrandom(bytes + got, sizeof bytes - got, 0);
+    if (r < 0 && errno == EINTR) continue;
+    CLEANARENA_CHECK(r > 0);  // getrandom never fails on Linux >= 3.17 once the pool is ready
+    got += static_cast<size_t>(r);
+  }
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string id(32, '0');
+  for (size_t i = 0; i < sizeof bytes; ++i) {
+    id[2 * i] = kHex[bytes[i] >> 4];
+    id[2 * i + 1] = kHex[bytes[i] & 15];
+  }
+  return id;
+}
+
+// Equal strings in time that depends only on their lengths (a token is not found byte by byte).
+bool ConstantTimeEqual(std::string_view a, std::string_view b) {
+  uint8_t diff = a.size() == b.size() ? 0 : 1;
+  for (size_t i = 0; i < std::max(a.size(), b.size()); ++i) {
+    const uint8_t x = i < a.size() ? static_cast<uint8_t>(a[i]) : 0, y = i < b.size() ? static_cast<uint8_t>(b[i]) : 0;
+    diff |= static_cast<uint8_t>(x ^ y);
+  }
+  return diff == 0;
+}
+
 struct Session {
+  std::string owner;                   // the creator's authenticated identity ("" : none): only it may use the session
   std::shared_ptr<void> admission;     // its reservation of the server's budget: released last
   std::shared_ptr<void> robot_lease;   // a ROBOT session's lease on the robot: released last
   std::timed_mutex mutex;              // one request at a time; waited for until the call's deadline
@@ -180,7 +215,6 @@ struct EnvServiceImpl::Impl {
   Admission admission;
   mutable std::mutex mutex;
   std::map<std::string, std::shared_ptr<Session>> sessions;  // shared: a request keeps its session alive
-  core::Rng ids{static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count())};
   std::atomic<bool> stopping{false};
   std::mutex reaper_mutex;
   std::condition_variable reaper_cv;
@@ -226,10 +260,21 @@ struct EnvServiceImpl::Impl {
     if (options.token.empty()) return Status::OK;
     const auto& md = ctx->client_metadata();
     const auto it = md.find("authorization");
-    if (it == md.end() || std::string(it->second.data(), it->second.size()) != "Bearer " + options.token) {
+    const std::string expected = "Bearer " + options.token;
+    if (it == md.end() || !ConstantTimeEqual(std::string_view(it->second.data(), it->second.size()), expected)) {
       return Status(StatusCode::UNAUTHENTICATED, "authorization: a valid \"Bearer <token>\" is required");
     }
     return Status::OK;
+  }
+
+  // Who calls: the subject of a verified client certificate (mutual TLS), else "" (a bearer
+  // token is shared by every client, so it names no one).
+  static std::string Identity(const grpc::ServerContext* ctx) {
+    const std::shared_ptr<const grpc::AuthContext> auth = ctx->auth_context();
+    if (!auth || !auth->IsPeerAuthenticated()) return "";
+    std::string id;
+    for (const grpc::string_ref& part : auth->GetPeerIdentity()) id += (id.empty() ? "" : "/") + std::string(part.data(), part.size());
+    return id;
   }
 
   // Locks the session for a call. A call that cannot have it before its deadline (another call
@@ -251,17 +296,21 @@ struct EnvServiceImpl::Impl {
   Status Admit(grpc::ServerContext* ctx, const std::string& id, std::shared_ptr<Session>* s,
                std::unique_lock<std::timed_mutex>& lock) {
     if (Status st = Authorize(ctx); !st.ok()) return st;
-    if (Status st = Find(id, s); !st.ok()) return st;
+    if (Status st = Find(ctx, id, s); !st.ok()) return st;
     return Lock(ctx, **s, lock);
   }
 
-  Status Find(const std::string& id, std::shared_ptr<Session>* out) {
+  // The session `id` of the caller: another identity's session is answered as unknown (its
+  // existence is not revealed). Erases it from the table when `erase`.
+  Status Find(const grpc::ServerContext* ctx, const std::string& id, std::shared_ptr<Session>* out, bool erase = false) {
+    const std::string caller = Identity(ctx);
     std::lock_guard lock(mutex);
     const auto it = sessions.find(id);
-    if (it == sessions.end()) {
+    if (it == sessions.end() || it->second->owner != caller) {
       return Status(StatusCode::NOT_FOUND, "session_id = \"" + id + "\": no such session (closed or reaped?)");
     }
     *out = it->second;
+    if (erase) sessions.erase(it);
     return Status::OK;
   }
 
@@ -501,20 +550,21 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   session->resets.assign(static_cast<size_t>(n_envs), 0);
   session->stream_seed.resize(static_cast<size_t>(n_envs));
   for (int i = 0; i < n_envs; ++i) session->stream_seed[static_cast<size_t>(i)] = req->seed() + static_cast<uint64_t>(i);
-  std::ostringstream id;
+  session->owner = Impl::Identity(ctx);
+  std::string id;
   {
     std::lock_guard lock(impl_->mutex);
-    id << std::hex << impl_->ids.NextU64() << impl_->ids.NextU64();
     if (static_cast<int>(impl_->sessions.size()) >= impl_->options.max_sessions) {
       return Status(StatusCode::RESOURCE_EXHAUSTED, "max_sessions reached");
     }
-    impl_->sessions[id.str()] = session;
+    do id = NewSessionId(); while (impl_->sessions.count(id));
+    impl_->sessions[id] = session;
   }
-  resp->set_session_id(id.str());
+  resp->set_session_id(id);
   resp->set_num_envs(n_envs);
   const core::Spec& spec = session->envs.front()->spec();
   FillSpec(spec, session->images, resp->mutable_spec());
-  core::Log(core::LogLevel::kInfo, "session " + id.str() + ": created for " + ctx->peer() + ": " + spec.scenario +
+  core::Log(core::LogLevel::kInfo, "session " + id + ": created for " + ctx->peer() + ": " + spec.scenario +
                                        ", " + spec.fidelity + ", " + std::to_string(n_envs) + " env(s)" +
                                        (session->images ? ", with images" : ""));
   return Status::OK;
@@ -570,7 +620,7 @@ Status EnvServiceImpl::StepStream(grpc::ServerContext* ctx,
   std::shared_ptr<Session> s;
   while (stream->Read(&req)) {
     if (!s || req.session_id() != "") {
-      if (Status st = impl_->Find(req.session_id(), &s); !st.ok()) return st;
+      if (Status st = impl_->Find(ctx, req.session_id(), &s); !st.ok()) return st;
     }
     v1::StepResponse resp;
     {
@@ -586,15 +636,7 @@ Status EnvServiceImpl::StepStream(grpc::ServerContext* ctx,
 Status EnvServiceImpl::CloseSession(grpc::ServerContext* ctx, const v1::SessionRequest* req, v1::CloseSessionResponse*) {
   if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   std::shared_ptr<Session> s;
-  {
-    std::lock_guard lock(impl_->mutex);
-    const auto it = impl_->sessions.find(req->session_id());
-    if (it == impl_->sessions.end()) {
-      return Status(StatusCode::NOT_FOUND, "session_id = \"" + req->session_id() + "\": no such session");
-    }
-    s = it->second;
-    impl_->sessions.erase(it);
-  }
+  if (Status st = impl_->Find(ctx, req->session_id(), &s, /*erase=*/true); !st.ok()) return st;
   core::Log(core::LogLevel::kInfo, "session " + req->session_id() + ": closed by its client");
   return Status::OK;
 }

@@ -674,5 +674,71 @@ TEST(Tls, ServesTlsToClientsThatTrustItsCertificate) {
   EXPECT_THROW(Remote(mutual_address, key_only), std::invalid_argument);
 }
 
+// Session ids cannot be guessed, and under mutual TLS a session belongs to the certificate
+// that created it: another client's calls on it are answered as for an unknown session.
+TEST(SessionIds, AreUnguessableAndBelongToTheirCreatorsCertificate) {
+  const std::string dir = ::testing::TempDir() + "/cleanarena_owner";
+  std::filesystem::create_directories(dir);
+  const std::string ec = "-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes ";
+  std::vector<std::string> cmds = {
+      "openssl req -x509 " + ec + "-days 2 -subj /CN=localhost -addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
+          dir + "/server.key -out " + dir + "/server.crt",
+      "openssl req -x509 " + ec + "-days 2 -subj /CN=clients-ca -keyout " + dir + "/ca.key -out " + dir + "/ca.crt"};
+  for (const char* who : {"alice", "bob"}) {
+    const std::string d = dir + "/" + who;
+    cmds.push_back("openssl req -new " + ec + "-subj /CN=" + who + " -keyout " + d + ".key -out " + d + ".csr");
+    cmds.push_back("openssl x509 -req -in " + d + ".csr -CA " + dir + "/ca.crt -CAkey " + dir + "/ca.key -CAcreateserial -days 2 -out " +
+                   d + ".crt");
+  }
+  for (const std::string& cmd : cmds) ASSERT_EQ(std::system((cmd + " 2>/dev/null >/dev/null").c_str()), 0) << cmd;
+  EnvServiceImpl service{EnvServerOptions{}};
+  ServeOptions serve;
+  serve.address = "127.0.0.1:0";
+  serve.tls_cert = core::ReadFile(dir + "/server.crt", "cert");
+  serve.tls_key = core::ReadFile(dir + "/server.key", "key");
+  serve.tls_client_ca = core::ReadFile(dir + "/ca.crt", "cert");
+  int port = 0;
+  const auto server = StartServer(serve, service, &port);
+  auto stub = [&](const char* who) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = serve.tls_cert;
+    ssl.pem_cert_chain = core::ReadFile(dir + "/" + who + ".crt", "cert");
+    ssl.pem_private_key = core::ReadFile(dir + "/" + who + ".key", "key");
+    return v1::EnvService::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::SslCredentials(ssl)));
+  };
+  const auto alice = stub("alice"), bob = stub("bob");
+  std::set<std::string> ids;
+  for (int i = 0; i < 20; ++i) {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_fidelity(v1::GRID);
+    v1::CreateSessionResponse resp;
+    ASSERT_TRUE(alice->CreateSession(&ctx, req, &resp).ok());
+    ASSERT_EQ(resp.session_id().size(), 32u);
+    EXPECT_EQ(resp.session_id().find_first_not_of("0123456789abcdef"), std::string::npos);
+    ids.insert(resp.session_id());
+  }
+  EXPECT_EQ(ids.size(), 20u);
+  const std::string id = *ids.begin();
+  auto reset = [&](v1::EnvService::Stub& s) {
+    grpc::ClientContext ctx;
+    v1::ResetRequest req;
+    req.set_session_id(id);
+    v1::ResetResponse resp;
+    return s.Reset(&ctx, req, &resp);
+  };
+  EXPECT_EQ(reset(*bob).error_code(), grpc::StatusCode::NOT_FOUND) << "bob may not use alice's session";
+  {
+    grpc::ClientContext ctx;
+    v1::SessionRequest req;
+    req.set_session_id(id);
+    v1::CloseSessionResponse resp;
+    EXPECT_EQ(bob->CloseSession(&ctx, req, &resp).error_code(), grpc::StatusCode::NOT_FOUND) << "nor close it";
+  }
+  EXPECT_TRUE(reset(*alice).ok());
+  EXPECT_EQ(service.num_sessions(), 20);
+  server->Shutdown();
+}
+
 }  // namespace
 }  // namespace cleanarena::server
