@@ -4,7 +4,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 
 # The commands' implementations, as a library so that tests can run them in-process.
 cleanarena_add_library(cleanarena_apps
-  SOURCES report.cc perceive.cc tournament_report.cc robot_commands.cc
+  SOURCES report.cc perceive.cc process.cc tournament_report.cc robot_commands.cc
   DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_sim_env cleanarena_grid_env
        cleanarena_server cleanarena_driver cleanarena_sim_driver
        nlohmann_json::nlohmann_json

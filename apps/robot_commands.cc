@@ -1,5 +1,7 @@
 #include "apps/robot_commands.h"
 
+#include "apps/process.h"
+
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -81,8 +83,9 @@ int RunDrive(const DriveOptions& opt) {
                                   {"dry_run", !opt.execute}, {"scenarios", Summarize({e})}};
   core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");
   if (!opt.plot_script.empty() && std::filesystem::exists(opt.plot_script)) {
-    const std::string cmd = "/usr/bin/python3 '" + opt.plot_script + "' '" + opt.out + "' > /dev/null";
-    if (std::system(cmd.c_str()) != 0) std::fprintf(stderr, "plots: %s failed\n", cmd.c_str());
+    if (RunProgram({"/usr/bin/python3", opt.plot_script, opt.out}, true) != 0) {
+      std::fprintf(stderr, "plots: /usr/bin/python3 %s failed\n", opt.plot_script.c_str());
+    }
   }
   char dirt[32] = "n/a (no ground truth)";
   if (record.truth_available) std::snprintf(dirt, sizeof dirt, "%.1f %%", 100 * record.final_dirt_fraction);

@@ -3,6 +3,8 @@
 
 #include "apps/tournament_report.h"
 
+#include "apps/process.h"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -151,24 +153,31 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
 int RunTournamentCommand(const TournamentOptions& opt) {
   namespace fs = std::filesystem;
   if (opt.seeds < 1) throw std::invalid_argument("--seeds = " + std::to_string(opt.seeds) + ": must be >= 1");
+  // by the scenario's own name (what every episode records), however it was given: a name or a file
   std::map<std::string, core::Scenario> scenarios;
-  for (const auto& name : opt.scenarios) {
-    core::Scenario s = core::LoadScenario(name);
+  std::vector<std::string> scenario_names;
+  for (const auto& given : opt.scenarios) {
+    core::Scenario s = core::LoadScenario(given);
     if (opt.max_actions > 0) s.mutable_mdp()->set_max_actions(opt.max_actions);
     core::ValidateScenario(s);
-    scenarios.emplace(name, s);
+    if (!scenarios.emplace(s.name(), s).second) {
+      throw std::invalid_argument("--scenarios: two scenarios are named \"" + s.name() + "\" (" + given +
+                                  " is one): give each a distinct name");
+    }
+    scenario_names.push_back(s.name());
   }
   agents::AgentOptions agent_options;
   agent_options.alpha = opt.agent_alpha;
   for (const auto& a : opt.agents) agents::MakeAgent(a, agent_options);  // validates names and options up front
   // recorded with every episode: a resumed run reuses only episodes run with the same options
   const nlohmann::json options_json = {{"alpha", opt.agent_alpha ? nlohmann::json(*opt.agent_alpha) : nlohmann::json()}};
+  const nlohmann::json run_json = {{"mode", opt.mode}, {"max_actions", opt.max_actions}};
   fs::create_directories(opt.out);
   const std::string episodes_path = opt.out + "/episodes.jsonl";
 
   // resume: keep every complete line of a previous run with the same fidelity
   agents::TournamentPlan plan;
-  plan.scenarios = opt.scenarios;
+  plan.scenarios = scenario_names;
   plan.agents = opt.agents;
   for (int i = 0; i < opt.seeds; ++i) plan.seeds.push_back(opt.seed_base + static_cast<uint64_t>(i));
   plan.threads = opt.threads;
@@ -178,14 +187,22 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     std::string line;
     while (std::getline(in, line)) {
       nlohmann::json e = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
-      if (e.is_discarded() || !e.contains("seed")) continue;  // a torn line: run that episode again
-      if (e["fidelity"] != opt.fidelity) continue;
-      // older lines (no privileged flag) and other agent options: run those episodes again
-      if (!e.contains("privileged") || e.value("agent_options", nlohmann::json()) != options_json) continue;
+      if (e.is_discarded() || !e.contains("seed") || !e["seed"].is_number_unsigned() || !e.contains("scenario") ||
+          !e["scenario"].is_string() || !e.contains("agent") || !e["agent"].is_string()) {
+        continue;  // a torn line: run that episode again
+      }
+      // episodes of other runs (another fidelity, --mode, --max-actions, agent options, older
+      // lines without the privileged flag, other scenarios or agents) stay in the file, each
+      // with its options, but count only for their own run
       const auto key = std::make_tuple(e["scenario"].get<std::string>(), e["agent"].get<std::string>(), e["seed"].get<uint64_t>());
-      if (plan.done.count(key)) continue;  // never counted twice
-      plan.done.insert(key);
+      const bool ours = e.value("fidelity", std::string()) == opt.fidelity && e.contains("privileged") &&
+                        e.value("agent_options", nlohmann::json()) == options_json &&
+                        e.value("run_options", nlohmann::json()) == run_json && scenarios.count(std::get<0>(key)) &&
+                        std::find(opt.agents.begin(), opt.agents.end(), std::get<1>(key)) != opt.agents.end();
+      if (ours && plan.done.count(key)) continue;  // never counted twice
       jsonl += line + "\n";
+      if (!ours) continue;
+      plan.done.insert(key);
       episodes.push_back(std::move(e));
     }
   }
@@ -211,6 +228,7 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                         [&](const agents::EpisodeRecord& r, int finished, int total) {
                           nlohmann::json e = report::EpisodeJson(r);
                           e["agent_options"] = options_json;
+                          e["run_options"] = run_json;
                           jsonl += e.dump() + "\n";
                           episodes.push_back(std::move(e));
                           core::WriteFileAtomically(episodes_path, jsonl);
@@ -252,8 +270,9 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   }
   std::fflush(stdout);
   if (!opt.plot_script.empty() && fs::exists(opt.plot_script)) {
-    const std::string cmd = "/usr/bin/python3 '" + opt.plot_script + "' '" + opt.out + "'";
-    if (std::system(cmd.c_str()) != 0) std::fprintf(stderr, "plots: %s failed (is python3-matplotlib installed?)\n", cmd.c_str());
+    if (RunProgram({"/usr/bin/python3", opt.plot_script, opt.out}, false) != 0) {
+      std::fprintf(stderr, "plots: /usr/bin/python3 %s failed (is python3-matplotlib installed?)\n", opt.plot_script.c_str());
+    }
   }
   std::printf("report: %s/summary.json, %s/episodes.jsonl\n", opt.out.c_str(), opt.out.c_str());
   return 0;

@@ -110,6 +110,75 @@ TEST(TournamentTest, ResumesAfterAKillWithoutLosingOrDoublingEpisodes) {
   fs::remove_all(out);
 }
 
+// A scenario given as a file resumes by its name (no episode run twice), and a run with other
+// options (--max-actions, --mode) reuses none of another run's episodes, nor loses them.
+TEST(TournamentTest, ResumeMatchesScenarioFilesAndTheRunsOptions) {
+  const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_resume_file";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  {
+    std::ifstream in(core::ScenarioDir() + "/paper-env-1.textproto");
+    std::ostringstream text;
+    text << in.rdbuf();
+    std::string body = text.str();
+    const size_t at = body.find("name: \"paper-env-1\"");
+    ASSERT_NE(at, std::string::npos);
+    body.replace(at, std::string("name: \"paper-env-1\"").size(), "name: \"my-table\"");
+    std::ofstream(dir / "my table.textproto") << body;
+  }
+  TournamentOptions opt;
+  opt.scenarios = {(dir / "my table.textproto").string()};
+  opt.agents = {"transition-learner", "random"};
+  opt.seeds = 2;
+  opt.fidelity = "grid";
+  opt.max_actions = 30;
+  opt.out = (dir / "out").string();
+  testing::internal::CaptureStdout();
+  RunTournamentCommand(opt);
+  const size_t first = Lines(opt.out + "/episodes.jsonl").size();
+  RunTournamentCommand(opt);  // everything is done: nothing runs again
+  EXPECT_EQ(Lines(opt.out + "/episodes.jsonl").size(), first);
+  opt.max_actions = 20;  // another run: its own episodes, beside the first run's
+  RunTournamentCommand(opt);
+  testing::internal::GetCapturedStdout();
+  const std::vector<nlohmann::json> lines = Lines(opt.out + "/episodes.jsonl");
+  EXPECT_EQ(first, 4u);
+  ASSERT_EQ(lines.size(), 2 * first);
+  int short_runs = 0;
+  for (const auto& e : lines) {
+    EXPECT_EQ(e["scenario"], "my-table");
+    short_runs += e["run_options"]["max_actions"] == 20;
+    if (e["run_options"]["max_actions"] == 20) {
+      EXPECT_LE(e["actions"].size(), 20u);
+    }
+  }
+  EXPECT_EQ(short_runs, 4);
+  std::ifstream in(opt.out + "/summary.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["scenarios"]["my-table"]["random"]["episodes"], 2) << "the summary counts its own run";
+  fs::remove_all(dir);
+}
+
+// The plot script is run without a shell: a quote or $(...) in --out is part of a path.
+TEST(TournamentTest, AnOutputPathIsNeverACommand) {
+  const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_quote";
+  fs::remove_all(dir);
+  const fs::path marker = dir / "pwned";
+  TournamentOptions opt;
+  opt.scenarios = {"paper-env-1"};
+  opt.agents = {"random"};
+  opt.seeds = 1;
+  opt.fidelity = "grid";
+  opt.max_actions = 5;
+  opt.out = (dir / ("x'; touch '" + marker.string() + "'; '$(touch " + marker.string() + ")")).string();
+  opt.plot_script = "/bin/true";
+  testing::internal::CaptureStdout();
+  RunTournamentCommand(opt);
+  testing::internal::GetCapturedStdout();
+  EXPECT_TRUE(fs::exists(opt.out + "/episodes.jsonl"));
+  EXPECT_FALSE(fs::exists(marker)) << "the path ran as a command";
+  fs::remove_all(dir);
+}
+
 TEST(CleaningEnvTest, AWholeEpisodeIsDeterministic) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_mdp()->set_max_actions(12);
