@@ -166,6 +166,8 @@ int RunServe(ServeCommand opt) {
   int sig = 0;
   sigwait(&signals, &sig);
   std::printf("cleanarena serve: %s, shutting down\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+  std::fflush(stdout);
+  srv->GetHealthCheckService()->Shutdown();  // NOT_SERVING at once: probes and balancers stop sending
   srv->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
   return 0;
 }
@@ -196,8 +198,31 @@ int RunScenarios(const std::vector<std::string>& check) {
 }  // namespace
 }  // namespace cleanarena
 
+namespace {
+
+// SIGINT and SIGTERM blocked before any library's initializer runs (an executable's ELF
+// .preinit_array runs first, right after the dynamic loader): `serve` then answers a stop sent
+// during its start-up with a clean shutdown (main's sigwait), instead of dying with status 143.
+void BlockStopSignals(int, char**, char**) {
+  sigset_t stop;
+  sigemptyset(&stop);
+  sigaddset(&stop, SIGINT);
+  sigaddset(&stop, SIGTERM);
+  sigprocmask(SIG_BLOCK, &stop, nullptr);
+}
+__attribute__((section(".preinit_array"), used)) void (*const kBlockStopSignals)(int, char**, char**) = BlockStopSignals;
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace cleanarena;
+  // SIGINT and SIGTERM are blocked from the start (BlockStopSignals): `serve` takes them with
+  // sigwait; other commands unblock them once the command line is parsed.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   CLI::App app{"cleanarena: a reinforcement-learning arena for robots that learn to clean "
                "surfaces (Hess, Sturm, Burgard)"};
   app.require_subcommand(1);
@@ -340,6 +365,7 @@ int main(int argc, char** argv) {
     const int printed = app.exit(e);
     return printed == 0 ? 0 : 2;
   }
+  if (!*serve_cmd) pthread_sigmask(SIG_UNBLOCK, &stop_signals, nullptr);
   try {
     if (*demo_cmd) return RunDemo(demo);
     if (*scen_cmd) return RunScenarios(check);

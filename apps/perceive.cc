@@ -3,7 +3,8 @@
 
 #include "apps/perceive.h"
 
-#include <opencv2/imgcodecs.hpp>
+#include "apps/png.h"
+
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
@@ -43,10 +44,11 @@ cv::Point2f Project(const robot::RgbdFrame& f, const Eigen::Vector3d& p_B) {
           static_cast<float>(f.intrinsics.fy * p.y() / p.z() + f.intrinsics.cy)};
 }
 
+// `image`: 8-bit BGR, as OpenCV draws
 void WritePng(const std::string& path, const cv::Mat& image) {
-  std::vector<uint8_t> png;
-  if (!cv::imencode(".png", image, png)) throw std::runtime_error("cannot encode " + path);
-  core::WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  cv::Mat rgb;
+  cv::cvtColor(image, rgb, cv::COLOR_BGR2RGB);
+  core::WriteFileAtomically(path, EncodePng({rgb.data, rgb.step * static_cast<size_t>(rgb.rows)}, rgb.cols, rgb.rows, 3, rgb.step));
 }
 
 // Fig. 3: one cell's class distribution as bars in the classes' mean colours.

@@ -24,6 +24,8 @@ cleanarena_add_test(agents_test
 add_test(NAME scripts.setup COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/setup_test.sh)
 add_test(NAME scripts.drive COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/drive_test.sh $<TARGET_FILE:cleanarena>)
 set_tests_properties(scripts.drive PROPERTIES TIMEOUT 300)
+add_test(NAME scripts.serve_signals COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/serve_signals_test.sh $<TARGET_FILE:cleanarena>)
+set_tests_properties(scripts.serve_signals PROPERTIES TIMEOUT 300)
 set_tests_properties(scripts.setup PROPERTIES PASS_REGULAR_EXPRESSION "setup_test: [0-9]+ passed, 0 failed")
 
 # The command-line tool, end to end. cleanarena_cli_test(NAME STATUS REGEX ARGS...): the tool
@@ -90,7 +92,7 @@ cleanarena_add_test(driver_test
   DEPS cleanarena_sim_driver cleanarena_sim_env cleanarena_agents
   TIMEOUT 300)
 cleanarena_add_test(apps_test
-  SOURCES apps/tournament_test.cc
+  SOURCES apps/tournament_test.cc apps/png_test.cc
   DEPS cleanarena_apps cleanarena_sim_env
   TIMEOUT 300)
 cleanarena_add_test(server_test

@@ -16,12 +16,33 @@ class FailedPrecondition : public std::logic_error {
   using std::logic_error::logic_error;
 };
 
+/// A value as an error message shows it: at most 120 characters (then "... (N bytes)"), bytes
+/// outside printable ASCII as \xHH — a client's value goes back to it in a status message,
+/// which must stay small and valid UTF-8.
+inline std::string Printable(const std::string& value) {
+  constexpr size_t kShown = 120;
+  std::string out;
+  for (size_t i = 0; i < value.size() && i < kShown; ++i) {
+    const unsigned char c = static_cast<unsigned char>(value[i]);
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      static constexpr char kHex[] = "0123456789abcdef";
+      out += "\\x";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    }
+  }
+  if (value.size() > kShown) out += "... (" + std::to_string(value.size()) + " bytes)";
+  return out;
+}
+
 /// Builds "field = value: must be allowed" for std::invalid_argument messages.
 template <typename T>
 std::string FieldError(const std::string& field, const T& value, const std::string& allowed) {
   std::ostringstream out;
-  out << field << " = " << value << ": " << allowed;
-  return out.str();
+  out << value;
+  return field + " = " + Printable(out.str()) + ": " + allowed;
 }
 
 }  // namespace cleanarena::core

@@ -89,6 +89,22 @@ void CheckClassIndex(Checker& c, const std::string& field, int value, int k) {
 
 }  // namespace
 
+// "" when `text` is valid UTF-8 without control characters and at most max_bytes long.
+std::string CheckText(const std::string& text, size_t max_bytes) {
+  if (text.size() > max_bytes) return "must be at most " + std::to_string(max_bytes) + " bytes";
+  for (size_t i = 0; i < text.size();) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    size_t len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    if (len == 0 || i + len > text.size()) return "must be valid UTF-8";
+    for (size_t j = 1; j < len; ++j) {
+      if ((static_cast<unsigned char>(text[i + j]) >> 6) != 0x2) return "must be valid UTF-8";
+    }
+    if (len == 1 && (c < 0x20 || c == 0x7f)) return "must not contain control characters";
+    i += len;
+  }
+  return "";
+}
+
 double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m) {
   auto inside = [&](double center, double half) {
     if (!(spread_m > 0.0)) return std::abs(center) <= half ? 1.0 : 0.0;
@@ -102,6 +118,8 @@ namespace {
 
 void Check(Checker& c, const Scenario& s) {
   if (s.name().empty()) c.Fail("name", "\"\"", "must be non-empty");
+  if (std::string why = CheckText(s.name(), 128); !why.empty()) c.Fail("name", "\"" + s.name() + "\"", why);
+  if (std::string why = CheckText(s.description(), 4096); !why.empty()) c.Fail("description", "(text)", why);
 
   const v1::Grid& grid = s.grid();
   c.IntRange("grid.rows", grid.rows(), 1, 200);
@@ -126,6 +144,7 @@ void Check(Checker& c, const Scenario& s) {
     const auto& cls = s.classes(i);
     const std::string f = Index("classes", i);
     if (cls.name().empty()) c.Fail(f + ".name", "\"\"", "must be non-empty");
+    if (std::string why = CheckText(cls.name(), 64); !why.empty()) c.Fail(f + ".name", "\"" + cls.name() + "\"", why);
     if (!class_names.insert(cls.name()).second) {
       c.Fail(f + ".name", "\"" + cls.name() + "\"", "must be unique among classes");
     }
@@ -178,6 +197,7 @@ void Check(Checker& c, const Scenario& s) {
     const auto& kind = s.debris_kinds(i);
     const std::string f = Index("debris_kinds", i);
     if (kind.name().empty()) c.Fail(f + ".name", "\"\"", "must be non-empty");
+    if (std::string why = CheckText(kind.name(), 64); !why.empty()) c.Fail(f + ".name", "\"" + kind.name() + "\"", why);
     if (!kind_names.insert(kind.name()).second) {
       c.Fail(f + ".name", "\"" + kind.name() + "\"", "must be unique among debris_kinds");
     }
@@ -253,10 +273,14 @@ void Check(Checker& c, const Scenario& s) {
   const v1::Arm& arm = s.arm();
   if (std::string why = CheckDataPath(arm.urdf()); !why.empty()) c.Fail("arm.urdf", "\"" + arm.urdf() + "\"", why);
   if (arm.tool_link().empty()) c.Fail("arm.tool_link", "\"\"", "must name a link of the URDF");
+  if (std::string why = CheckText(arm.tool_link(), 128); !why.empty()) c.Fail("arm.tool_link", "\"" + arm.tool_link() + "\"", why);
   c.Range("arm.base_x_m", arm.base_x_m(), -5.0, 5.0);
   c.Range("arm.base_y_m", arm.base_y_m(), -5.0, 5.0);
   c.Range("arm.base_z_m", arm.base_z_m(), -5.0, 5.0);
   c.Range("arm.base_yaw_deg", arm.base_yaw_deg(), -180.0, 180.0);
+  c.Range("arm.retract_x_m", arm.retract_x_m(), -5.0, 5.0);
+  c.Range("arm.retract_y_m", arm.retract_y_m(), -5.0, 5.0);
+  c.Range("arm.retract_z_m", arm.retract_z_m(), -5.0, 5.0);
   c.Range("arm.travel_speed_mps", arm.travel_speed_mps(), 0.0, 2.0, true);
   c.Range("arm.clean_speed_mps", arm.clean_speed_mps(), 0.0, 1.0, true);
   c.Range("arm.approach_height_m", arm.approach_height_m(), 0.0, 0.5, true);
@@ -285,6 +309,11 @@ void Check(Checker& c, const Scenario& s) {
   c.Range("camera.pixel_noise", cam.pixel_noise(), 0.0, 64.0);
   c.Range("camera.depth_noise_m", cam.depth_noise_m(), 0.0, 0.1);
   c.Range("camera.illumination_jitter", cam.illumination_jitter(), 0.0, 0.5);
+  for (const auto& [field, v] : {std::pair<const char*, double>{"camera.eye_x_m", cam.eye_x_m()}, {"camera.eye_y_m", cam.eye_y_m()},
+                                 {"camera.eye_z_m", cam.eye_z_m()}, {"camera.target_x_m", cam.target_x_m()},
+                                 {"camera.target_y_m", cam.target_y_m()}, {"camera.target_z_m", cam.target_z_m()}}) {
+    c.Range(field, v, -10.0, 10.0);  // metres, base frame: a camera in the room
+  }
   const double dx = cam.target_x_m() - cam.eye_x_m();
   const double dy = cam.target_y_m() - cam.eye_y_m();
   const double dz = cam.target_z_m() - cam.eye_z_m();
@@ -333,8 +362,11 @@ void ValidateScenario(const Scenario& scenario) {
   Checker checker;
   Check(checker, scenario);
   if (checker.errors().empty()) return;
-  std::string message = "invalid scenario '" + scenario.name() + "':";
-  for (const std::string& e : checker.errors()) message += "\n  " + e;
+  std::string message = "invalid scenario '" + Printable(scenario.name()) + "':";
+  // at most 20 (a status message carries them back to a client, and must stay small)
+  const size_t shown = std::min<size_t>(checker.errors().size(), 20);
+  for (size_t i = 0; i < shown; ++i) message += "\n  " + checker.errors()[i];
+  if (checker.errors().size() > shown) message += "\n  ... and " + std::to_string(checker.errors().size() - shown) + " more";
   throw std::invalid_argument(message);
 }
 

@@ -1,4 +1,4 @@
-find_package(OpenCV REQUIRED COMPONENTS core imgproc ml imgcodecs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc ml)
 cleanarena_add_library(cleanarena_perception
   SOURCES table_detector.cc color_classifier.cc cell_state_estimator.cc
   DEPS cleanarena_core cleanarena_robot Eigen3::Eigen

@@ -15,7 +15,10 @@
 #include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
 
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <type_traits>
 #include <cstring>
 #include <set>
 #include <filesystem>
@@ -317,6 +320,123 @@ TEST_F(EnvServerTest, SessionsThatTheServerCannotAffordAreRefusedBeforeAnythingI
   EXPECT_NE(st.error_message().find("must be at most 5000 debris bodies in all"), std::string::npos) << st.error_message();
   EXPECT_TRUE(Healthy());
   EXPECT_EQ(service_->num_sessions(), 2);
+}
+
+// Every field of an inline scenario, set to hostile values (extremes, NaN, infinities, empty
+// and oversized strings, paths): each request is refused with INVALID_ARGUMENT naming the
+// field or served (and then steps), never a crash, a hang or another status, and the server
+// stays healthy through all of them.
+TEST_F(EnvServerTest, EveryScenarioFieldAtHostileValuesIsRefusedOrServed) {
+  Start();
+  using google::protobuf::FieldDescriptor;
+  using google::protobuf::Message;
+  const core::Scenario base = core::LoadScenario("paper-env-1");
+  struct Mutation {
+    std::string what;
+    std::function<void(Message&)> apply;
+  };
+  std::vector<Mutation> mutations;
+  // walk the schema: every scalar field of every message reachable from Scenario (the first
+  // element of repeated fields, which paper-env-1 has where it matters)
+  std::function<void(const std::string&, const google::protobuf::Descriptor*, std::function<Message*(Message&)>)> walk;
+  walk = [&](const std::string& prefix, const google::protobuf::Descriptor* d, std::function<Message*(Message&)> reach) {
+    for (int i = 0; i < d->field_count(); ++i) {
+      const FieldDescriptor* f = d->field(i);
+      const std::string name = prefix + f->name();
+      if (f->type() == FieldDescriptor::TYPE_MESSAGE) {
+        if (prefix.size() > 60) continue;
+        walk(name + ".", f->message_type(), [reach, f](Message& m) -> Message* {
+          Message* parent = reach(m);
+          if (!parent) return nullptr;
+          const auto* r = parent->GetReflection();
+          if (f->is_repeated()) return r->FieldSize(*parent, f) ? r->MutableRepeatedMessage(parent, f, 0) : nullptr;
+          return r->MutableMessage(parent, f);
+        });
+        continue;
+      }
+      auto set = [reach, f](auto value) {
+        return [reach, f, value](Message& m) {
+          Message* target = reach(m);
+          if (!target) return;
+          const auto* r = target->GetReflection();
+          using V = decltype(value);
+          if constexpr (std::is_same_v<V, double>) {
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_DOUBLE) {
+              f->is_repeated() ? (r->FieldSize(*target, f) ? r->SetRepeatedDouble(target, f, 0, value) : r->AddDouble(target, f, value))
+                               : r->SetDouble(target, f, value);
+            } else if (f->cpp_type() == FieldDescriptor::CPPTYPE_FLOAT) {
+              f->is_repeated() ? (r->FieldSize(*target, f) ? r->SetRepeatedFloat(target, f, 0, static_cast<float>(value))
+                                                           : r->AddFloat(target, f, static_cast<float>(value)))
+                               : r->SetFloat(target, f, static_cast<float>(value));
+            }
+          } else if constexpr (std::is_same_v<V, int64_t>) {
+            if (f->is_repeated()) return;
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_INT32) r->SetInt32(target, f, static_cast<int32_t>(value));
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_INT64) r->SetInt64(target, f, value);
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_UINT32) r->SetUInt32(target, f, static_cast<uint32_t>(value));
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_UINT64) r->SetUInt64(target, f, static_cast<uint64_t>(value));
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_ENUM) r->SetEnumValue(target, f, static_cast<int>(value));
+            if (f->cpp_type() == FieldDescriptor::CPPTYPE_BOOL) r->SetBool(target, f, value != 0);
+          } else {
+            if (f->cpp_type() != FieldDescriptor::CPPTYPE_STRING || f->is_repeated()) return;
+            r->SetString(target, f, value);
+          }
+        };
+      };
+      switch (f->cpp_type()) {
+        case FieldDescriptor::CPPTYPE_DOUBLE:
+        case FieldDescriptor::CPPTYPE_FLOAT:
+          for (double v : {-1.0, 0.0, 1e-300, 1e9, -1e9, std::nan(""), HUGE_VAL, -HUGE_VAL}) {
+            mutations.push_back({name + " = " + std::to_string(v), set(v)});
+          }
+          break;
+        case FieldDescriptor::CPPTYPE_STRING:
+          for (std::string v : {std::string(), std::string(100000, 'x'), std::string("../../../../etc/passwd"),
+                                std::string("/dev/zero"), std::string("\0\xff", 2)}) {
+            mutations.push_back({name + " = (" + std::to_string(v.size()) + " bytes)", set(v)});
+          }
+          break;
+        default:
+          for (int64_t v : {int64_t{-1}, int64_t{0}, int64_t{1} << 31, int64_t{-2147483647} - 1, int64_t{2147483647}, int64_t{99}}) {
+            mutations.push_back({name + " = " + std::to_string(v), set(v)});
+          }
+          break;
+      }
+    }
+  };
+  walk("", core::Scenario::descriptor(), [](Message& m) { return &m; });
+  ASSERT_GE(mutations.size(), 200u);
+  int refused = 0, served = 0;
+  for (const Mutation& m : mutations) {
+    SCOPED_TRACE(m.what);
+    core::Scenario s = base;
+    m.apply(s);
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    v1::CreateSessionRequest req;
+    *req.mutable_scenario() = s;
+    req.set_fidelity(v1::GRID);
+    v1::CreateSessionResponse resp;
+    const grpc::Status st = stub_->CreateSession(&ctx, req, &resp);
+    if (st.ok()) {
+      ++served;
+      EXPECT_TRUE(Reset(resp.session_id()).ok());
+      EXPECT_TRUE(Step(resp.session_id(), {0}).ok());
+      grpc::ClientContext close;
+      v1::SessionRequest creq;
+      creq.set_session_id(resp.session_id());
+      v1::CloseSessionResponse cresp;
+      EXPECT_TRUE(stub_->CloseSession(&close, creq, &cresp).ok());
+    } else {
+      ++refused;
+      EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+      EXPECT_FALSE(st.error_message().empty());
+    }
+  }
+  std::printf("hostile scenario fields: %zu requests, %d refused, %d served\n", mutations.size(), refused, served);
+  EXPECT_GT(refused, static_cast<int>(mutations.size()) / 2);
+  EXPECT_TRUE(Healthy());
+  EXPECT_EQ(service_->num_sessions(), 0);
 }
 
 TEST(AdmissionTest, ReservationsAddUpAndAreReleasedWithTheirLastToken) {

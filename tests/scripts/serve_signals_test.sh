@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# `cleanarena serve` shuts down cleanly (exit 0) on SIGTERM or SIGINT at any moment of its
+# start-up and after: the signals are blocked from before the first library initializer (ELF
+# .preinit_array) until main's sigwait. Each try waits until the process shows them blocked
+# (/proc/PID/status SigBlk: the dynamic loader is done, ~25 ms on a 2-core VM; before that no
+# code of ours runs and the default action applies), then signals it after a random delay in
+# [0, 600) ms: during static initialisation, argument parsing, server start or serving.
+set -euo pipefail
+bin=${1:?usage: serve_signals_test.sh path/to/cleanarena [tries]}
+tries=${2:-24}
+failed=0
+for ((i = 0; i < tries; ++i)); do
+  sig=TERM
+  ((i % 4 == 3)) && sig=INT
+  delay_ms=$((RANDOM % 600))
+  "$bin" serve --address 127.0.0.1:0 >/dev/null 2>&1 &
+  pid=$!
+  for ((w = 0; w < 2000; ++w)); do  # SIGTERM is bit 15 of SigBlk (0x4000)
+    blk=$(awk '/^SigBlk:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)
+    [[ -n "$blk" ]] && (((16#$blk & 0x4000) != 0)) && break
+    sleep 0.001
+  done
+  sleep "$(printf '0.%03d' "$delay_ms")"
+  kill -s "$sig" "$pid" 2>/dev/null || true
+  start=$(date +%s%N)
+  status=0
+  wait "$pid" || status=$?
+  took_ms=$(( ($(date +%s%N) - start) / 1000000 ))
+  if ((status != 0 || took_ms > 6000)); then
+    echo "serve_signals_test: SIG$sig after ${delay_ms} ms: exit $status after ${took_ms} ms (want 0 within 6 s)"
+    failed=$((failed + 1))
+  fi
+done
+echo "serve_signals_test: $tries tries, $failed failed"
+((failed == 0))
