@@ -1,11 +1,13 @@
 #include "env/cleaning_env.h"
 
+#include <optional>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <utility>
 
+#include "env/core/errors.h"
 #include "env/model/reward.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
@@ -189,7 +191,16 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   require(e.Capture(frame), "capture");
   perception::TableDetectorOptions detector;
   detector.seed = seed;
-  e.estimator = std::make_unique<perception::CellStateEstimator>(frame, perception::DetectTable(frame, detector), e.grid);
+  // the frame was validated (Capture): a table perception cannot find is the scene's state
+  // (a camera that does not see it), not a bad argument
+  std::optional<perception::TableEstimate> table;
+  try {
+    table = perception::DetectTable(frame, detector);
+  } catch (const std::invalid_argument& err) {
+    throw core::FailedPrecondition(std::string("perception at reset: ") + err.what() +
+                                   ": check the scenario's camera pose against its table");
+  }
+  e.estimator = std::make_unique<perception::CellStateEstimator>(frame, *table, e.grid);
   e.robot.SetTable(e.estimator->table().X_BT, e.estimator->table().size_x_m, e.estimator->table().size_y_m);
   std::vector<uint8_t> samples;
   for (const auto& pixels : e.estimator->cell_pixels()) {
@@ -197,6 +208,12 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
       const uint8_t* px = &frame.rgb.data[static_cast<size_t>(i) * 3];
       samples.insert(samples.end(), px, px + 3);
     }
+  }
+  // the camera sees the grid's cells: too few of their pixels is the scene's state, not a bad argument
+  if (samples.size() / 3 < static_cast<size_t>(10 * e.k)) {
+    throw core::FailedPrecondition("perception at reset: the camera sees " + std::to_string(samples.size() / 3) +
+                                   " pixels of the table's cells, fewer than 10 per class (" + std::to_string(10 * e.k) +
+                                   "): check the scenario's camera pose against its table");
   }
   e.classes = std::make_unique<perception::ColorClassifier>(perception::ColorClassifier::Fit(samples, e.k, seed));
   e.estimator->Estimate(frame, *e.classes, e.now);

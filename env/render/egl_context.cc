@@ -43,11 +43,26 @@ std::map<EGLDisplay, int> g_display_users;
 
 }  // namespace
 
+// Owns one reference to the display and the context: released when the Impl goes, also when
+// EglContext's constructor throws half-way (a display reference is never leaked).
 struct EglContext::Impl {
-  EGLDisplay display = EGL_NO_DISPLAY;
+  EGLDisplay display = EGL_NO_DISPLAY;  // referenced in g_display_users while set
   EGLContext context = EGL_NO_CONTEXT;
   std::string renderer;
   std::string platform;
+
+  ~Impl() {
+    if (display == EGL_NO_DISPLAY) return;
+    if (context != EGL_NO_CONTEXT) {
+      if (eglGetCurrentContext() == context) eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+      eglDestroyContext(display, context);
+    }
+    std::lock_guard lock(g_display_mutex);  // the last user terminates it; a new one cannot start meanwhile
+    if (--g_display_users[display] == 0) {
+      g_display_users.erase(display);
+      eglTerminate(display);
+    }
+  }
 };
 
 EglContext::EglContext() : impl_(std::make_unique<Impl>()) {
@@ -60,6 +75,9 @@ EglContext::EglContext() : impl_(std::make_unique<Impl>()) {
   if (!get_platform_display) throw std::runtime_error("EGL: eglGetPlatformDisplayEXT is not available");
 
   std::vector<std::string> tried;
+  // opening a display and counting it is one step under the mutex: otherwise the last user of
+  // the same display could terminate it between this eglInitialize and the count
+  std::unique_lock display_lock(g_display_mutex);
   if (query_devices && HasToken(client_ext, "EGL_EXT_platform_device")) {
     EGLDeviceEXT devices[16];
     EGLint count = 0;
@@ -104,10 +122,8 @@ EglContext::EglContext() : impl_(std::make_unique<Impl>()) {
       tried.push_back("surfaceless");
     }
   }
-  if (impl_->display != EGL_NO_DISPLAY) {
-    std::lock_guard lock(g_display_mutex);
-    ++g_display_users[impl_->display];
-  }
+  if (impl_->display != EGL_NO_DISPLAY) ++g_display_users[impl_->display];
+  display_lock.unlock();
   if (impl_->display == EGL_NO_DISPLAY) {
     std::string t;
     for (const auto& s : tried) t += (t.empty() ? "" : ", ") + s;
@@ -133,17 +149,7 @@ EglContext::EglContext() : impl_(std::make_unique<Impl>()) {
   impl_->renderer = name ? reinterpret_cast<const char*>(name) : "unknown";
 }
 
-EglContext::~EglContext() {
-  if (impl_->display != EGL_NO_DISPLAY) {
-    eglMakeCurrent(impl_->display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-    if (impl_->context != EGL_NO_CONTEXT) eglDestroyContext(impl_->display, impl_->context);
-    std::lock_guard lock(g_display_mutex);
-    if (--g_display_users[impl_->display] == 0) {
-      g_display_users.erase(impl_->display);
-      eglTerminate(impl_->display);
-    }
-  }
-}
+EglContext::~EglContext() = default;
 
 void EglContext::MakeCurrent() {
   if (!eglMakeCurrent(impl_->display, EGL_NO_SURFACE, EGL_NO_SURFACE, impl_->context)) {

@@ -24,6 +24,20 @@ class EglContext {
   /// Releases it from the calling thread, so that another thread may make it current.
   void Release();
 
+  /// The context current on this thread for a scope: made current at construction, released
+  /// at the end of the scope however it ends (an exception included), so that the next call
+  /// — perhaps on another thread of a server's pool — can make it current.
+  class Current {
+   public:
+    explicit Current(EglContext& context) : context_(context) { context_.MakeCurrent(); }
+    ~Current() { context_.Release(); }
+    Current(const Current&) = delete;
+    Current& operator=(const Current&) = delete;
+
+   private:
+    EglContext& context_;
+  };
+
   /// GL_RENDERER, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)" or an NVIDIA GPU's name.
   const std::string& renderer() const;
   /// How the display was opened: "device <i> (<extensions>)" or "surfaceless".

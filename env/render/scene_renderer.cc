@@ -323,16 +323,17 @@ const std::string& SceneRenderer::renderer_name() const { return impl_->context.
 const std::string& SceneRenderer::platform() const { return impl_->context.platform(); }
 
 void SceneRenderer::ClearAndRead(const CameraModel& camera, RenderOutput& out) {
-  impl_->context.MakeCurrent();
+  const EglContext::Current current(impl_->context);
   impl_->Resize(camera.intrinsics.width, camera.intrinsics.height);
   impl_->Clear(Eigen::Vector3f::Zero());
   impl_->ReadBack(camera, out);
-  impl_->context.Release();
 }
 
 void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, RenderOutput& out) {
   Impl& r = *impl_;
-  r.context.MakeCurrent();
+  // released at the end however Render ends: requests of one session may come on different
+  // threads (gRPC)
+  const EglContext::Current current(r.context);
   r.Resize(camera.intrinsics.width, camera.intrinsics.height);
   r.Clear(scene.background);
   glEnable(GL_DEPTH_TEST);
@@ -400,7 +401,6 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
     glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
   }
   r.ReadBack(camera, out);
-  r.context.Release();  // requests of one session may come on different threads (gRPC)
 }
 
 }  // namespace cleanarena::render

@@ -2,9 +2,10 @@
 # `cleanarena serve` shuts down cleanly (exit 0) on SIGTERM or SIGINT at any moment of its
 # start-up and after: the signals are blocked from before the first library initializer (ELF
 # .preinit_array) until main's sigwait. Each try waits until the process shows them blocked
-# (/proc/PID/status SigBlk: the dynamic loader is done, ~25 ms on a 2-core VM; before that no
-# code of ours runs and the default action applies), then signals it after a random delay in
-# [0, 600) ms: during static initialisation, argument parsing, server start or serving.
+# (/proc/PID/status SigBlk, or more than one thread: the dynamic loader is done, ~25 ms on a
+# 2-core VM; before that no code of ours runs and the default action applies; a thread in
+# sigwait shows them unblocked), then signals it after a random delay in [0, 600) ms: during
+# static initialisation, argument parsing, server start or serving.
 set -euo pipefail
 bin=${1:?usage: serve_signals_test.sh path/to/cleanarena [tries]}
 tries=${2:-24}
@@ -15,11 +16,18 @@ for ((i = 0; i < tries; ++i)); do
   delay_ms=$((RANDOM % 600))
   "$bin" serve --address 127.0.0.1:0 >/dev/null 2>&1 &
   pid=$!
-  for ((w = 0; w < 2000; ++w)); do  # SIGTERM is bit 15 of SigBlk (0x4000)
-    blk=$(awk '/^SigBlk:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)
-    [[ -n "$blk" ]] && (((16#$blk & 0x4000) != 0)) && break
-    sleep 0.001
+  past_loader=0
+  for ((w = 0; w < 5000; ++w)); do  # SIGTERM is bit 15 of SigBlk (0x4000)
+    read -r blk threads < <(awk '/^SigBlk:/ {b = $2} /^Threads:/ {t = $2} END {print b, t}' "/proc/$pid/status" 2>/dev/null) || true
+    if [[ -n "${blk:-}" ]] && { (((16#$blk & 0x4000) != 0)) || ((threads > 1)); }; then
+      past_loader=1
+      break
+    fi
   done
+  if ((past_loader == 0)); then
+    echo "serve_signals_test: the process never showed SIGTERM blocked"
+    failed=$((failed + 1))
+  fi
   sleep "$(printf '0.%03d' "$delay_ms")"
   kill -s "$sig" "$pid" 2>/dev/null || true
   start=$(date +%s%N)

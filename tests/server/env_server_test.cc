@@ -325,7 +325,8 @@ TEST_F(EnvServerTest, SessionsThatTheServerCannotAffordAreRefusedBeforeAnythingI
 // Every field of an inline scenario, set to hostile values (extremes, NaN, infinities, empty
 // and oversized strings, paths): each request is refused with INVALID_ARGUMENT naming the
 // field or served (and then steps), never a crash, a hang or another status, and the server
-// stays healthy through all of them.
+// stays healthy through all of them. The reliability suite (CLEANARENA_HOSTILE_PHYSICS=1) also
+// builds, resets and steps every accepted one as a physics session (minutes).
 TEST_F(EnvServerTest, EveryScenarioFieldAtHostileValuesIsRefusedOrServed) {
   Start();
   using google::protobuf::FieldDescriptor;
@@ -406,7 +407,15 @@ TEST_F(EnvServerTest, EveryScenarioFieldAtHostileValuesIsRefusedOrServed) {
   };
   walk("", core::Scenario::descriptor(), [](Message& m) { return &m; });
   ASSERT_GE(mutations.size(), 200u);
-  int refused = 0, served = 0;
+  const bool physics = std::getenv("CLEANARENA_HOSTILE_PHYSICS") != nullptr;
+  int refused = 0, served = 0, physics_served = 0, physics_refused = 0, physics_unusable = 0;
+  auto close = [&](const std::string& id) {
+    grpc::ClientContext ctx;
+    v1::SessionRequest req;
+    req.set_session_id(id);
+    v1::CloseSessionResponse resp;
+    return stub_->CloseSession(&ctx, req, &resp);
+  };
   for (const Mutation& m : mutations) {
     SCOPED_TRACE(m.what);
     core::Scenario s = base;
@@ -422,18 +431,40 @@ TEST_F(EnvServerTest, EveryScenarioFieldAtHostileValuesIsRefusedOrServed) {
       ++served;
       EXPECT_TRUE(Reset(resp.session_id()).ok());
       EXPECT_TRUE(Step(resp.session_id(), {0}).ok());
-      grpc::ClientContext close;
-      v1::SessionRequest creq;
-      creq.set_session_id(resp.session_id());
-      v1::CloseSessionResponse cresp;
-      EXPECT_TRUE(stub_->CloseSession(&close, creq, &cresp).ok());
+      EXPECT_TRUE(close(resp.session_id()).ok());
+      if (physics) {
+        grpc::ClientContext pctx;
+        pctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
+        req.set_fidelity(v1::PHYSICS);
+        v1::CreateSessionResponse presp;
+        const grpc::Status pst = stub_->CreateSession(&pctx, req, &presp);
+        if (pst.ok()) {
+          ++physics_served;
+          // in range yet unusable (a camera that sees no table, a retract point the arm cannot
+          // reach): the reset says so (FAILED_PRECONDITION, Reset's own check), the server stays up
+          if (Reset(presp.session_id()).ok()) {
+            EXPECT_TRUE(Step(presp.session_id(), {0}).ok());
+          } else {
+            ++physics_unusable;
+          }
+          EXPECT_TRUE(close(presp.session_id()).ok());
+        } else {
+          ++physics_refused;
+          EXPECT_EQ(pst.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << pst.error_message();
+        }
+      }
     } else {
       ++refused;
       EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
       EXPECT_FALSE(st.error_message().empty());
     }
   }
-  std::printf("hostile scenario fields: %zu requests, %d refused, %d served\n", mutations.size(), refused, served);
+  std::printf("hostile scenario fields: %zu requests, %d refused, %d served", mutations.size(), refused, served);
+  if (physics) {
+    std::printf("; as physics sessions: %d served (%d of them refused at Reset), %d refused", physics_served,
+                physics_unusable, physics_refused);
+  }
+  std::printf("\n");
   EXPECT_GT(refused, static_cast<int>(mutations.size()) / 2);
   EXPECT_TRUE(Healthy());
   EXPECT_EQ(service_->num_sessions(), 0);
