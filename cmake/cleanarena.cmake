@@ -5,6 +5,9 @@ target_compile_options(cleanarena_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
   $<$<BOOL:${CLEANARENA_WERROR}>:-Werror>)
 
+if(CLEANARENA_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)  # coverage for libFuzzer in every library
+endif()
 if(CLEANARENA_SANITIZE)
   string(REPLACE ";" "," _sanitizers "${CLEANARENA_SANITIZE}")
   add_compile_options(-fsanitize=${_sanitizers} -fno-omit-frame-pointer)

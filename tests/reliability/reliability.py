@@ -10,6 +10,8 @@ OUT/summary.json (written atomically):
            sessions are reaped after the idle timeout, and the server's threads and file
            descriptors come back to their level (nothing leaked).
   signals  serve SIGTERM/SIGINT at random moments of start-up and serving (tries), exit 0 in 6 s.
+  resume   a GridEnv tournament SIGKILLed at random moments (kills) and resumed: every episode
+           once, equal to an uninterrupted run's.
   hostile  every scenario field at hostile values, GRID and PHYSICS (server_test's sweep).
 
 usage: reliability.py BIN BUILD_DIR OUT [--quick]
@@ -183,6 +185,46 @@ def reap(bin_path, cycles, env):
             "server_exit": exit_code}
 
 
+def resume(bin_path, kills, out):
+    """A GridEnv tournament SIGKILLed at random moments `kills` times, resumed each time, ends
+    with every episode exactly once and equal to an uninterrupted run's (same seeds)."""
+    import random
+    rng = random.Random(7)
+    args = ["tournament", "--fidelity", "grid", "--scenarios", "paper-env-1,paper-env-2", "--agents",
+            "transition-learner,boustrophedon,random,lookahead,oracle", "--seeds", "3", "--max-actions", "80",
+            "--threads", "2"]
+    ref, cut = os.path.join(out, "resume-reference"), os.path.join(out, "resume-killed")
+    for d in (ref, cut):
+        subprocess.run(["rm", "-rf", d], check=True)
+    t0 = time.time()
+    subprocess.run([bin_path, *args, "--out", ref], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+    full_s = time.time() - t0
+    killed = 0
+    while killed < kills:
+        p = subprocess.Popen([bin_path, *args, "--out", cut], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(0.0, 0.8 * full_s))
+        if p.poll() is None:
+            p.kill()
+            killed += 1
+        p.wait()
+        if p.returncode == 0 and killed >= kills:
+            break
+        if p.returncode == 0:  # finished before the kill: start over to kill it again
+            subprocess.run(["rm", "-rf", cut], check=True)
+    subprocess.run([bin_path, *args, "--out", cut], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+
+    def episodes(d):
+        with open(os.path.join(d, "episodes.jsonl")) as f:
+            lines = [json.loads(l) for l in f if l.strip()]
+        return lines, {(e["scenario"], e["agent"], e["seed"]): e for e in lines}
+
+    ref_lines, ref_map = episodes(ref)
+    cut_lines, cut_map = episodes(cut)
+    same = all(json.dumps(cut_map.get(k), sort_keys=True) == json.dumps(v, sort_keys=True) for k, v in ref_map.items())
+    return {"kills": killed, "episodes": len(ref_lines), "lines_after": len(cut_lines), "distinct_after": len(cut_map),
+            "equal_to_uninterrupted": same, "uninterrupted_s": full_s}
+
+
 def main():
     bin_path, build_dir, out = sys.argv[1], sys.argv[2], sys.argv[3]
     quick = "--quick" in sys.argv
@@ -199,6 +241,8 @@ def main():
                        capture_output=True, text=True)
     summary["signals"] = {"tries": tries, "ok": r.returncode == 0, "output": r.stdout.strip().splitlines()[-3:]}
     print("signals:", json.dumps(summary["signals"]), flush=True)
+    summary["resume"] = resume(bin_path, 20 if quick else 100, out)
+    print("resume:", json.dumps(summary["resume"]), flush=True)
     hostile_env = dict(env, CLEANARENA_HOSTILE_PHYSICS="1")
     r = subprocess.run([os.path.join(build_dir, "tests/server_test"), "--gtest_filter=*HostileValues*"], capture_output=True,
                        text=True, env=hostile_env)
@@ -208,7 +252,9 @@ def main():
     ok = (summary["load"]["failed_steps"] == 0 and summary["load"]["over_cap_status"] == "RESOURCE_EXHAUSTED" and
           summary["load"]["admitted_still_stepping"] == 32 and summary["load"]["rss_growth"] <= 0.05 and
           summary["reap"]["all_reaped"] and summary["reap"]["threads"][1] <= summary["reap"]["threads"][0] and
-          summary["reap"]["fds"][1] <= summary["reap"]["fds"][0] and summary["signals"]["ok"] and summary["hostile"]["ok"])
+          summary["reap"]["fds"][1] <= summary["reap"]["fds"][0] and summary["signals"]["ok"] and summary["hostile"]["ok"] and
+          summary["resume"]["lines_after"] == summary["resume"]["episodes"] == summary["resume"]["distinct_after"] and
+          summary["resume"]["equal_to_uninterrupted"])
     summary["ok"] = ok
     fd, tmp = tempfile.mkstemp(dir=out)
     with os.fdopen(fd, "w") as f:

@@ -825,6 +825,52 @@ TEST(Tls, ServesTlsToClientsThatTrustItsCertificate) {
   EXPECT_THROW(Remote(mutual_address, key_only), std::invalid_argument);
 }
 
+#if defined(__SANITIZE_THREAD__)
+// The suppressions (tests/tsan.supp) hide only reports whose top frame is in an uninstrumented
+// library: a race planted in a gRPC handler of ours — every handler runs below libgrpc++'s
+// frames — is still reported. Built only under ThreadSanitizer.
+class RacyDriver final : public v1::RobotDriver::Service {
+ public:
+  grpc::Status GetState(grpc::ServerContext*, const v1::GetStateRequest*, v1::DriverState* out) override {
+    calls_ = calls_ + 1;  // the planted race: a plain int written by two handler threads
+    out->set_time_s(calls_);
+    return grpc::Status::OK;
+  }
+
+ private:
+  int calls_ = 0;
+};
+
+void CallRacyHandlerFromTwoThreads() {
+  RacyDriver service;
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&service);
+  const auto server = builder.BuildAndStart();
+  auto call = [port] {
+    auto stub = v1::RobotDriver::NewStub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
+    for (int i = 0; i < 200; ++i) {
+      grpc::ClientContext ctx;
+      v1::DriverState s;
+      stub->GetState(&ctx, v1::GetStateRequest(), &s);
+    }
+  };
+  std::thread a(call), b(call);
+  a.join();
+  b.join();
+  server->Shutdown();
+}
+
+TEST(TsanCanary, ARaceInAHandlerIsReportedDespiteTheSuppressions) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  const char* options = std::getenv("TSAN_OPTIONS");
+  const std::string with_halt = std::string(options ? options : "") + " halt_on_error=1";
+  setenv("TSAN_OPTIONS", with_halt.c_str(), 1);  // the death test's child reads it at start
+  EXPECT_DEATH(CallRacyHandlerFromTwoThreads(), "ThreadSanitizer: data race.*RacyDriver::GetState");
+}
+#endif
+
 // Session ids cannot be guessed, and under mutual TLS a session belongs to the certificate
 // that created it: another client's calls on it are answered as for an unknown session.
 TEST(SessionIds, AreUnguessableAndBelongToTheirCreatorsCertificate) {
