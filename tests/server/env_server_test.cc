@@ -867,7 +867,7 @@ TEST(TsanCanary, ARaceInAHandlerIsReportedDespiteTheSuppressions) {
   const char* options = std::getenv("TSAN_OPTIONS");
   const std::string with_halt = std::string(options ? options : "") + " halt_on_error=1";
   setenv("TSAN_OPTIONS", with_halt.c_str(), 1);  // the death test's child reads it at start
-  EXPECT_DEATH(CallRacyHandlerFromTwoThreads(), "ThreadSanitizer: data race.*RacyDriver::GetState");
+  EXPECT_DEATH(CallRacyHandlerFromTwoThreads(), "ThreadSanitizer: data race.*GetState.*env_server_test.cc");
 }
 #endif
 
