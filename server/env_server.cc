@@ -307,7 +307,7 @@ struct EnvServiceImpl::Impl {
     std::lock_guard lock(mutex);
     const auto it = sessions.find(id);
     if (it == sessions.end() || it->second->owner != caller) {
-      return Status(StatusCode::NOT_FOUND, "session_id = \"" + id + "\": no such session (closed or reaped?)");
+      return Status(StatusCode::NOT_FOUND, core::FieldError("session_id", "\"" + id + "\"", "no such session (closed or reaped?)"));
     }
     *out = it->second;
     if (erase) sessions.erase(it);

@@ -172,6 +172,8 @@ TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
   };
   std::vector<Case> cases;
   cases.push_back({"unknown session", Step("nope", {0}), grpc::StatusCode::NOT_FOUND, "session_id = \"nope\""});
+  // a 100 kB id: the status message stays small (it travels in gRPC's metadata)
+  cases.push_back({"huge session id", Step(std::string(100000, 'x'), {0}), grpc::StatusCode::NOT_FOUND, "... (100002 bytes)"});
   cases.push_back({"wrong action count", Step(id, {0}), grpc::StatusCode::INVALID_ARGUMENT, "must have one per env: 2"});
   cases.push_back({"action out of range", Step(id, {0, 136}), grpc::StatusCode::INVALID_ARGUMENT, "actions[1] = 136"});
   cases.push_back({"negative action", Step(id, {-1, 0}), grpc::StatusCode::INVALID_ARGUMENT, "actions[0] = -1"});
