@@ -89,6 +89,17 @@ void CheckClassIndex(Checker& c, const std::string& field, int value, int k) {
 
 }  // namespace
 
+double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m) {
+  auto inside = [&](double center, double half) {
+    if (!(spread_m > 0.0)) return std::abs(center) <= half ? 1.0 : 0.0;
+    const double s = spread_m * std::sqrt(2.0);
+    return 0.5 * (std::erf((half - center) / s) - std::erf((-half - center) / s));
+  };
+  return inside(center_x_m, size_x_m / 2) * inside(center_y_m, size_y_m / 2);
+}
+
+namespace {
+
 // "" when `text` is valid UTF-8 without control characters and at most max_bytes long.
 std::string CheckText(const std::string& text, size_t max_bytes) {
   if (text.size() > max_bytes) return "must be at most " + std::to_string(max_bytes) + " bytes";
@@ -104,17 +115,6 @@ std::string CheckText(const std::string& text, size_t max_bytes) {
   }
   return "";
 }
-
-double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m) {
-  auto inside = [&](double center, double half) {
-    if (!(spread_m > 0.0)) return std::abs(center) <= half ? 1.0 : 0.0;
-    const double s = spread_m * std::sqrt(2.0);
-    return 0.5 * (std::erf((half - center) / s) - std::erf((-half - center) / s));
-  };
-  return inside(center_x_m, size_x_m / 2) * inside(center_y_m, size_y_m / 2);
-}
-
-namespace {
 
 void Check(Checker& c, const Scenario& s) {
   if (s.name().empty()) c.Fail("name", "\"\"", "must be non-empty");
