@@ -4,6 +4,8 @@
 // cleaning_env_step_retract_2threads: throughput with one env per core.
 #include <benchmark/benchmark.h>
 
+#include "benchmarks/env_steps.h"
+
 #include <memory>
 
 #include "env/cleaning_env.h"
@@ -18,26 +20,13 @@
 namespace cleanarena {
 namespace {
 
-// A walk over the table's cells, the same in ours and floor.
-int NextCell(int i) { return (i * 37 + 11) % 135; }
+using bench::NextCell;
 
 void EnvStep(benchmark::State& state, env::ObservationMode mode) {
   core::Scenario s = core::LoadScenario(core::kDefaultScenario);
   s.mutable_mdp()->set_max_actions(40);
-  auto owned = sim::MakeSimCleaningEnv(s, mode);
-  env::CleaningEnv& env = *owned;
-  env.Reset(0);
-  int i = 0;
-  uint64_t episode = 0;
-  for (auto _ : state) {
-    if (!env.episode_running()) {
-      state.PauseTiming();
-      env.Reset(++episode);
-      state.ResumeTiming();
-    }
-    benchmark::DoNotOptimize(env.Step({NextCell(i++)}).reward);
-  }
-  state.SetItemsProcessed(state.iterations());
+  auto env = sim::MakeSimCleaningEnv(s, mode);
+  bench::StepEpisodes(state, *env);
 }
 
 void PartsFloor(benchmark::State& state, bool retract) {

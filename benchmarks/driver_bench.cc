@@ -6,6 +6,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "benchmarks/env_steps.h"
+
 #include <algorithm>
 #include <chrono>
 #include <vector>
@@ -18,8 +20,6 @@
 
 namespace cleanarena {
 namespace {
-
-int NextCell(int i) { return (i * 37 + 11) % 135; }
 
 core::Scenario Scenario() {
   core::Scenario s = core::LoadScenario(core::kDefaultScenario);
@@ -46,31 +46,16 @@ struct Served {
   }
 };
 
-void Steps(benchmark::State& state, env::CleaningEnv& env) {
-  env.Reset(0);
-  int i = 0;
-  uint64_t episode = 0;
-  for (auto _ : state) {
-    if (!env.episode_running()) {
-      state.PauseTiming();
-      env.Reset(++episode);
-      state.ResumeTiming();
-    }
-    benchmark::DoNotOptimize(env.Step({NextCell(i++)}).reward);
-  }
-  state.SetItemsProcessed(state.iterations());
-}
-
 void StepRemote(benchmark::State& state) {
   const core::Scenario s = Scenario();
   Served served(s);
   env::CleaningEnv env(s, driver::RemoteRobot::Connect(served.target, Options()));
-  Steps(state, env);
+  bench::StepEpisodes(state, env);
 }
 
 void StepInProcess(benchmark::State& state) {
   auto env = sim::MakeSimCleaningEnv(Scenario());
-  Steps(state, *env);
+  bench::StepEpisodes(state, *env);
 }
 
 void FrameRemote(benchmark::State& state) {

@@ -1,0 +1,33 @@
+#pragma once
+
+/// The CleaningEnv step loop the benchmarks share: the same walk over the table's cells and the
+/// same episode handling in ours and floor (resets paused out of the timing).
+
+#include <benchmark/benchmark.h>
+
+#include <cstdint>
+
+#include "env/cleaning_env.h"
+
+namespace cleanarena::bench {
+
+/// A walk over the default table's 135 cells.
+inline int NextCell(int i) { return (i * 37 + 11) % 135; }
+
+/// One env step per iteration along NextCell; an ended episode is reset untimed.
+inline void StepEpisodes(benchmark::State& state, env::CleaningEnv& env) {
+  env.Reset(0);
+  int i = 0;
+  uint64_t episode = 0;
+  for (auto _ : state) {
+    if (!env.episode_running()) {
+      state.PauseTiming();
+      env.Reset(++episode);
+      state.ResumeTiming();
+    }
+    benchmark::DoNotOptimize(env.Step({NextCell(i++)}).reward);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+}  // namespace cleanarena::bench
