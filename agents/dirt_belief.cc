@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
+#include <unordered_map>
 
 #include "env/core/check.h"
 
@@ -14,6 +16,8 @@ namespace {
 constexpr int kEmFirst = 400;
 constexpr int kEmNext = 30;
 constexpr double kRevive = 1e-3;
+// draws of the priors' uncertainty
+constexpr int kDraws = 48;
 
 // Normalises w in place; a vector with no mass (every bin ruled out, which finite readings
 // do not produce, but a model change could) becomes `fallback`.
@@ -25,6 +29,37 @@ void Normalise(std::vector<double>& w, const std::vector<double>& fallback) {
     return;
   }
   for (double& x : w) x /= sum;
+}
+
+// Noise counts per cell on the cells without class j: Poisson(λ). The maximum-likelihood λ
+// from the cells that show at most T pixels of j (a Poisson truncated at T), T two sd above
+// a first guess λ0: the dirty cells, which show more, do not count as noise. `values` are the
+// cells' fractions of j, sorted; `pixels` per cell.
+double SparseNoiseRate(const std::vector<float>& values, double pixels, double lambda0) {
+  const int T = std::max(1, static_cast<int>(std::floor(lambda0 + 2.0 * std::sqrt(lambda0))));
+  double cells = 0.0, sum = 0.0;
+  for (float v : values) {
+    const double x = std::round(v * pixels);
+    if (x > T) break;
+    cells += 1.0;
+    sum += x;
+  }
+  if (!(sum > 0.0)) return 0.0;
+  // the score S/λ − N + N·p(T; λ)/F(T; λ) falls with λ: bisection for its zero
+  auto score = [&](double lambda) {
+    double term = std::exp(-lambda), cdf = 0.0;
+    for (int x = 0; x <= T; ++x) {
+      cdf += term;
+      if (x < T) term *= lambda / (x + 1);
+    }
+    return sum / lambda - cells + cells * term / cdf;
+  };
+  double lo = 1e-9, hi = std::max(1.0, 4.0 * (lambda0 + 1.0));
+  for (int it = 0; it < 80; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (score(mid) > 0.0 ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 }  // namespace
@@ -50,6 +85,7 @@ void DirtBelief::Reset(std::span<const float> class_probs, int k, int rows, int 
   history_.assign(n, {});
   pending_.assign(n, 0);
   for (auto& p : priors_) p.clear();
+  updates_ = 0;
   for (size_t c = 0; c < n; ++c) {
     const float* row = &class_probs[c * static_cast<size_t>(k)];
     history_[c].push_back({std::vector<float>(row, row + k), 0});
@@ -81,19 +117,30 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   const size_t n = history_.size(), k = static_cast<size_t>(k_);
   Expectation out;
   out.now.assign(n, 0.0);
+  out.var.assign(n, 0.0);
   const double u_max = model.MaxRemovable();
   if (!(u_max > 0.0) || !(model.pixels > 0.0) || n == 0) return out;
   CLEANARENA_CHECK(model.removal.size() == k);
 
-  // bins: u_0 = 0, then from half a pixel's worth u_lo to u_max, quadratically (dense where
-  // the decisions are); a reading resolves whole pixels, so less than half a pixel of dirt is
-  // none. And their half-widths (the resolution of the grid there).
+  // bins: whole pixels of dirt, u = u_max · d / pixels for d = 0, 1, 2, ... (a cell holds a
+  // whole number of dirt pixels, and a reading counts whole pixels: a bin between 0 and 1
+  // pixel would be dirt no reading can rule out), then geometrically up to all of the cell's
+  // pixels. And their half-widths (the resolution of the grid there).
   constexpr size_t B = kBins;
-  const double u_lo = std::min(0.5 * u_max / model.pixels, u_max);
-  std::vector<double> u(B), half(B);
-  for (size_t i = 1; i < B; ++i) {
-    const double t = static_cast<double>(i - 1) / (B - 2);
-    u[i] = u_lo + (u_max - u_lo) * t * t;
+  constexpr size_t kWhole = B / 3;  // bins of whole pixels, when the cells have more
+  const double px = model.pixels;
+  std::vector<double> d_px(B), u(B), half(B);
+  const bool whole = px > static_cast<double>(B - 1);
+  for (size_t i = 0; i < B; ++i) {
+    if (!whole) {
+      d_px[i] = px * static_cast<double>(i) / (B - 1);
+    } else if (i < kWhole) {
+      d_px[i] = static_cast<double>(i);
+    } else {
+      const double t = static_cast<double>(i - kWhole + 1) / static_cast<double>(B - kWhole);
+      d_px[i] = (kWhole - 1) * std::pow(px / (kWhole - 1), t);
+    }
+    u[i] = u_max * d_px[i] / px;
   }
   for (size_t i = 0; i < B; ++i) {
     const double lo = i > 0 ? u[i - 1] : u[0], hi = i + 1 < B ? u[i + 1] : u[B - 1];
@@ -102,7 +149,10 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
 
   // the noise floors, from the first readings: what noise shows of class j on the cells that
   // hold none, which are most cells of a table. Where noise is sparse (at least 5 % of the
-  // cells show no pixel of j), from the share that show none: (1 - f)^pixels. Otherwise the
+  // cells show no pixel of j), noise counts are Poisson(λ = f · pixels) on the clean cells:
+  // λ by maximum likelihood from the cells that show few pixels of j (SparseNoiseRate) — the
+  // share of cells showing none alone, (1 - f)^pixels, counts the dirty cells as noise too
+  // and overstates f by their share, which makes real slivers read as noise. Otherwise the
   // lower half of the cells' readings of j is taken as the lower half of the noise-only
   // readings, whose mean lies 0.798 sd below theirs (normal). Classes most cells show (the
   // table) get no floor, and cleaning does not remove them.
@@ -113,11 +163,14 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     std::sort(values.begin(), values.end());
     const size_t lower = (n + 1) / 2;  // the lower half of the cells
     if (values[lower - 1] >= 0.5f) continue;
-    const double none = static_cast<double>(
-        std::lower_bound(values.begin(), values.end(), static_cast<float>(0.5 / model.pixels)) - values.begin());
+    auto below = [&](double pixels) {
+      return static_cast<double>(
+          std::lower_bound(values.begin(), values.end(), static_cast<float>(pixels / model.pixels)) - values.begin());
+    };
+    const double none = below(0.5);
     double f = 0.0;
     if (none >= 0.05 * static_cast<double>(n)) {
-      f = 1.0 - std::pow(none / static_cast<double>(n), 1.0 / model.pixels);
+      f = SparseNoiseRate(values, model.pixels, -std::log(none / static_cast<double>(n))) / model.pixels;
     } else {
       double low = 0.0;
       for (size_t c = 0; c < lower; ++c) low += values[c];
@@ -127,57 +180,169 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     }
     out.floor[j] = std::min(f, 1.0);
   }
-  double offset = 0.0, floors = 0.0, var = 0.0;
+  // noise: a pixel not of class j reads as j with probability f_j and adds ρ_j / pixels to z.
+  // Summed over a cell's pixels that is a sum of rare events: Poisson, not normal — a normal
+  // of the same sd has too thin a right tail, and reads the few cells that show 4–6 noise
+  // pixels as dirt. Over several classes of different ρ_j, a Poisson count N of matching mean
+  // and variance scaled by `step`: noise = step · N, N ~ Poisson(λ). That holds for the
+  // classes whose pixel counts as at least half a pixel of the most removable one (the
+  // quantum a reading resolves); the others (a class a clean hardly removes, which a cell may
+  // hold a lot of) add a continuous amount, normal with their binomial variance.
+  const double quantum = 0.5 * u_max / model.pixels;
+  double offset = 0.0, floors = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
   for (size_t j = 0; j < k; ++j) {
-    offset += model.removal[j] * out.floor[j];
-    floors += out.floor[j];
-    var += model.removal[j] * model.removal[j] * out.floor[j] * (1.0 - out.floor[j]) / model.pixels;
+    const double rho = model.removal[j], f = out.floor[j];
+    offset += rho * f;
+    floors += f;
+    var += rho * rho * f * (1.0 - f) / model.pixels;
+    if (rho >= 0.5 * u_max) {
+      counted += rho * f;
+      second += rho * rho * f / model.pixels;
+    } else {
+      blur += rho * rho * f * (1.0 - f) / model.pixels;
+    }
   }
   out.sd = std::sqrt(var);
   const double gain = std::max(0.05, 1.0 - floors);
-  // a reading is quantised to whole pixels: never sharper than half a pixel of dirt
-  const double sd = std::max(out.sd, 0.5 * u_max / model.pixels);
-  // relative to its largest value, so that a reading far from every bin (a model change, a
-  // reading the model cannot explain) still ranks the bins instead of underflowing to zero
+  const double step = counted > 0.0 ? second / counted : 0.0;  // z of one noise count
+  const double lambda = step > 0.0 ? counted / step : 0.0;     // noise counts on a clean cell
+  const double shift = offset - counted;                       // the continuous part's mean
+  // a reading is quantised to whole pixels: never sharper than half a pixel of dirt; and the
+  // dirt pixels themselves are read as dirt with probability `gain` (binomial)
+  std::vector<double> spread(B), noise_scale(B);
+  for (size_t i = 0; i < B; ++i) {
+    spread[i] = std::sqrt(quantum * quantum + blur + u[i] * u_max * gain * (1.0 - gain) / model.pixels);
+    noise_scale[i] = std::max(0.0, 1.0 - u[i] / u_max);  // the pixels that are not dirt
+  }
+  // P(z | u_i) = Σ_n Poisson(n; λ_i) · N(z; gain·u_i + shift_i + step·n, spread_i²), relative to its
+  // largest value over the bins, so that a reading far from every bin (a model change, a
+  // reading the model cannot explain) still ranks the bins instead of underflowing to zero.
+  // Readings are whole pixel counts, so few distinct z occur: each is computed once.
+  std::unordered_map<double, std::vector<double>> memo;
   auto likelihood = [&](std::span<const float> probs, std::vector<double>& l) {
     const double z = model.Reading(probs);
-    l.resize(B);
-    double least = std::numeric_limits<double>::infinity();
-    for (size_t i = 0; i < B; ++i) {
-      const double r = (z - offset - gain * u[i]) / sd;
-      l[i] = r * r;
-      least = std::min(least, l[i]);
+    auto [it, fresh] = memo.try_emplace(z);
+    if (!fresh) {
+      l = it->second;
+      return;
     }
-    for (size_t i = 0; i < B; ++i) l[i] = std::exp(-0.5 * (l[i] - least));
+    std::vector<double> logs(B), terms;
+    for (size_t i = 0; i < B; ++i) {
+      const double lam = lambda * noise_scale[i];
+      const double mean = gain * u[i] + shift * noise_scale[i];
+      if (!(lam > 0.0)) {
+        const double r = (z - mean) / spread[i];
+        logs[i] = -0.5 * r * r - std::log(spread[i]);
+        continue;
+      }
+      // the terms around the n that explains z, in logs (log-sum-exp)
+      const double n_hat = std::max(0.0, (z - mean) / step);
+      const int lo = std::max(0, static_cast<int>(n_hat - 6.0 * std::sqrt(n_hat + lam) - 8.0));
+      const int hi = static_cast<int>(n_hat + 6.0 * std::sqrt(n_hat + lam) + 8.0);
+      double most = -std::numeric_limits<double>::infinity();
+      terms.resize(static_cast<size_t>(hi - lo + 1));
+      for (int nn = lo; nn <= hi; ++nn) {
+        const double r = (z - mean - step * nn) / spread[i];
+        const double t = nn * std::log(lam) - lam - std::lgamma(nn + 1.0) - 0.5 * r * r;
+        terms[static_cast<size_t>(nn - lo)] = t;
+        most = std::max(most, t);
+      }
+      double sum = 0.0;
+      for (double t : terms) sum += std::exp(t - most);
+      logs[i] = most + std::log(sum) - std::log(spread[i]);
+    }
+    const double best = *std::max_element(logs.begin(), logs.end());
+    l.resize(B);
+    for (size_t i = 0; i < B; ++i) l[i] = std::exp(logs[i] - best);
+    it->second = l;
   };
+  const double sd = std::max(out.sd, quantum);  // for "stands out" below
 
-  // the priors: EM over the first readings (the mixture that makes them most likely), one per
+  // a clean: u -> (1 - ρ) u, spread binomially over the cell's pixels, from each bin to all
+  double stay_num = 0.0, stay_den = 0.0;
+  for (size_t j = 0; j < k; ++j) {
+    stay_num += model.removal[j] * model.removal[j] * (1.0 - model.removal[j]);
+    stay_den += model.removal[j] * model.removal[j];
+  }
+  const double stay = stay_den > 0.0 ? stay_num / stay_den : 1.0;
+  std::vector<double> clean(B * B);  // [from][to]
+  for (size_t i = 0; i < B; ++i) {
+    if (whole && i < kWhole) {  // d whole pixels: what stays is Binomial(d, stay), exactly
+      const int dd = static_cast<int>(i);
+      for (int t = 0; t <= dd; ++t) {
+        clean[i * B + static_cast<size_t>(t)] =
+            std::exp(std::lgamma(dd + 1.0) - std::lgamma(t + 1.0) - std::lgamma(dd - t + 1.0) +
+                     t * std::log(std::max(stay, 1e-300)) + (dd - t) * std::log1p(-std::min(stay, 1.0 - 1e-16)));
+      }
+      continue;
+    }
+    const double mean = stay * u[i];
+    const double binomial = u_max * u[i] * stay * (1.0 - stay) / model.pixels;  // its variance
+    double sum = 0.0;
+    for (size_t t = 0; t < B; ++t) {
+      const double v = binomial + half[t] * half[t];
+      const double d = u[t] - mean;
+      clean[i * B + t] = std::exp(-0.5 * d * d / v) * half[t];
+      sum += clean[i * B + t];
+    }
+    for (size_t t = 0; t < B; ++t) clean[i * B + t] = sum > 0.0 ? clean[i * B + t] / sum : (t == 0);
+  }
+
+  // the priors: EM (the mixture that makes the cells' readings most likely), one per
   // neighbourhood group — debris lies in clusters, and a bean across a cell border leaves a
-  // sliver in the next cell that one noisy reading cannot tell from noise: cells next to a
-  // cell whose first reading stands out of the noise (3 sd) hold dirt more often than the rest
-  std::vector<std::vector<double>> first(n);
+  // sliver in the next cell that one noisy reading cannot tell from noise: cells that share an
+  // edge with a cell whose first reading stands out of the noise (3 sd) hold dirt more often
+  // than those that share only a corner, and those more than the rest. The groups are set by
+  // the neighbours' readings, never the cell's own: a group chosen by its members' readings
+  // (a cell that stands out, one that does not) truncates them, and the fit of a truncated
+  // sample shrinks its dirt to nothing. Each cell counts with all of its readings (its
+  // evidence about its dirt at reset, backwards through its cleans): a cell cleaned and read
+  // again tells how much it held.
+  std::vector<std::vector<double>> first(n), evidence(n);
   std::vector<uint8_t> stands_out(n);
+  std::vector<double> l, back(B), next(B);
   for (size_t c = 0; c < n; ++c) {
     likelihood(history_[c].front().probs, first[c]);
     stands_out[c] = model.Reading(history_[c].front().probs) > offset + 3.0 * sd;
+    // the evidence of all of the cell's readings about its dirt at reset, P(readings | u_0):
+    // backwards through the cleans (the cells cleaned since, re-read, tell the prior most)
+    const std::vector<Reading>& h = history_[c];
+    std::fill(back.begin(), back.end(), 1.0);
+    for (size_t r = h.size(); r-- > 0;) {
+      if (r + 1 < h.size()) {  // the cleans between reading r and r + 1
+        for (int s = 0; s < h[r].cleans_after; ++s) {
+          for (size_t i = 0; i < B; ++i) {
+            double sum = 0.0;
+            const double* row = &clean[i * B];
+            for (size_t t = 0; t < B; ++t) sum += row[t] * back[t];
+            next[i] = sum;
+          }
+          back.swap(next);
+        }
+      }
+      if (r > 0) {
+        likelihood(h[r].probs, l);
+      }
+      const std::vector<double>& lr = r > 0 ? l : first[c];
+      double most = 0.0;
+      for (size_t i = 0; i < B; ++i) most = std::max(most, back[i] *= lr[i]);
+      if (most > 0.0) for (double& x : back) x /= most;  // its scale cancels in the EM
+    }
+    evidence[c] = back;
   }
   group_.assign(n, kFar);
   for (size_t c = 0; c < n; ++c) {
-    if (stands_out[c]) {
-      group_[c] = kStandsOut;
-      continue;
-    }
     const int row = static_cast<int>(c) / cols_, col = static_cast<int>(c) % cols_;
     for (int dr = -1; dr <= 1; ++dr) {
       for (int dc = -1; dc <= 1; ++dc) {
         const int r2 = row + dr, c2 = col + dc;
-        if (r2 < 0 || c2 < 0 || r2 >= rows_ || c2 >= cols_) continue;
-        if (stands_out[static_cast<size_t>(r2 * cols_ + c2)]) group_[c] = kNear;
+        if ((dr == 0 && dc == 0) || r2 < 0 || c2 < 0 || r2 >= rows_ || c2 >= cols_) continue;
+        if (stands_out[static_cast<size_t>(r2 * cols_ + c2)]) group_[c] = std::min<uint8_t>(group_[c], (dr == 0 || dc == 0) ? kNear : kCorner);
       }
     }
   }
   const std::vector<double> flat(B, 1.0 / B);
-  std::vector<double> next(B), post(B);
+  std::vector<double> post(B);
   for (int g = 0; g < kGroups; ++g) {
     std::vector<double>& prior = priors_[static_cast<size_t>(g)];
     const bool warm = prior.size() == B;
@@ -192,7 +357,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       std::fill(next.begin(), next.end(), 0.0);
       for (size_t c = 0; c < n; ++c) {
         if (group_[c] != g) continue;
-        for (size_t i = 0; i < B; ++i) post[i] = prior[i] * first[c][i];
+        for (size_t i = 0; i < B; ++i) post[i] = prior[i] * evidence[c][i];
         Normalise(post, prior);
         for (size_t i = 0; i < B; ++i) next[i] += post[i];
       }
@@ -200,28 +365,6 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     }
   }
 
-  // a clean: u -> (1 - ρ) u, spread binomially over the cell's pixels, from each bin to all
-  double stay_num = 0.0, stay_den = 0.0;
-  for (size_t j = 0; j < k; ++j) {
-    stay_num += model.removal[j] * model.removal[j] * (1.0 - model.removal[j]);
-    stay_den += model.removal[j] * model.removal[j];
-  }
-  const double stay = stay_den > 0.0 ? stay_num / stay_den : 1.0;
-  std::vector<double> clean(B * B);  // [from][to]
-  for (size_t i = 0; i < B; ++i) {
-    const double mean = stay * u[i];
-    const double spread = u_max * u[i] * stay * (1.0 - stay) / model.pixels;  // binomial variance
-    double sum = 0.0;
-    for (size_t t = 0; t < B; ++t) {
-      const double v = spread + half[t] * half[t];
-      const double d = u[t] - mean;
-      clean[i * B + t] = std::exp(-0.5 * d * d / v) * half[t];
-      sum += clean[i * B + t];
-    }
-    for (size_t t = 0; t < B; ++t) clean[i * B + t] = sum > 0.0 ? clean[i * B + t] / sum : (t == 0);
-  }
-
-  std::vector<double> l;
   for (size_t c = 0; c < n; ++c) {
     const std::vector<double>& prior = priors_[group_[c]];
     std::vector<double> belief = prior;
@@ -250,9 +393,57 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     for (size_t i = 0; i < B; ++i) e += belief[i] * u[i], e2 += belief[i] * u[i] * u[i];
     out.now[c] = e;
     out.total += e;
-    out.variance += std::max(0.0, e2 - e * e);
+    out.var[c] = std::max(0.0, e2 - e * e);
+    out.variance += out.var[c];
     out.at_reset += at_reset;
   }
+
+  // The priors are fitted to a few dozen cells each: of the cells read once and never cleaned,
+  // whose dirt only the prior and one reading tell, the sum is as uncertain as the priors.
+  // Their Bayesian uncertainty, drawn: prior weights ~ Dirichlet(1/B + the EM's soft counts
+  // of each bin), the sum of those cells' E[u] under each draw; its variance across the draws
+  // is added to the total's (law of total variance: the within-cell variances above are those
+  // given the fitted prior).
+  std::vector<size_t> read_once;
+  for (size_t c = 0; c < n; ++c) {
+    if (history_[c].size() == 1 && history_[c].front().cleans_after == 0) read_once.push_back(c);
+  }
+  if (!read_once.empty()) {
+    std::mt19937_64 rng(0x6469727462656c66ULL ^ updates_);  // deterministic per update
+    std::vector<size_t> members(kGroups, 0);
+    for (size_t c = 0; c < n; ++c) ++members[group_[c]];
+    std::vector<double> w[kGroups];
+    double sum = 0.0, sum2 = 0.0;
+    for (int draw = 0; draw < kDraws; ++draw) {
+      for (int g = 0; g < kGroups; ++g) {
+        w[g].resize(B);
+        double total = 0.0;
+        for (size_t i = 0; i < B; ++i) {
+          const double shape = 1.0 / B + static_cast<double>(members[static_cast<size_t>(g)]) * priors_[g][i];
+          w[g][i] = std::gamma_distribution<double>(shape, 1.0)(rng);
+          total += w[g][i];
+        }
+        for (double& x : w[g]) x = total > 0.0 ? x / total : 1.0 / B;
+      }
+      double draw_total = 0.0;
+      for (size_t c : read_once) {
+        const std::vector<double>& wc = w[group_[c]];
+        double num = 0.0, den = 0.0;
+        for (size_t i = 0; i < B; ++i) {
+          const double p = wc[i] * first[c][i];
+          num += p * u[i];
+          den += p;
+        }
+        draw_total += den > 0.0 ? num / den : 0.0;
+      }
+      sum += draw_total;
+      sum2 += draw_total * draw_total;
+    }
+    const double mean = sum / kDraws;
+    out.prior_variance = std::max(0.0, sum2 / kDraws - mean * mean);
+    out.variance += out.prior_variance;
+  }
+  ++updates_;
   return out;
 }
 

@@ -9,30 +9,33 @@
 /// u = Σ_j ρ_j x_j over its *true* class fractions x, a number in [0, max_j ρ_j]: the fraction of
 /// its pixels a clean would change beyond noise. The reading measures it with noise:
 ///
-///   z = Σ_j ρ_j p_j = offset + gain·u + N(0, sd²)
+///   z = Σ_j ρ_j p_j = gain·u + noise
 ///
-/// where offset = Σ_j ρ_j f_j is what noise shows on a cell without dirt, gain = 1 − Σ_j f_j (a
-/// dirt pixel read as itself), and sd the binomial noise of a clean cell's z over the cell's
-/// pixels. The floor f_j — how often noise shows class j where there is none — comes from the
-/// first observation, seen without acting: most cells of a table hold no dirt, so the lower
-/// half of the cells' readings of j is the lower half of noise-only readings (for a class that
-/// most cells show, the table itself, there is no floor: it is not what a clean removes).
+/// where gain = 1 − Σ_j f_j (a dirt pixel read as itself, binomially) and the noise is what
+/// the cell's other pixels show of the removable classes: each reads as class j with the
+/// floor f_j, so the noise is a count of rare events — Poisson, with mean Σ_j ρ_j f_j (what
+/// noise shows on a cell without dirt). The floors come from the first observation, seen
+/// without acting: most cells of a table hold no dirt, and the cells that show few pixels of
+/// j fit a Poisson truncated above them (for a class most cells show, the table itself, there
+/// is no floor: it is not what a clean removes).
 ///
-/// The posterior of each cell's u lives on a grid of bins: 0, then from half a pixel's worth to
-/// u_max (a reading resolves whole pixels):
-///   - the prior of every cell at reset is fitted to the table's first readings (empirical
-///     Bayes: the nonparametric maximum-likelihood mixture, by EM), so that a table with few
-///     dirty cells makes a cell reading a few noise pixels of dirt probably clean — one prior
-///     each for the cells whose first reading stands out of the noise, their neighbours, and
-///     the rest (debris lies in clusters: a neighbour of a dirty cell holds slivers of dirt
-///     more often than a cell far from any);
+/// The posterior of each cell's u lives on a grid of bins of whole dirt pixels (a cell holds
+/// a whole number of them, and a reading counts whole pixels), geometric beyond 31:
+///   - the priors are fitted to the table (empirical Bayes: the nonparametric maximum-
+///     likelihood mixture, by EM over every cell's readings), so that a table with few dirty
+///     cells makes a cell reading a few noise pixels of dirt probably clean — one prior each
+///     for the cells next to one whose first reading stands out of the noise across an edge,
+///     across a corner only, and the rest (debris lies in clusters: a neighbour of a dirty
+///     cell holds slivers of dirt more often than a cell far from any);
 ///   - each reading multiplies in its likelihood;
-///   - each clean maps u to (1 − ρ)·u with the binomial spread of what stays over the cell's
-///     pixels, mixed with a little of the prior (debris can come back: pushed from a
-///     neighbour, or the model is wrong);
+///   - each clean maps d dirt pixels to Binomial(d, 1 − ρ), mixed with a little of the prior
+///     (debris can come back: pushed from a neighbour, or the model is wrong);
 ///   - a cell's reading is re-read as long as no clean came after it (readings of cells not
 ///     cleaned may change: debris pushed in), and a clean whose outcome the camera has not seen
-///     yet (pending) has only its prediction.
+///     yet (pending) has only its prediction;
+///   - the variance of the total adds the priors' own uncertainty (they are fitted to a few
+///     dozen cells each) over the cells read once and never cleaned, whose dirt only a prior
+///     and one reading tell: drawn from the Dirichlet posterior of the priors' weights.
 /// Everything is recomputed from the recorded readings under the current model at each
 /// Update(): the model sharpens as cleans are seen, and the past is re-read with it. The prior's
 /// fit starts from the previous one (EM is slow to converge, and the model changes little
@@ -75,8 +78,11 @@ class DirtBelief {
 
   struct Expectation {
     std::vector<double> now;  // [n] E[u] per cell
+    std::vector<double> var;  // [n] Var[u] per cell (given the priors)
     double total = 0.0;       // Σ now
-    double variance = 0.0;    // Σ over cells of Var[u] (cells independent given the prior)
+    double variance = 0.0;    // Var[Σ u]: Σ over cells of Var[u] (independent given the
+                              // priors) plus prior_variance
+    double prior_variance = 0.0;  // of Σ u over the cells read once, from the priors' uncertainty
     double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
     std::vector<double> floor;  // [k] f_j, from the first readings
     double sd = 0.0;            // sd of z on a clean cell
@@ -98,10 +104,11 @@ class DirtBelief {
   std::vector<int> pending_;                   // [n]
   // the priors' groups: cells whose first reading stands out of the noise, their neighbours,
   // the rest
-  enum Group : uint8_t { kStandsOut, kNear, kFar };
+  enum Group : uint8_t { kNear, kCorner, kFar };
   static constexpr int kGroups = 3;
   int rows_ = 0, cols_ = 0;
   std::vector<uint8_t> group_;                    // [n]
+  uint64_t updates_ = 0;                          // Update() calls this episode (seeds its draws)
   std::vector<double> priors_[kGroups];           // [kBins] each: the last fits, over the bins' ranks
 };
 

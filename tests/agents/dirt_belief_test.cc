@@ -47,17 +47,130 @@ TEST(DirtBeliefTest, NoiseOnEveryCellIsNotDirt) {
   EXPECT_NEAR(e.at_reset, e.total, 1e-12) << "nothing cleaned yet";
 }
 
-// Sparse noise (most cells show no pixel of dirt): the floor is what makes that share show none,
-// 1 - P(none)^(1/pixels); the mean of the lower half would say 0 and make every noise pixel dirt.
-TEST(DirtBeliefTest, ASparseNoiseFloorComesFromTheCellsThatShowNone) {
+// Sparse noise (most cells show no pixel of dirt): noise counts are Poisson(λ) on the clean
+// cells, λ fitted to the cells that show few pixels (here at most one: truncated there, the
+// maximum-likelihood λ is exactly the cells showing one over those showing none). The mean of
+// the lower half would say 0 and make every noise pixel dirt; the share showing none alone
+// would count the dirty cell as noise.
+TEST(DirtBeliefTest, ASparseNoiseFloorIsFittedToTheCellsThatShowLittle) {
   Readings r(0.0f);
   for (int c = 0; c < kN; c += 5) r.Set(c, 0.01f);  // a fifth of the cells show one pixel
-  r.Set(55, 0.3f);
+  r.Set(55, 0.3f);                                    // ... but this one, which is dirty
   DirtBelief belief;
   belief.Reset(r.probs, 2, kRows, kCols);
   const auto e = belief.Update(Removes(0.9));
-  EXPECT_NEAR(e.floor[1], 1.0 - std::pow(80.0 / 100.0, 1.0 / 100.0), 1e-9) << "80 of 100 cells show none";
+  EXPECT_NEAR(e.floor[1], 19.0 / 80.0 / 100.0, 1e-9) << "19 cells show one pixel, 80 none";
   EXPECT_LT(e.now[5], 0.005) << "one pixel of dirt is noise here";
+}
+
+// 100 cells whose dirt readings are Poisson(1.5) noise counts in proportion (22 cells show 0
+// pixels, 33 one, 25 two, 13 three, 5 four, 1 five, 1 six), scattered over the table.
+Readings PoissonNoise() {
+  constexpr int kCounts[] = {22, 33, 25, 13, 5, 1, 1};
+  Readings r(0.0f);
+  int cell = 0;
+  for (int pixels = 0; pixels < 7; ++pixels) {
+    for (int i = 0; i < kCounts[pixels]; ++i, ++cell) r.Set((cell * 37) % kN, 0.01f * static_cast<float>(pixels));
+  }
+  return r;
+}
+
+// Noise is a count of rare events: the right tail of a Poisson, not of a normal of the same sd
+// (a normal reads the cells that show 4–6 noise pixels as dirt).
+TEST(DirtBeliefTest, NoiseCountsHaveAPoissonTail) {
+  const Readings r = PoissonNoise();
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const auto e = belief.Update(Removes(0.9));
+  EXPECT_NEAR(e.floor[1] * 100.0, 1.5, 0.25) << "λ fitted to the cells showing up to 3 pixels";
+  const double pixel = 0.9 / 100.0;  // u of one dirt pixel
+  EXPECT_LT(e.total, 2.0 * pixel) << "a table of noise holds under two pixels of dirt in all";
+  for (int c = 0; c < kN; ++c) EXPECT_LT(e.now[c], 1.0 * pixel) << "cell " << c << ", even the one showing 6";
+}
+
+// A cell that reads no dirt after a clean is clean: the posterior is over whole pixels, and a
+// reading of none nearly rules out one (a bin at half a pixel it could not rule out). What is
+// left is the prediction's weight: 10 % of 50 pixels stay, and one of them may read as table.
+TEST(DirtBeliefTest, ACleanedCellThatReadsNoDirtIsClean) {
+  Readings r = PoissonNoise();
+  r.Set(55, 0.5f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  r.Set(55, 0.0f);
+  belief.Observe(55, r.Observation());
+  const auto e = belief.Update(Removes(0.9));
+  EXPECT_LT(e.now[55], 0.25 * 0.9 / 100.0) << "a quarter of a pixel at most";
+}
+
+// Cells next to dirty ones hold slivers of it: the priors are fitted per neighbourhood (set by
+// the neighbours' readings, never the cell's own), and a cell sharing an edge with a dirty cell
+// that reads a few pixels above the noise is believed to hold them.
+TEST(DirtBeliefTest, SliversNextToDirtyCellsAreNotShrunkAway) {
+  Readings r = PoissonNoise();
+  const int dirty[] = {11, 17, 44, 71, 77, 88};
+  std::vector<int> edges;
+  for (int c : dirty) {
+    r.Set(c, 0.4f);
+    for (int n : {c - 1, c + 1, c - kCols, c + kCols}) edges.push_back(n);
+  }
+  for (int n : edges) r.Set(n, 0.06f);  // 4–5 pixels of dirt and the noise
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const auto e = belief.Update(Removes(0.9));
+  const double pixel = 0.9 / 100.0;
+  for (int n : edges) {
+    EXPECT_GT(e.now[n], 3.0 * pixel) << "cell " << n;
+    EXPECT_LT(e.now[n], 6.0 * pixel) << "cell " << n;
+  }
+  // the same reading far from any dirt is mostly noise
+  Readings lone = PoissonNoise();
+  lone.Set(55, 0.06f);
+  DirtBelief other;
+  other.Reset(lone.probs, 2, kRows, kCols);
+  EXPECT_LT(other.Update(Removes(0.9)).now[55], 3.0 * pixel);
+}
+
+// The priors are fitted to few cells: the spread of the total counts their own uncertainty
+// over the cells read once (and only those).
+TEST(DirtBeliefTest, ThePriorsUncertaintyWidensTheSpreadOfTheTotal) {
+  Readings r = PoissonNoise();
+  for (int c : {11, 44, 77}) r.Set(c, 0.05f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const auto e = belief.Update(Removes(0.9));
+  EXPECT_GT(e.prior_variance, 0.0);
+  double within = 0.0;
+  for (double v : e.var) within += v;
+  EXPECT_NEAR(e.variance, within + e.prior_variance, 1e-15);
+  // deterministic: the same readings, the same draws
+  DirtBelief again;
+  again.Reset(r.probs, 2, kRows, kCols);
+  EXPECT_EQ(again.Update(Removes(0.9)).prior_variance, e.prior_variance);
+}
+
+// A class a clean hardly removes (learned ρ far below the dirt's) counts as a fraction of a
+// pixel per pixel: a cell full of it is not whole pixels of dirt (physics camera: no flips,
+// many pixels per cell).
+TEST(DirtBeliefTest, AClassACleanHardlyRemovesIsNotCountedAsDirtPixels) {
+  constexpr int k = 3;
+  std::vector<float> probs(static_cast<size_t>(k * kN), 0.0f);
+  for (int c = 0; c < kN; ++c) {
+    const float red = (c % 2) ? 0.3f + 0.007f * static_cast<float>(c) : 0.0f;  // half the cells: 30–100 % red
+    probs[static_cast<size_t>(k * c)] = 1.0f - red;
+    probs[static_cast<size_t>(k * c + 1)] = red;
+  }
+  probs[static_cast<size_t>(k * 55)] = 0.6f;
+  probs[static_cast<size_t>(k * 55 + 2)] = 0.4f;
+  DirtBelief belief;
+  belief.Reset(probs, k, kRows, kCols);
+  const ReadingModel model{.removal = {0.0, 0.005, 0.99}, .pixels = 450.0};
+  const auto e = belief.Update(model);
+  const double pixel = 0.99 / 450.0;
+  for (int c = 1; c < kN; c += 2) {
+    if (c == 55) continue;
+    EXPECT_LT(e.now[c], 2.5 * pixel) << "cell " << c << ": its red is worth ≤ 2.25 pixels";
+  }
+  EXPECT_NEAR(e.now[55], 0.99 * 0.4, 0.01);
 }
 
 TEST(DirtBeliefTest, ACleanIsPredictedUntilItsOutcomeIsSeen) {
