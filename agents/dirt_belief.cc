@@ -148,37 +148,53 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   }
 
   // the noise floors, from the first readings: what noise shows of class j on the cells that
-  // hold none, which are most cells of a table. Where noise is sparse (at least 5 % of the
-  // cells show no pixel of j), noise counts are Poisson(λ = f · pixels) on the clean cells:
-  // λ by maximum likelihood from the cells that show few pixels of j (SparseNoiseRate) — the
-  // share of cells showing none alone, (1 - f)^pixels, counts the dirty cells as noise too
-  // and overstates f by their share, which makes real slivers read as noise. Otherwise the
-  // lower half of the cells' readings of j is taken as the lower half of the noise-only
-  // readings, whose mean lies 0.798 sd below theirs (normal). Classes most cells show (the
-  // table) get no floor, and cleaning does not remove them.
+  // hold none, which are most cells of a table. Noise counts are Poisson(λ = f · pixels) on
+  // the clean cells: λ by maximum likelihood from the cells that show few pixels of j
+  // (SparseNoiseRate), so that the dirty cells, which show more, do not count — the share of
+  // cells showing none alone, (1 - f)^pixels, counts them as noise too and overstates f by
+  // their share, which makes real slivers read as noise; the mean of the lower half of the
+  // readings, as a normal's, overstated it by a fifth at 6 % noise. Classes most cells show
+  // (the table) get no floor, and cleaning does not remove them.
   out.floor.assign(k, 0.0);
   std::vector<float> values(n);
   for (size_t j = 0; j < k; ++j) {
     for (size_t c = 0; c < n; ++c) values[c] = history_[c].front().probs[j];
     std::sort(values.begin(), values.end());
-    const size_t lower = (n + 1) / 2;  // the lower half of the cells
-    if (values[lower - 1] >= 0.5f) continue;
-    auto below = [&](double pixels) {
-      return static_cast<double>(
-          std::lower_bound(values.begin(), values.end(), static_cast<float>(pixels / model.pixels)) - values.begin());
-    };
-    const double none = below(0.5);
-    double f = 0.0;
-    if (none >= 0.05 * static_cast<double>(n)) {
-      f = SparseNoiseRate(values, model.pixels, -std::log(none / static_cast<double>(n))) / model.pixels;
-    } else {
-      double low = 0.0;
-      for (size_t c = 0; c < lower; ++c) low += values[c];
-      low /= static_cast<double>(lower);
-      f = low;
-      for (int it = 0; it < 3; ++it) f = low + 0.798 * std::sqrt(std::max(0.0, f * (1.0 - f)) / model.pixels);
+    if (values[(n - 1) / 2] >= 0.5f) continue;  // most cells show it
+    // a first guess of λ: from the share showing none while it is a fair count, else the
+    // median (a Poisson's lies about a third above its mean)
+    const double none = static_cast<double>(
+        std::lower_bound(values.begin(), values.end(), static_cast<float>(0.5 / model.pixels)) - values.begin());
+    const double lambda0 = none >= 0.05 * static_cast<double>(n)
+                               ? -std::log(none / static_cast<double>(n))
+                               : std::max(0.5, std::round(values[n / 2] * model.pixels) - 1.0 / 3.0);
+    out.floor[j] = std::min(SparseNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
+  }
+  // which cells' first readings stand out of the noise (3 sd, never under half a pixel); and
+  // the neighbourhood groups they make (below)
+  const double quantum = 0.5 * u_max / model.pixels;
+  std::vector<uint8_t> stands_out(n);
+  {
+    double offset = 0.0, var = 0.0;
+    for (size_t j = 0; j < k; ++j) {
+      offset += model.removal[j] * out.floor[j];
+      var += model.removal[j] * model.removal[j] * out.floor[j] * (1.0 - out.floor[j]) / model.pixels;
     }
-    out.floor[j] = std::min(f, 1.0);
+    const double sd = std::max(std::sqrt(var), quantum);
+    for (size_t c = 0; c < n; ++c) stands_out[c] = model.Reading(history_[c].front().probs) > offset + 3.0 * sd;
+    group_.assign(n, kFar);
+    for (size_t c = 0; c < n; ++c) {
+      const int row = static_cast<int>(c) / cols_, col = static_cast<int>(c) % cols_;
+      for (int dr = -1; dr <= 1; ++dr) {
+        for (int dc = -1; dc <= 1; ++dc) {
+          const int r2 = row + dr, c2 = col + dc;
+          if ((dr == 0 && dc == 0) || r2 < 0 || c2 < 0 || r2 >= rows_ || c2 >= cols_) continue;
+          if (stands_out[static_cast<size_t>(r2 * cols_ + c2)]) {
+            group_[c] = std::min<uint8_t>(group_[c], (dr == 0 || dc == 0) ? kNear : kCorner);
+          }
+        }
+      }
+    }
   }
   // noise: a pixel not of class j reads as j with probability f_j and adds ρ_j / pixels to z.
   // Summed over a cell's pixels that is a sum of rare events: Poisson, not normal — a normal
@@ -188,7 +204,6 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // classes whose pixel counts as at least half a pixel of the most removable one (the
   // quantum a reading resolves); the others (a class a clean hardly removes, which a cell may
   // hold a lot of) add a continuous amount, normal with their binomial variance.
-  const double quantum = 0.5 * u_max / model.pixels;
   double offset = 0.0, floors = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
   for (size_t j = 0; j < k; ++j) {
     const double rho = model.removal[j], f = out.floor[j];
@@ -256,7 +271,6 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     for (size_t i = 0; i < B; ++i) l[i] = std::exp(logs[i] - best);
     it->second = l;
   };
-  const double sd = std::max(out.sd, quantum);  // for "stands out" below
 
   // a clean: u -> (1 - ρ) u, spread binomially over the cell's pixels, from each bin to all
   double stay_num = 0.0, stay_den = 0.0;
@@ -299,11 +313,9 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // evidence about its dirt at reset, backwards through its cleans): a cell cleaned and read
   // again tells how much it held.
   std::vector<std::vector<double>> first(n), evidence(n);
-  std::vector<uint8_t> stands_out(n);
   std::vector<double> l, back(B), next(B);
   for (size_t c = 0; c < n; ++c) {
     likelihood(history_[c].front().probs, first[c]);
-    stands_out[c] = model.Reading(history_[c].front().probs) > offset + 3.0 * sd;
     // the evidence of all of the cell's readings about its dirt at reset, P(readings | u_0):
     // backwards through the cleans (the cells cleaned since, re-read, tell the prior most)
     const std::vector<Reading>& h = history_[c];
@@ -329,17 +341,6 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       if (most > 0.0) for (double& x : back) x /= most;  // its scale cancels in the EM
     }
     evidence[c] = back;
-  }
-  group_.assign(n, kFar);
-  for (size_t c = 0; c < n; ++c) {
-    const int row = static_cast<int>(c) / cols_, col = static_cast<int>(c) % cols_;
-    for (int dr = -1; dr <= 1; ++dr) {
-      for (int dc = -1; dc <= 1; ++dc) {
-        const int r2 = row + dr, c2 = col + dc;
-        if ((dr == 0 && dc == 0) || r2 < 0 || c2 < 0 || r2 >= rows_ || c2 >= cols_) continue;
-        if (stands_out[static_cast<size_t>(r2 * cols_ + c2)]) group_[c] = std::min<uint8_t>(group_[c], (dr == 0 || dc == 0) ? kNear : kCorner);
-      }
-    }
   }
   const std::vector<double> flat(B, 1.0 / B);
   std::vector<double> post(B);

@@ -16,8 +16,8 @@
 /// floor f_j, so the noise is a count of rare events — Poisson, with mean Σ_j ρ_j f_j (what
 /// noise shows on a cell without dirt). The floors come from the first observation, seen
 /// without acting: most cells of a table hold no dirt, and the cells that show few pixels of
-/// j fit a Poisson truncated above them (for a class most cells show, the table itself, there
-/// is no floor: it is not what a clean removes).
+/// j fit a Poisson truncated above them, so that the dirty cells do not count. A class most
+/// cells show (the table itself) has no floor: it is not what a clean removes.
 ///
 /// The posterior of each cell's u lives on a grid of bins of whole dirt pixels (a cell holds
 /// a whole number of them, and a reading counts whole pixels), geometric beyond 31:

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <google/protobuf/text_format.h>
 #include <grpcpp/grpcpp.h>
 #include <pthread.h>
 
@@ -28,6 +29,7 @@
 #include "env/core/atomic_file.h"
 #include "env/core/log.h"
 #include "env/core/scenario.h"
+#include "env/core/scenario_family.h"
 #include "env/robot/cleaning_motion.h"
 #include "env/sim/sim_world.h"
 
@@ -172,7 +174,28 @@ int RunServe(ServeCommand opt) {
   return 0;
 }
 
-int RunScenarios(const std::vector<std::string>& check) {
+struct ScenariosCommand {
+  std::vector<std::string> check;
+  int generate = 0;  // > 0: write this many generated tables
+  uint64_t seed_base = 1;
+  std::string base = core::kDefaultScenario;
+  std::string out = "generated-scenarios";
+};
+
+int RunScenarios(const ScenariosCommand& cmd) {
+  const std::vector<std::string>& check = cmd.check;
+  if (cmd.generate > 0) {
+    const core::Scenario base = core::LoadScenario(cmd.base);
+    for (int i = 0; i < cmd.generate; ++i) {
+      const core::Scenario s = core::GenerateTable(base, cmd.seed_base + static_cast<uint64_t>(i));
+      std::string text;
+      google::protobuf::TextFormat::PrintToString(s, &text);
+      const std::string path = cmd.out + "/" + s.name() + ".textproto";
+      core::WriteFileAtomically(path, "# " + s.description() + "\n" + text);
+      std::printf("%s\n", path.c_str());
+    }
+    return 0;
+  }
   if (check.empty()) {
     std::printf("scenarios in %s:\n", core::ScenarioDir().c_str());
     for (const std::string& name : core::ListScenarios()) {
@@ -280,6 +303,10 @@ int main(int argc, char** argv) {
   tour_cmd->add_option_function<double>("--agent-alpha", [&tour](double a) { tour.agent_alpha = a; },
                                         "Override the learners' alpha (eq. 5/6; default: each scenario's mdp.alpha)")
       ->check(CLI::Range(0.0, 1.0));
+  tour_cmd->add_option_function<double>("--observation-noise", [&tour](double p) { tour.observation_noise = p; },
+                                        "GridEnv: override the scenarios' grid_fidelity.observation_noise (a pixel's "
+                                        "chance of reading as another class), for noise sweeps")
+      ->check(CLI::Range(0.0, 0.5));
   tour_cmd->add_option("--threads", tour.threads, "Worker threads")->check(CLI::Range(1, 64))->capture_default_str();
   tour_cmd->add_option("--out", tour.out, "Report directory")->capture_default_str();
   tour_cmd->add_option("--remote", tour.remote,
@@ -328,7 +355,6 @@ int main(int argc, char** argv) {
                       "Robot sessions validate and log motion but send none");
   serve_cmd->add_option("--robot-log", serve.server.robot_options.log_path, "The robot's command log (append-only)");
 
-  std::vector<std::string> check;
   apps::ServeRobotSimOptions robot_sim;
   CLI::App* robot_sim_cmd = app.add_subcommand(
       "serve-robot-sim", "Serve the RobotDriver protocol from the simulator (a driver to test robots against)");
@@ -355,8 +381,16 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.001, 2.0))->capture_default_str();
   drive_cmd->add_option("--max-actions", drive.max_actions, "Override the action limit (0: keep)")->check(CLI::Range(0, 100000));
 
-  CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, or check files");
-  scen_cmd->add_option("--check", check, "Scenario names or files to validate");
+  ScenariosCommand scenarios;
+  CLI::App* scen_cmd = app.add_subcommand("scenarios", "List the shipped scenarios, check files, or generate tables");
+  scen_cmd->add_option("--check", scenarios.check, "Scenario names or files to validate");
+  scen_cmd->add_option("--generate", scenarios.generate,
+                       "Write N tables generated from --base (drawn colours, debris size and clusters, clean outcome "
+                       "and GridEnv noise: tables no constant was tuned on) to --out")
+      ->check(CLI::Range(1, 10000));
+  scen_cmd->add_option("--seed-base", scenarios.seed_base, "Generated tables' seeds are B, B+1, ...")->capture_default_str();
+  scen_cmd->add_option("--base", scenarios.base, "Scenario the generated tables keep the geometry of")->capture_default_str();
+  scen_cmd->add_option("--out", scenarios.out, "Directory for the generated tables")->capture_default_str();
 
   try {
     app.parse(argc, argv);
@@ -368,7 +402,7 @@ int main(int argc, char** argv) {
   if (!*serve_cmd) pthread_sigmask(SIG_UNBLOCK, &stop_signals, nullptr);
   try {
     if (*demo_cmd) return RunDemo(demo);
-    if (*scen_cmd) return RunScenarios(check);
+    if (*scen_cmd) return RunScenarios(scenarios);
     if (*tour_cmd) return apps::RunTournamentCommand(tour);
     if (*serve_cmd) return RunServe(serve);
     if (*sim_cmd) return RunSimClean(sim_clean);

@@ -156,9 +156,14 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // by the scenario's own name (what every episode records), however it was given: a name or a file
   std::map<std::string, core::Scenario> scenarios;
   std::vector<std::string> scenario_names;
+  if (opt.observation_noise && opt.fidelity != "grid") {
+    throw std::invalid_argument("--observation-noise: applies to --fidelity grid only (the physics camera's noise is "
+                                "what the renderer and perception make of the scene)");
+  }
   for (const auto& given : opt.scenarios) {
     core::Scenario s = core::LoadScenario(given);
     if (opt.max_actions > 0) s.mutable_mdp()->set_max_actions(opt.max_actions);
+    if (opt.observation_noise) s.mutable_grid_fidelity()->set_observation_noise(*opt.observation_noise);
     core::ValidateScenario(s);
     if (!scenarios.emplace(s.name(), s).second) {
       throw std::invalid_argument("--scenarios: two scenarios are named \"" + s.name() + "\" (" + given +
@@ -171,7 +176,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   for (const auto& a : opt.agents) agents::MakeAgent(a, agent_options);  // validates names and options up front
   // recorded with every episode: a resumed run reuses only episodes run with the same options
   const nlohmann::json options_json = {{"alpha", opt.agent_alpha ? nlohmann::json(*opt.agent_alpha) : nlohmann::json()}};
-  const nlohmann::json run_json = {{"mode", opt.mode}, {"max_actions", opt.max_actions}};
+  nlohmann::json run_json = {{"mode", opt.mode}, {"max_actions", opt.max_actions}};
+  if (opt.observation_noise) run_json["observation_noise"] = *opt.observation_noise;
   fs::create_directories(opt.out);
   const std::string episodes_path = opt.out + "/episodes.jsonl";
 

@@ -20,6 +20,7 @@ struct TournamentOptions {
   std::string mode = "retract";      // physics observation mode: retract or occluded
   int max_actions = 0;               // > 0 overrides the scenarios' mdp.max_actions
   std::optional<double> agent_alpha; // overrides the learners' α; unset: each scenario's mdp.alpha
+  std::optional<double> observation_noise;  // grid fidelity: overrides grid_fidelity.observation_noise
   int threads = 2;
   std::string out = "cleanarena-tournament";
   std::string plot_script;           // python/plot_report.py, run when it exists

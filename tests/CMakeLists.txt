@@ -7,7 +7,7 @@ target_include_directories(cleanarena_test_main PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cleanarena_test_main PUBLIC GTest::gtest GTest::gmock cleanarena_core)
 
 cleanarena_add_test(core_test
-  SOURCES env/core/rng_test.cc env/core/cell_grid_test.cc env/core/scenario_test.cc
+  SOURCES env/core/rng_test.cc env/core/cell_grid_test.cc env/core/scenario_test.cc env/core/scenario_family_test.cc
           env/core/atomic_file_test.cc env/core/spec_test.cc
   DEPS cleanarena_core)
 cleanarena_add_test(model_test

@@ -75,6 +75,22 @@ Readings PoissonNoise() {
   return r;
 }
 
+// Noise so dense that few cells show none (Poisson(4) counts in proportion: 2 cells show 0
+// pixels, 7 one, 15 two, ...) and ten dirty cells: the floor is still the noise's λ / pixels.
+TEST(DirtBeliefTest, ADenseNoiseFloorIsTheNoisesRate) {
+  constexpr int kCounts[] = {2, 7, 15, 19, 20, 16, 10, 6, 3, 1, 1};
+  Readings r(0.0f);
+  int cell = 0;
+  for (int pixels = 0; pixels < 11; ++pixels) {
+    for (int i = 0; i < kCounts[pixels]; ++i, ++cell) r.Set((cell * 37) % kN, 0.01f * static_cast<float>(pixels));
+  }
+  for (int c : {11, 12, 13, 21, 22, 23, 77, 78, 87, 88}) r.Set(c, 0.3f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const auto e = belief.Update(Removes(0.9));
+  EXPECT_NEAR(e.floor[1] * 100.0, 4.0, 0.4);
+}
+
 // Noise is a count of rare events: the right tail of a Poisson, not of a normal of the same sd
 // (a normal reads the cells that show 4–6 noise pixels as dirt).
 TEST(DirtBeliefTest, NoiseCountsHaveAPoissonTail) {

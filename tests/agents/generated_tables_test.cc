@@ -1,5 +1,6 @@
 // The learners on tables no constant was tuned on: scenarios generated from a seed (colours,
-// debris sizes and counts, clusters, how much a clean leaves, observation noise), on GridEnv.
+// debris sizes and counts, clusters, how much a clean leaves, observation noise; see
+// core::GenerateTable), on GridEnv.
 
 #include <gtest/gtest.h>
 
@@ -10,50 +11,15 @@
 #include "agents/episode.h"
 #include "agents/lookahead_planner.h"
 #include "agents/transition_learner.h"
-#include "env/core/rng.h"
 #include "env/core/scenario.h"
+#include "env/core/scenario_family.h"
 #include "env/grid_env.h"
 
 namespace cleanarena::agents {
 namespace {
 
-// A table generated from `seed`: paper-env-1's geometry, everything else drawn.
-core::Scenario GenerateTable(uint64_t seed) {
-  core::Rng rng(seed);
-  auto uniform = [&](double lo, double hi) { return lo + (hi - lo) * rng.Uniform01(); };
-  core::Scenario s = core::LoadScenario("paper-env-1");
-  s.set_name("generated-" + std::to_string(seed));
-  for (auto& c : *s.mutable_classes()) {
-    c.mutable_color()->set_r(uniform(0, 1));
-    c.mutable_color()->set_g(uniform(0, 1));
-    c.mutable_color()->set_b(uniform(0, 1));
-  }
-  // debris from a fifth to one and a half coffee beans, in two to four clusters
-  auto* kind = s.mutable_debris_kinds(0);
-  const double scale = uniform(0.45, 1.5);
-  kind->set_size_x_m(kind->size_x_m() * scale);
-  kind->set_size_y_m(kind->size_y_m() * scale);
-  s.clear_debris();
-  const int clusters = 2 + static_cast<int>(rng.UniformInt(3));
-  for (int i = 0; i < clusters; ++i) {
-    auto* d = s.add_debris();
-    d->set_kind(kind->name());
-    d->set_count(static_cast<int>(uniform(6, 26) / scale));
-    d->set_center_x_m(uniform(-0.12, 0.12));
-    d->set_center_y_m(uniform(-0.2, 0.2));
-    d->set_spread_m(uniform(0.006, 0.015));
-  }
-  // a clean leaves 5-25 % of the dirt, reveals 0-10 % as the patch class; noise 0-3 %
-  auto* fidelity = s.mutable_grid_fidelity();
-  const double stay = uniform(0.05, 0.25), reveal = uniform(0.0, 0.1);
-  auto* row = fidelity->mutable_true_transition(2);
-  row->clear_p();
-  row->add_p(1.0 - stay - reveal);
-  row->add_p(reveal);
-  row->add_p(stay);
-  fidelity->set_observation_noise(uniform(0.0, 0.03));
-  return s;
-}
+// A table generated from `seed` on paper-env-1's geometry, everything else drawn.
+core::Scenario GenerateTable(uint64_t seed) { return core::GenerateTable(core::LoadScenario("paper-env-1"), seed); }
 
 TEST(GeneratedTablesTest, TheLearnersStopCleanOnTablesTheyWereNotTunedOn) {
   struct Tally {
