@@ -1,6 +1,7 @@
 // Real-robot execution over the RobotDriver protocol, against its in-process floor in the same
 // run: a CleaningEnv step on RemoteRobot (through serve-robot-sim's SimDriver on loopback) vs on
-// the in-process SimRobot (goal <= 1.1x); a frame over the wire vs the same capture in
+// the in-process SimRobot (goal <= 1.1x; robot_step_retract/paired interleaves the two and
+// reports their ratio, the figure to quote); a frame over the wire vs the same capture in
 // process; and the watchdog's latch time (the adapter's, on a driver that goes quiet mid-path:
 // median and worst of 100, reported as counters).
 
@@ -58,6 +59,37 @@ void StepInProcess(benchmark::State& state) {
   bench::StepEpisodes(state, *env);
 }
 
+// The two in one loop, a step of each in turn (order alternating): this machine's speed drifts by
+// a quarter between benchmarks run one after the other, and the ratio is what the goal is about.
+// Counters: each one's mean step and their ratio.
+void StepPaired(benchmark::State& state) {
+  const core::Scenario s = Scenario();
+  Served served(s);
+  env::CleaningEnv remote(s, driver::RemoteRobot::Connect(served.target, Options()));
+  auto local = sim::MakeSimCleaningEnv(s);
+  env::CleaningEnv* envs[2] = {&remote, local.get()};
+  double ms[2] = {0.0, 0.0};
+  uint64_t episode[2] = {0, 0};
+  int i = 0;
+  for (auto* e : envs) e->Reset(0);
+  for (auto _ : state) {
+    const int cell = bench::NextCell(i);
+    for (int k = 0; k < 2; ++k) {
+      const int which = (i + k) % 2;
+      env::CleaningEnv& e = *envs[which];
+      if (!e.episode_running()) e.Reset(++episode[which]);
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(e.Step({cell}).reward);
+      ms[which] += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    ++i;
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["remote_ms"] = ms[0] / n;
+  state.counters["floor_ms"] = ms[1] / n;
+  state.counters["ratio"] = ms[0] / ms[1];
+}
+
 void FrameRemote(benchmark::State& state) {
   Served served(Scenario());
   auto robot = driver::RemoteRobot::Connect(served.target, Options());
@@ -109,6 +141,7 @@ int main(int argc, char** argv) {
   // real time: the remote work happens on the driver's threads, not this one
   benchmark::RegisterBenchmark("robot_step_retract/ours", StepRemote)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
   benchmark::RegisterBenchmark("robot_step_retract/floor", StepInProcess)->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+  benchmark::RegisterBenchmark("robot_step_retract/paired", StepPaired)->Unit(benchmark::kMillisecond)->MinTime(6.0)->UseRealTime();
   benchmark::RegisterBenchmark("robot_frame_640x480/ours", FrameRemote)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
   benchmark::RegisterBenchmark("robot_frame_640x480/floor", FrameInProcess)->Unit(benchmark::kMillisecond)->MinTime(2.0)->UseRealTime();
   benchmark::RegisterBenchmark("robot_watchdog_latch", WatchdogLatch)->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();

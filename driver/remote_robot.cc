@@ -158,7 +158,7 @@ robot::ExecStatus RemoteRobot::Reset(uint64_t seed) {
 }
 
 robot::ExecStatus RemoteRobot::Capture(robot::RgbdFrame& frame) {
-  v1::Frame m;
+  v1::Frame& m = frame_message_;  // reused: its buffers keep their pages from frame to frame
   const auto t0 = Clock::now();
   const grpc::Status st = stub_->Capture(Context(options_.capture_deadline_ms).get(), v1::CaptureRequest(), &m);
   robot::ExecStatus out;
@@ -242,12 +242,14 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
     for (const auto& w : path.waypoints) ToProto(w, req.add_waypoints());
     reader = stub_->ExecutePath(ctx.get(), req);
   }
-  // the lease (heartbeats) and the watchdog (the driver's silence), while the path runs
+  // the lease (heartbeats) and the watchdog (the driver's silence), while the path runs: each
+  // waits on `wake` for its own deadline (no polling), and the end of the path wakes both at
+  // once
   std::atomic<bool> finished{false}, silent{false};
   std::atomic<int64_t> last_word_ns{Clock::now().time_since_epoch().count()};
   double quiet_ms = 0.0;
   std::mutex wake_mu;
-  std::condition_variable wake;  // the end of the path wakes the heartbeat at once
+  std::condition_variable wake;
   std::thread heartbeat([&] {
     std::unique_lock<std::mutex> lock(wake_mu);
     while (!wake.wait_for(lock, std::chrono::milliseconds(options_.heartbeat_ms), [&] { return finished.load(); })) {
@@ -258,15 +260,17 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
     }
   });
   std::thread watchdog([&] {
+    const auto limit = std::chrono::milliseconds(options_.watchdog_ms);
+    std::unique_lock<std::mutex> lock(wake_mu);
     while (!finished) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-      const double quiet = (Clock::now().time_since_epoch().count() - last_word_ns.load()) / 1e6;
-      if (quiet > options_.watchdog_ms) {
-        quiet_ms = quiet;
+      const Clock::time_point last{Clock::duration(last_word_ns.load())};
+      if (Clock::now() - last > limit) {
+        quiet_ms = std::chrono::duration<double, std::milli>(Clock::now() - last).count();
         silent = true;
         ctx->TryCancel();
         return;
       }
+      wake.wait_until(lock, last + limit + std::chrono::microseconds(100));  // the next deadline, or the end
     }
   });
   v1::PathProgress p, last;
