@@ -35,7 +35,7 @@ void Normalise(std::vector<double>& w, const std::vector<double>& fallback) {
 // from the cells that show at most T pixels of j (a Poisson truncated at T), T two sd above
 // a first guess λ0: the dirty cells, which show more, do not count as noise. `values` are the
 // cells' fractions of j, sorted; `pixels` per cell.
-double SparseNoiseRate(const std::vector<float>& values, double pixels, double lambda0) {
+double PoissonNoiseRate(const std::vector<float>& values, double pixels, double lambda0) {
   const int T = std::max(1, static_cast<int>(std::floor(lambda0 + 2.0 * std::sqrt(lambda0))));
   double cells = 0.0, sum = 0.0;
   for (float v : values) {
@@ -150,7 +150,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // the noise floors, from the first readings: what noise shows of class j on the cells that
   // hold none, which are most cells of a table. Noise counts are Poisson(λ = f · pixels) on
   // the clean cells: λ by maximum likelihood from the cells that show few pixels of j
-  // (SparseNoiseRate), so that the dirty cells, which show more, do not count — the share of
+  // (PoissonNoiseRate), so that the dirty cells, which show more, do not count — the share of
   // cells showing none alone, (1 - f)^pixels, counts them as noise too and overstates f by
   // their share, which makes real slivers read as noise; the mean of the lower half of the
   // readings, as a normal's, overstated it by a fifth at 6 % noise. Classes most cells show
@@ -168,7 +168,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     const double lambda0 = none >= 0.05 * static_cast<double>(n)
                                ? -std::log(none / static_cast<double>(n))
                                : std::max(0.5, std::round(values[n / 2] * model.pixels) - 1.0 / 3.0);
-    out.floor[j] = std::min(SparseNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
+    out.floor[j] = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
   }
   // which cells' first readings stand out of the noise (3 sd, never under half a pixel); and
   // the neighbourhood groups they make (below)
@@ -317,7 +317,9 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   for (size_t c = 0; c < n; ++c) {
     likelihood(history_[c].front().probs, first[c]);
     // the evidence of all of the cell's readings about its dirt at reset, P(readings | u_0):
-    // backwards through the cleans (the cells cleaned since, re-read, tell the prior most)
+    // backwards through the cleans (the cells cleaned since, re-read, tell the prior most),
+    // without the come-back mixing (it is the prior being fitted); cleans not seen yet add
+    // nothing
     const std::vector<Reading>& h = history_[c];
     std::fill(back.begin(), back.end(), 1.0);
     for (size_t r = h.size(); r-- > 0;) {
