@@ -52,6 +52,11 @@ cleanarena_cli_test(scenarios_lists_env2 0 "paper-env-2 +White/red blanket"
   scenarios)
 cleanarena_cli_test(scenarios_check_good 0 "paper-env-1: ok \\(paper-env-1, 15 x 9 cells, k = 3\\)"
   scenarios --check paper-env-1)
+# generated tables: written where asked, named by their seed
+cleanarena_cli_test(scenarios_generate 0 "cli_generated/paper-env-1-gen-5.textproto"
+  scenarios --generate 2 --seed-base 4 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_generated)
+cleanarena_cli_test(tournament_noise_needs_grid 2 "--observation-noise: applies to --fidelity grid only"
+  tournament --observation-noise 0.05 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
 # the three dirtiest cells (the default): most of their beans are removed, and the dirt falls
 cleanarena_cli_test(sim_clean 0 "removed [1-9][0-9] of 50 debris. dirt fraction [0-9]?[0-9]\\.[0-9]%"
   sim-clean --scenario paper-env-2)

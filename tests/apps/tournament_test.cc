@@ -15,6 +15,7 @@
 #include "agents/episode.h"
 #include "agents/transition_learner.h"
 #include "env/cleaning_env.h"
+#include "env/grid_env.h"
 #include "env/sim/sim_env.h"
 
 namespace cleanarena::apps {
@@ -159,6 +160,49 @@ TEST(TournamentTest, ResumeMatchesScenarioFilesAndTheRunsOptions) {
 }
 
 // The plot script is run without a shell: a quote or $(...) in --out is part of a path.
+// --observation-noise: GridEnv's noise for every scenario of the run, recorded in its options
+// (a run without it is another run), and refused for physics, whose noise is the renderer's.
+TEST(TournamentTest, ANoiseOverrideIsItsOwnRunAndOnlyForGridEnv) {
+  const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_noise";
+  fs::remove_all(dir);
+  TournamentOptions opt;
+  opt.scenarios = {"paper-env-1"};
+  opt.agents = {"transition-learner"};
+  opt.seeds = 2;
+  opt.fidelity = "grid";
+  opt.max_actions = 30;
+  opt.observation_noise = 0.0;
+  opt.out = dir.string();
+  testing::internal::CaptureStdout();
+  RunTournamentCommand(opt);
+  opt.observation_noise.reset();
+  RunTournamentCommand(opt);
+  testing::internal::GetCapturedStdout();
+  const std::vector<nlohmann::json> lines = Lines(opt.out + "/episodes.jsonl");
+  ASSERT_EQ(lines.size(), 4u);
+  // the noiseless run's episode is GridEnv's on the scenario with noise 0
+  core::Scenario quiet = core::LoadScenario("paper-env-1");
+  quiet.mutable_mdp()->set_max_actions(30);
+  quiet.mutable_grid_fidelity()->set_observation_noise(0.0);
+  env::GridEnv env(quiet);
+  agents::TransitionLearner learner;
+  const agents::EpisodeRecord expected = agents::RunEpisode(env, learner, 0);
+  int overridden = 0;
+  for (const auto& e : lines) {
+    if (!e["run_options"].contains("observation_noise")) continue;
+    ++overridden;
+    EXPECT_EQ(e["run_options"]["observation_noise"], 0.0);
+    if (e["seed"] == 0) {
+      EXPECT_EQ(e["actions"].get<std::vector<int32_t>>(), expected.actions);
+    }
+  }
+  EXPECT_EQ(overridden, 2);
+  opt.fidelity = "physics";
+  opt.observation_noise = 0.01;
+  EXPECT_THROW(RunTournamentCommand(opt), std::invalid_argument);
+  fs::remove_all(dir);
+}
+
 TEST(TournamentTest, AnOutputPathIsNeverACommand) {
   const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_quote";
   fs::remove_all(dir);
