@@ -20,18 +20,20 @@ int main(int argc, char** argv) {
   const core::Scenario s = fuzz::FrameScenario();
   sim::SimRobot robot(s);
   int written = 0;
-  auto write = [&](const std::string& name) {
+  // epoch: frame_fuzzer's mode (odd: occluded)
+  auto write = [&](const std::string& name, uint64_t epoch) {
     robot::RgbdFrame frame;
     if (!robot.Capture(frame).ok()) return false;
     v1::Frame m;
     driver::ToProto(frame, &m);
+    m.set_epoch(epoch);
     core::WriteFileAtomically(dir + "/" + name, m.SerializeAsString());
     ++written;
     return true;
   };
   for (uint64_t seed : {0, 1}) {
     if (!robot.Reset(seed).ok() || !robot.Retract().ok()) return 1;
-    write("retracted-seed" + std::to_string(seed));
+    write("retracted-seed" + std::to_string(seed), 0);
   }
   // the arm in view, over the table's middle (occluded mode's frames)
   robot::ToolPath path;
@@ -39,7 +41,7 @@ int main(int argc, char** argv) {
   w.p_BTool = robot.world().X_BT() * Eigen::Vector3d(0.0, 0.0, s.arm().approach_height_m());
   w.speed_mps = s.arm().travel_speed_mps();
   path.waypoints = {w};
-  if (robot.Execute(path).ok()) write("arm-in-view");
+  if (robot.Execute(path).ok()) write("arm-in-view", 1);
   std::printf("wrote %d frames to %s\n", written, dir.c_str());
   return written == 3 ? 0 : 1;
 }
