@@ -234,7 +234,7 @@ def main():
     summary = {}
     summary["load"] = load(bin_path, 32, 50 if quick else 500)
     print("load:", json.dumps(summary["load"]), flush=True)
-    summary["reap"] = reap(bin_path, 20 if quick else 200, env)
+    summary["reap"] = reap(bin_path, 20 if quick else 1000, env)
     print("reap:", json.dumps(summary["reap"]), flush=True)
     tries = 20 if quick else 100
     r = subprocess.run(["bash", os.path.join(root, "tests/scripts/serve_signals_test.sh"), bin_path, str(tries)],
