@@ -1,5 +1,7 @@
 #include "apps/report.h"
 
+#include <cmath>
+
 
 namespace cleanarena::report {
 
@@ -27,6 +29,49 @@ nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
           {"learned_transition", r.learned_transition},
           {"final_dominant_class", r.final_dominant_class},
           {"class_colors", r.class_colors}};
+}
+
+std::string CheckEpisodeJson(const nlohmann::json& e) {
+  if (!e.is_object()) return "the line is not an object";
+  auto is = [&](const char* field, auto test) { return e.contains(field) && test(e[field]); };
+  auto all = [](const nlohmann::json& v, auto test) {
+    if (!v.is_array()) return false;
+    for (const auto& x : v) {
+      if (!test(x)) return false;
+    }
+    return true;
+  };
+  auto number = [](const nlohmann::json& v) { return v.is_number() && std::isfinite(v.get<double>()); };
+  auto integer = [](const nlohmann::json& v) { return v.is_number_integer(); };
+  auto unsigned_int = [](const nlohmann::json& v) { return v.is_number_unsigned(); };
+  auto text = [](const nlohmann::json& v) { return v.is_string(); };
+  auto flag = [](const nlohmann::json& v) { return v.is_boolean(); };
+  for (const char* f : {"scenario", "fidelity", "agent", "agent_settings", "fault"}) {
+    if (!is(f, text)) return std::string(f) + ": must be a string";
+  }
+  for (const char* f : {"privileged", "stopped", "truncated", "truth_available"}) {
+    if (!is(f, flag)) return std::string(f) + ": must be true or false";
+  }
+  for (const char* f : {"total_reward", "travel_m", "seconds"}) {
+    if (!is(f, number)) return std::string(f) + ": must be a finite number";
+  }
+  if (!is("cell_size_m", [&](const nlohmann::json& v) { return number(v) && v.get<double>() > 0; })) {
+    return "cell_size_m: must be a number > 0";
+  }
+  for (const char* f : {"seed", "rows", "cols", "max_actions"}) {
+    if (!is(f, unsigned_int)) return std::string(f) + ": must be an integer >= 0";
+  }
+  if (!is("actions", [&](const nlohmann::json& v) { return all(v, integer); })) return "actions: must be integers";
+  if (!is("dirt_fraction", [&](const nlohmann::json& v) { return !v.empty() && all(v, number); })) {
+    return "dirt_fraction: must be numbers, at least one";
+  }
+  if (!is("final_dirt_fraction", [&](const nlohmann::json& v) { return number(v) || (v.is_null() && !e["truth_available"].get<bool>()); })) {
+    return "final_dirt_fraction: must be a number (null only without ground truth)";
+  }
+  if (!is("learned_transition", [&](const nlohmann::json& v) { return all(v, number); })) return "learned_transition: must be numbers";
+  if (!is("final_dominant_class", [&](const nlohmann::json& v) { return all(v, integer); })) return "final_dominant_class: must be integers";
+  if (!is("class_colors", [&](const nlohmann::json& v) { return all(v, number); })) return "class_colors: must be numbers";
+  return "";
 }
 
 }  // namespace cleanarena::report

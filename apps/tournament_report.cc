@@ -189,21 +189,26 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   plan.threads = opt.threads;
   std::vector<nlohmann::json> episodes;
   std::string jsonl;
+  size_t malformed = 0;
+  std::string first_malformed;
   if (std::ifstream in(episodes_path); in) {
     std::string line;
     while (std::getline(in, line)) {
       nlohmann::json e = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
-      if (e.is_discarded() || !e.contains("seed") || !e["seed"].is_number_unsigned() || !e.contains("scenario") ||
-          !e["scenario"].is_string() || !e.contains("agent") || !e["agent"].is_string()) {
+      if (e.is_discarded() || !e.is_object() || !e.contains("seed") || !e["seed"].is_number_unsigned() ||
+          !e.contains("scenario") || !e["scenario"].is_string() || !e.contains("agent") || !e["agent"].is_string()) {
         continue;  // a torn line: run that episode again
       }
-      // episodes of other runs (another fidelity, --mode, --max-actions, agent options, older
-      // lines without the privileged flag, other scenarios or agents) stay in the file, each
-      // with its options, but count only for their own run
+      // episodes of other runs (another fidelity, --mode, --max-actions, agent options, other
+      // scenarios or agents) stay in the file, each with its options, but count only for their
+      // own run; so do lines this version cannot read as its own (older ones without a field,
+      // edited ones): kept, never counted, their episodes run again
+      std::string why = report::CheckEpisodeJson(e);
+      if (why.empty() && !(e.contains("agent_options") && e.contains("run_options"))) why = "no run options";
+      if (!why.empty() && malformed++ == 0) first_malformed = why;
       const auto key = std::make_tuple(e["scenario"].get<std::string>(), e["agent"].get<std::string>(), e["seed"].get<uint64_t>());
-      const bool ours = e.value("fidelity", std::string()) == opt.fidelity && e.contains("privileged") &&
-                        e.value("agent_options", nlohmann::json()) == options_json &&
-                        e.value("run_options", nlohmann::json()) == run_json && scenarios.count(std::get<0>(key)) &&
+      const bool ours = why.empty() && e["fidelity"] == opt.fidelity && e["agent_options"] == options_json &&
+                        e["run_options"] == run_json && scenarios.count(std::get<0>(key)) &&
                         std::find(opt.agents.begin(), opt.agents.end(), std::get<1>(key)) != opt.agents.end();
       if (ours && plan.done.count(key)) continue;  // never counted twice
       jsonl += line + "\n";
@@ -211,6 +216,10 @@ int RunTournamentCommand(const TournamentOptions& opt) {
       plan.done.insert(key);
       episodes.push_back(std::move(e));
     }
+  }
+  if (malformed > 0) {
+    std::fprintf(stderr, "resuming: %zu lines of %s are not this version's episode records (the first: %s): kept, not counted\n",
+                 malformed, episodes_path.c_str(), first_malformed.c_str());
   }
   if (!plan.done.empty()) std::fprintf(stderr, "resuming: %zu episodes already in %s\n", plan.done.size(), episodes_path.c_str());
 

@@ -160,6 +160,38 @@ TEST(TournamentTest, ResumeMatchesScenarioFilesAndTheRunsOptions) {
 }
 
 // The plot script is run without a shell: a quote or $(...) in --out is part of a path.
+// A line this version cannot read as its own episode (edited: a field of another type, an
+// empty dirt curve) is kept in the file but never counted: its episode runs again, and the
+// summary counts every episode once (it used to throw, or read past an empty array).
+TEST(TournamentTest, EditedLinesAreKeptButTheirEpisodesRunAgain) {
+  const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_edited";
+  fs::remove_all(dir);
+  TournamentOptions opt;
+  opt.scenarios = {"paper-env-1"};
+  opt.agents = {"random"};
+  opt.seeds = 3;
+  opt.fidelity = "grid";
+  opt.max_actions = 5;
+  opt.out = dir.string();
+  testing::internal::CaptureStdout();
+  RunTournamentCommand(opt);
+  std::vector<nlohmann::json> lines = Lines(opt.out + "/episodes.jsonl");
+  ASSERT_EQ(lines.size(), 3u);
+  lines[0]["dirt_fraction"] = nlohmann::json::array();
+  lines[1]["privileged"] = "yes";
+  {
+    std::ofstream out(opt.out + "/episodes.jsonl", std::ios::trunc);
+    for (const auto& e : lines) out << e.dump() << "\n";
+  }
+  RunTournamentCommand(opt);
+  testing::internal::GetCapturedStdout();
+  const std::vector<nlohmann::json> after = Lines(opt.out + "/episodes.jsonl");
+  EXPECT_EQ(after.size(), 5u) << "the two edited lines kept, their episodes run again";
+  std::ifstream in(opt.out + "/summary.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["scenarios"]["paper-env-1"]["random"]["episodes"], 3);
+  fs::remove_all(dir);
+}
+
 // --observation-noise: GridEnv's noise for every scenario of the run, recorded in its options
 // (a run without it is another run), and refused for physics, whose noise is the renderer's.
 TEST(TournamentTest, ANoiseOverrideIsItsOwnRunAndOnlyForGridEnv) {
