@@ -2,7 +2,6 @@
 
 #include <cmath>
 
-
 namespace cleanarena::report {
 
 nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
@@ -62,10 +61,12 @@ std::string CheckEpisodeJson(const nlohmann::json& e) {
     if (!is(f, unsigned_int)) return std::string(f) + ": must be an integer >= 0";
   }
   if (!is("actions", [&](const nlohmann::json& v) { return all(v, integer); })) return "actions: must be integers";
-  if (!is("dirt_fraction", [&](const nlohmann::json& v) { return !v.empty() && all(v, number); })) {
-    return "dirt_fraction: must be numbers, at least one";
+  // without ground truth (a real robot) the record has no dirt curve; with it, one value a step
+  const bool truth = e["truth_available"].get<bool>();
+  if (!is("dirt_fraction", [&](const nlohmann::json& v) { return (!truth || !v.empty()) && all(v, number); })) {
+    return "dirt_fraction: must be numbers, at least one where there is ground truth";
   }
-  if (!is("final_dirt_fraction", [&](const nlohmann::json& v) { return number(v) || (v.is_null() && !e["truth_available"].get<bool>()); })) {
+  if (!is("final_dirt_fraction", [&](const nlohmann::json& v) { return number(v) || (v.is_null() && !truth); })) {
     return "final_dirt_fraction: must be a number (null only without ground truth)";
   }
   if (!is("learned_transition", [&](const nlohmann::json& v) { return all(v, number); })) return "learned_transition: must be numbers";

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "agents/episode.h"
+#include "apps/report.h"
 #include "agents/transition_learner.h"
 #include "env/cleaning_env.h"
 #include "env/grid_env.h"
@@ -160,6 +161,34 @@ TEST(TournamentTest, ResumeMatchesScenarioFilesAndTheRunsOptions) {
 }
 
 // The plot script is run without a shell: a quote or $(...) in --out is part of a path.
+// What EpisodeJson writes, CheckEpisodeJson accepts, with ground truth and without (a robot's
+// episode has no dirt curve); a field of another type is named.
+TEST(TournamentTest, EpisodeRecordsAreCheckedFieldByField) {
+  agents::EpisodeRecord r;
+  r.scenario = "s";
+  r.fidelity = "grid";
+  r.agent = "random";
+  r.actions = {3, 4};
+  r.dirt_fraction = {1.0, 0.5, 0.25};
+  r.final_dirt_fraction = 0.25;
+  r.cell_size_m = 0.03;
+  r.max_actions = 10;
+  auto roundtrip = [](const agents::EpisodeRecord& rec) { return nlohmann::json::parse(report::EpisodeJson(rec).dump()); };
+  EXPECT_EQ(report::CheckEpisodeJson(roundtrip(r)), "");
+  agents::EpisodeRecord robot = r;
+  robot.truth_available = false;
+  robot.dirt_fraction.clear();
+  robot.final_dirt_fraction = std::nan("");
+  EXPECT_EQ(report::CheckEpisodeJson(roundtrip(robot)), "");
+  nlohmann::json bad = roundtrip(r);
+  bad["stopped"] = 1;
+  EXPECT_EQ(report::CheckEpisodeJson(bad), "stopped: must be true or false");
+  bad = roundtrip(r);
+  bad["dirt_fraction"] = nlohmann::json::array();
+  EXPECT_EQ(report::CheckEpisodeJson(bad), "dirt_fraction: must be numbers, at least one where there is ground truth");
+  EXPECT_EQ(report::CheckEpisodeJson(nlohmann::json::array()), "the line is not an object");
+}
+
 // A line this version cannot read as its own episode (edited: a field of another type, an
 // empty dirt curve) is kept in the file but never counted: its episode runs again, and the
 // summary counts every episode once (it used to throw, or read past an empty array).
