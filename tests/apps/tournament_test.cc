@@ -42,6 +42,19 @@ TournamentOptions GridTournament(const std::string& out) {
   return opt;
 }
 
+// A short GridEnv run of paper-env-1 into `dir`, emptied first.
+TournamentOptions PaperEnv1Run(const fs::path& dir, std::vector<std::string> agents, int seeds, int max_actions) {
+  fs::remove_all(dir);
+  TournamentOptions opt;
+  opt.scenarios = {"paper-env-1"};
+  opt.agents = std::move(agents);
+  opt.seeds = seeds;
+  opt.fidelity = "grid";
+  opt.max_actions = max_actions;
+  opt.out = dir.string();
+  return opt;
+}
+
 TEST(TournamentTest, GridSummaryHasEveryField) {
   const std::string out = (fs::temp_directory_path() / "cleanarena_tournament_fields").string();
   fs::remove_all(out);
@@ -194,14 +207,7 @@ TEST(TournamentTest, EpisodeRecordsAreCheckedFieldByField) {
 // summary counts every episode once (it used to throw, or read past an empty array).
 TEST(TournamentTest, EditedLinesAreKeptButTheirEpisodesRunAgain) {
   const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_edited";
-  fs::remove_all(dir);
-  TournamentOptions opt;
-  opt.scenarios = {"paper-env-1"};
-  opt.agents = {"random"};
-  opt.seeds = 3;
-  opt.fidelity = "grid";
-  opt.max_actions = 5;
-  opt.out = dir.string();
+  TournamentOptions opt = PaperEnv1Run(dir, {"random"}, 3, 5);
   testing::internal::CaptureStdout();
   RunTournamentCommand(opt);
   std::vector<nlohmann::json> lines = Lines(opt.out + "/episodes.jsonl");
@@ -225,15 +231,8 @@ TEST(TournamentTest, EditedLinesAreKeptButTheirEpisodesRunAgain) {
 // (a run without it is another run), and refused for physics, whose noise is the renderer's.
 TEST(TournamentTest, ANoiseOverrideIsItsOwnRunAndOnlyForGridEnv) {
   const fs::path dir = fs::temp_directory_path() / "cleanarena_tournament_noise";
-  fs::remove_all(dir);
-  TournamentOptions opt;
-  opt.scenarios = {"paper-env-1"};
-  opt.agents = {"transition-learner"};
-  opt.seeds = 2;
-  opt.fidelity = "grid";
-  opt.max_actions = 30;
+  TournamentOptions opt = PaperEnv1Run(dir, {"transition-learner"}, 2, 30);
   opt.observation_noise = 0.0;
-  opt.out = dir.string();
   testing::internal::CaptureStdout();
   RunTournamentCommand(opt);
   opt.observation_noise.reset();
