@@ -85,7 +85,7 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   std::optional<TableBox> table_;
   bool has_truth_ = false;
   uint64_t next_path_id_ = 1;
-  v1::Frame frame_message_;  // Capture's, reused (2 MB a frame: fresh pages each time cost a millisecond)
+  v1::Frame frame_message_;  // Capture's, reused: a 2 MB frame's buffers are not allocated afresh each call
   mutable std::mutex mu_;  // what follows
   mutable v1::DriverState state_;
   /// When state_ was last read whole from the driver (GetState, a heartbeat, a path's end):
