@@ -18,8 +18,9 @@ target_link_libraries(resume_fuzz_replay PRIVATE cleanarena_apps cleanarena_warn
 if(CLEANARENA_BUILD_TESTS)
   add_test(NAME fuzz.resume_replay COMMAND resume_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/resume)
 endif()
-# its seeds, rendered by the simulator (run by hand: build/bin/make_frame_corpus fuzz/corpus/frame)
-add_executable(make_frame_corpus make_frame_corpus.cc)
+# its seeds, rendered by the simulator: a tool run by hand, not part of every build
+# (ninja -C build make_frame_corpus && build/bin/make_frame_corpus fuzz/corpus/frame)
+add_executable(make_frame_corpus EXCLUDE_FROM_ALL make_frame_corpus.cc)
 target_link_libraries(make_frame_corpus PRIVATE cleanarena_driver cleanarena_sim cleanarena_warnings)
 if(CLEANARENA_FUZZ)
   add_executable(scenario_fuzzer scenario_fuzzer.cc)

@@ -1,6 +1,6 @@
 // Writes frame_fuzzer's seed corpus: frames the simulator renders at FrameScenario's camera,
 // serialized as the RobotDriver's Frame (what a driver's Capture reply carries).
-//   build/bin/make_frame_corpus fuzz/corpus/frame
+//   ninja -C build make_frame_corpus && build/bin/make_frame_corpus fuzz/corpus/frame
 #include <cstdio>
 #include <string>
 

@@ -12,19 +12,18 @@ Scenario GenerateTable(const Scenario& base, uint64_t seed) {
     throw std::invalid_argument("scenario " + base.name() + ": has no debris kind to generate tables from");
   }
   Rng rng(seed);
-  auto uniform = [&](double lo, double hi) { return rng.Uniform(lo, hi); };
   Scenario s = base;
   s.set_name(base.name() + "-gen-" + std::to_string(seed));
   s.set_description("Generated from " + base.name() + " with seed " + std::to_string(seed) +
                     ": drawn colours, debris size and clusters, clean outcome and noise");
   for (auto& c : *s.mutable_classes()) {
-    c.mutable_color()->set_r(uniform(0, 1));
-    c.mutable_color()->set_g(uniform(0, 1));
-    c.mutable_color()->set_b(uniform(0, 1));
+    c.mutable_color()->set_r(rng.Uniform(0, 1));
+    c.mutable_color()->set_g(rng.Uniform(0, 1));
+    c.mutable_color()->set_b(rng.Uniform(0, 1));
   }
   // debris from about a fifth (0.45², by area) to twice (1.5²) the base's, in two to four clusters
   auto* kind = s.mutable_debris_kinds(0);
-  const double scale = uniform(0.45, 1.5);
+  const double scale = rng.Uniform(0.45, 1.5);
   kind->set_size_x_m(kind->size_x_m() * scale);
   kind->set_size_y_m(kind->size_y_m() * scale);
   s.clear_debris();
@@ -32,10 +31,10 @@ Scenario GenerateTable(const Scenario& base, uint64_t seed) {
   for (int i = 0; i < clusters; ++i) {
     auto* d = s.add_debris();
     d->set_kind(kind->name());
-    d->set_count(static_cast<int>(uniform(6, 26) / scale));
-    d->set_center_x_m(uniform(-0.12, 0.12));
-    d->set_center_y_m(uniform(-0.2, 0.2));
-    d->set_spread_m(uniform(0.006, 0.015));
+    d->set_count(static_cast<int>(rng.Uniform(6, 26) / scale));
+    d->set_center_x_m(rng.Uniform(-0.12, 0.12));
+    d->set_center_y_m(rng.Uniform(-0.2, 0.2));
+    d->set_spread_m(rng.Uniform(0.006, 0.015));
   }
   // GridEnv: a clean leaves 5-25 % of the dirt, reveals 0-10 % as another class; noise 0-3 %
   const int k = s.mdp().num_classes();
@@ -44,7 +43,7 @@ Scenario GenerateTable(const Scenario& base, uint64_t seed) {
   for (int j = 0; j < k && revealed < 0; ++j) {
     if (j != table && j != dirt) revealed = j;
   }
-  const double stay = uniform(0.05, 0.25), reveal = revealed >= 0 ? uniform(0.0, 0.1) : 0.0;
+  const double stay = rng.Uniform(0.05, 0.25), reveal = revealed >= 0 ? rng.Uniform(0.0, 0.1) : 0.0;
   auto* fidelity = s.mutable_grid_fidelity();
   if (dirt < fidelity->true_transition_size()) {
     auto* row = fidelity->mutable_true_transition(dirt);
@@ -53,7 +52,7 @@ Scenario GenerateTable(const Scenario& base, uint64_t seed) {
       row->add_p(j == dirt ? stay : j == table ? 1.0 - stay - reveal : j == revealed ? reveal : 0.0);
     }
   }
-  fidelity->set_observation_noise(uniform(0.0, 0.03));
+  fidelity->set_observation_noise(rng.Uniform(0.0, 0.03));
   ValidateScenario(s);
   return s;
 }
