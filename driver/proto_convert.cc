@@ -115,6 +115,36 @@ std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f) {
   return "";
 }
 
+void ToProto(const robot::EvalTruth& t, v1::EvalTruthReply* out) {
+  out->Clear();
+  for (const auto& b : t.on_table) {
+    auto* body = out->add_on_table();
+    ToProto(b.p_B, body->mutable_p_b());
+    body->set_area_m2(b.area_m2);
+  }
+  out->set_dirt_fraction(t.dirt_fraction);
+  out->set_table_clean(t.table_clean);
+}
+
+std::string FromProto(const v1::EvalTruthReply& m, robot::EvalTruth& t) {
+  if (!(m.dirt_fraction() >= 0.0 && m.dirt_fraction() <= 1.0)) {
+    return "eval truth dirt_fraction = " + std::to_string(m.dirt_fraction()) + ": must be in [0, 1]";
+  }
+  t.on_table.clear();
+  for (int i = 0; i < m.on_table_size(); ++i) {
+    const auto& b = m.on_table(i);
+    const Eigen::Vector3d p = FromProto(b.p_b());
+    if (!p.allFinite() || !(b.area_m2() >= 0.0 && std::isfinite(b.area_m2()))) {
+      return "eval truth on_table[" + std::to_string(i) + "]: p_B must be finite and area_m2 finite and >= 0 (area_m2 = " +
+             std::to_string(b.area_m2()) + ")";
+    }
+    t.on_table.push_back({p, b.area_m2()});
+  }
+  t.dirt_fraction = m.dirt_fraction();
+  t.table_clean = m.table_clean();
+  return "";
+}
+
 robot::ExecStatus::Code FromProto(v1::PathCode code) {
   switch (code) {
     case v1::PATH_OK:

@@ -8,6 +8,7 @@
 
 #include "cleanarena/v1/robot_driver.pb.h"
 #include "env/robot/rgbd_frame.h"
+#include "env/robot/robot.h"
 #include "env/robot/tool_path.h"
 
 namespace cleanarena::driver {
@@ -32,6 +33,11 @@ void ToProto(const robot::RgbdFrame& f, v1::Frame* out);
 /// A Frame message into an RgbdFrame: "" on success, else what is wrong (sizes, non-finite
 /// intrinsics or pose), naming the field and its value.
 std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f);
+
+/// Evaluation-only ground truth (a simulated driver's) into its message, and back: "" on
+/// success, else what is wrong (a non-finite or negative number, a fraction outside [0, 1]).
+void ToProto(const robot::EvalTruth& t, v1::EvalTruthReply* out);
+std::string FromProto(const v1::EvalTruthReply& m, robot::EvalTruth& t);
 
 robot::ExecStatus::Code FromProto(v1::PathCode code);
 v1::PathCode ToProto(robot::ExecStatus::Code code);

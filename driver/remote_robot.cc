@@ -160,7 +160,9 @@ robot::ExecStatus RemoteRobot::Reset(uint64_t seed) {
 robot::ExecStatus RemoteRobot::Capture(robot::RgbdFrame& frame) {
   v1::Frame& m = frame_message_;  // reused: its buffers keep their pages from frame to frame
   const auto t0 = Clock::now();
-  const grpc::Status st = stub_->Capture(Context(options_.capture_deadline_ms).get(), v1::CaptureRequest(), &m);
+  v1::CaptureRequest req;
+  req.set_with_eval_truth(has_truth_);  // the truth of the frame's moment with it: one call less a step
+  const grpc::Status st = stub_->Capture(Context(options_.capture_deadline_ms).get(), req, &m);
   robot::ExecStatus out;
   if (!st.ok()) {
     out.code = Code::kFault;
@@ -173,6 +175,17 @@ robot::ExecStatus RemoteRobot::Capture(robot::RgbdFrame& frame) {
     out.message = "capture: " + why;
     Log("capture_rejected", {{"message", out.message}});
     return out;
+  }
+  if (m.has_state() && CheckPose(m.state().x_btool(), "X_BTool").empty()) Remember(m.state());
+  // evaluation-only: a bad one is not the frame's fault (Truth() then asks EvalTruth itself)
+  truth_valid_ = false;
+  if (m.has_eval_truth()) {
+    if (std::string why = FromProto(m.eval_truth(), truth_); !why.empty()) {
+      Log("eval_truth_rejected", {{"message", why}});
+    } else {
+      truth_valid_ = true;
+      truth_motions_ = motions_sent_;
+    }
   }
   Log("capture", {{"width", m.width()}, {"height", m.height()}, {"timestamp_s", m.timestamp_s()},
                   {"bytes", m.ByteSizeLong()}, {"ms", MsSince(t0)}, {"epoch", m.epoch()}});
@@ -389,18 +402,18 @@ void RemoteRobot::SetTable(const Eigen::Isometry3d& X_BT, double size_x_m, doubl
 }
 
 robot::ExecStatus RemoteRobot::Truth(robot::EvalTruth& truth) const {
-  v1::EvalTruthReply m;
-  const grpc::Status st = stub_->EvalTruth(Context(options_.call_deadline_ms).get(), v1::EvalTruthRequest(), &m);
   robot::ExecStatus out;
-  if (!st.ok() || !std::isfinite(m.dirt_fraction())) {
-    out.code = Code::kFault;
-    out.message = "driver EvalTruth: " + (st.ok() ? std::string("non-finite dirt_fraction") : st.error_message());
+  if (truth_valid_ && truth_motions_ == motions_sent_) {  // the last frame's, and nothing moved since
+    truth = truth_;
     return out;
   }
-  truth.dirt_fraction = m.dirt_fraction();
-  truth.table_clean = m.table_clean();
-  truth.on_table.clear();
-  for (const auto& b : m.on_table()) truth.on_table.push_back({FromProto(b.p_b()), b.area_m2()});
+  v1::EvalTruthReply m;
+  const grpc::Status st = stub_->EvalTruth(Context(options_.call_deadline_ms).get(), v1::EvalTruthRequest(), &m);
+  std::string why = st.ok() ? FromProto(m, truth) : "";
+  if (!st.ok() || !why.empty()) {
+    out.code = Code::kFault;
+    out.message = "driver EvalTruth: " + (st.ok() ? why : st.error_message());
+  }
   return out;
 }
 

@@ -85,6 +85,11 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   std::optional<TableBox> table_;
   bool has_truth_ = false;
   uint64_t next_path_id_ = 1;
+  // The ground truth that came with the last frame (a driver with truth sends it along), valid
+  // while no motion was sent since: Truth() then needs no call.
+  robot::EvalTruth truth_;
+  bool truth_valid_ = false;
+  int truth_motions_ = 0;
   v1::Frame frame_message_;  // Capture's, reused: a 2 MB frame's buffers are not allocated afresh each call
   mutable std::mutex mu_;  // what follows
   mutable v1::DriverState state_;

@@ -167,19 +167,22 @@ Status SimDriver::Reset(grpc::ServerContext*, const v1::ResetRobotRequest* req, 
   return Status::OK;
 }
 
-Status SimDriver::Capture(grpc::ServerContext*, const v1::CaptureRequest*, v1::Frame* out) {
+Status SimDriver::Capture(grpc::ServerContext*, const v1::CaptureRequest* request, v1::Frame* out) {
   Contact();
   const int n = captures_++;
   robot::RgbdFrame frame;
+  robot::EvalTruth truth;
   {
     std::lock_guard<std::mutex> lock(sim_mu_);
     frame = robot_.Capture();
+    if (request->with_eval_truth()) robot_.Truth(truth);  // the same moment as the frame
   }
+  if (request->with_eval_truth()) ToProto(truth, out->mutable_eval_truth());
   if (n == options_.faults.nan_frame && !frame.depth.data.empty()) frame.depth.data[frame.depth.data.size() / 2] = NAN;
   ToProto(frame, out);
   if (n == options_.faults.malformed_frame) out->mutable_rgb()->resize(out->rgb().size() / 2);
-  std::lock_guard<std::mutex> state(state_mu_);
-  out->set_epoch(epoch_);
+  FillState(out->mutable_state());
+  out->set_epoch(out->state().epoch());
   return Status::OK;
 }
 
@@ -290,18 +293,13 @@ Status SimDriver::ClearFault(grpc::ServerContext*, const v1::ClearFaultRequest*,
 
 Status SimDriver::EvalTruth(grpc::ServerContext*, const v1::EvalTruthRequest*, v1::EvalTruthReply* out) {
   Contact();
+  ++eval_truth_calls_;
   robot::EvalTruth truth;
   {
     std::lock_guard<std::mutex> lock(sim_mu_);
     robot_.Truth(truth);
   }
-  for (const auto& b : truth.on_table) {
-    auto* body = out->add_on_table();
-    ToProto(b.p_B, body->mutable_p_b());
-    body->set_area_m2(b.area_m2);
-  }
-  out->set_dirt_fraction(truth.dirt_fraction);
-  out->set_table_clean(truth.table_clean);
+  ToProto(truth, out);
   return Status::OK;
 }
 

@@ -60,6 +60,9 @@ class SimDriver final : public v1::RobotDriver::Service {
   int watchdog_halts() const { return watchdog_halts_; }
   /// Motion calls received: paths, retracts and resets (for tests: a dry run sends none).
   int motions_received() const { return paths_ + resets_; }
+  /// EvalTruth calls received (for tests: a client that asks for truth with its frames needs
+  /// none but the first).
+  int eval_truth_calls() const { return eval_truth_calls_; }
 
  private:
   void Contact();   // a call from the client: renews the lease, applies the latency fault
@@ -78,7 +81,7 @@ class SimDriver final : public v1::RobotDriver::Service {
   double time_s_ = 0.0;
   std::atomic<bool> moving_{false};
   std::atomic<int64_t> contact_ns_{0};
-  std::atomic<int> paths_{0}, captures_{0}, resets_{0}, watchdog_halts_{0};
+  std::atomic<int> paths_{0}, captures_{0}, resets_{0}, watchdog_halts_{0}, eval_truth_calls_{0};
   std::atomic<bool> quit_{false};
   std::thread watchdog_;
 };

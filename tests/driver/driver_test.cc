@@ -70,6 +70,29 @@ TEST(RemoteRobotTest, AnEpisodeOverTheDriverIsTheInProcessEpisode) {
   EXPECT_TRUE(there.truth_available);
   EXPECT_EQ(remote.last().info.privileged.dirt_per_cell, local->last().info.privileged.dirt_per_cell);
   EXPECT_TRUE(there.fault.empty()) << there.fault;
+  EXPECT_EQ(served.driver->eval_truth_calls(), 1) << "Connect's probe only: each step's truth came with its frame";
+}
+
+// Evaluation truth from outside the process is checked like any reply.
+TEST(ProtoConvertTest, EvalTruthWithANonFiniteOrOutOfRangeNumberIsRefusedNamingIt) {
+  v1::EvalTruthReply m;
+  m.set_dirt_fraction(0.25);
+  auto* b = m.add_on_table();
+  b->mutable_p_b()->set_x(0.1);
+  b->set_area_m2(1e-4);
+  robot::EvalTruth t;
+  ASSERT_EQ(FromProto(m, t), "");
+  EXPECT_EQ(t.dirt_fraction, 0.25);
+  ASSERT_EQ(t.on_table.size(), 1u);
+  EXPECT_EQ(t.on_table[0].p_B.x(), 0.1);
+  b->set_area_m2(std::numeric_limits<double>::quiet_NaN());
+  EXPECT_NE(FromProto(m, t).find("on_table[0]"), std::string::npos);
+  b->set_area_m2(1e-4);
+  b->mutable_p_b()->set_y(std::numeric_limits<double>::infinity());
+  EXPECT_NE(FromProto(m, t).find("p_B must be finite"), std::string::npos);
+  b->mutable_p_b()->set_y(0.0);
+  m.set_dirt_fraction(1.5);
+  EXPECT_NE(FromProto(m, t).find("dirt_fraction = 1.5"), std::string::npos);
 }
 
 // 10^4 random and adversarial paths: none passes the safety layer, each with a reason; and
