@@ -65,7 +65,9 @@ void StepInProcess(benchmark::State& state) {
 void StepPaired(benchmark::State& state) {
   const core::Scenario s = Scenario();
   Served served(s);
-  env::CleaningEnv remote(s, driver::RemoteRobot::Connect(served.target, Options()));
+  auto robot = driver::RemoteRobot::Connect(served.target, Options());
+  const driver::RemoteRobot* link = robot.get();
+  env::CleaningEnv remote(s, std::move(robot));
   auto local = sim::MakeSimCleaningEnv(s);
   env::CleaningEnv* envs[2] = {&remote, local.get()};
   double ms[2] = {0.0, 0.0};
@@ -88,6 +90,7 @@ void StepPaired(benchmark::State& state) {
   state.counters["remote_ms"] = ms[0] / n;
   state.counters["floor_ms"] = ms[1] / n;
   state.counters["ratio"] = ms[0] / ms[1];
+  state.counters["shared_frames"] = link->shared_frames_received();  // frames that came through shared memory
 }
 
 void FrameRemote(benchmark::State& state) {

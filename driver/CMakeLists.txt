@@ -3,7 +3,7 @@
 find_package(nlohmann_json CONFIG REQUIRED)
 
 cleanarena_add_library(cleanarena_driver
-  SOURCES safety_limits.cc command_log.cc proto_convert.cc remote_robot.cc
+  SOURCES safety_limits.cc command_log.cc proto_convert.cc remote_robot.cc shared_frames.cc
   DEPS cleanarena_robot_driver_proto cleanarena_robot cleanarena_core nlohmann_json::nlohmann_json Eigen3::Eigen)
 
 cleanarena_add_library(cleanarena_sim_driver

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "driver/shared_frames.h"
+
 namespace cleanarena::driver {
 
 void ToProto(const Eigen::Vector3d& v, v1::Vec3* out) {
@@ -69,27 +71,36 @@ robot::Waypoint FromProto(const v1::Waypoint& w) {
   return out;
 }
 
-void ToProto(const robot::RgbdFrame& f, v1::Frame* out) {
+void ToProto(const robot::RgbdFrame& f, v1::Frame* out, bool with_pixels) {
   out->set_width(f.rgb.width);
   out->set_height(f.rgb.height);
   // one copy each (no zero-fill, no element loop): a frame is 2.15 MB
-  out->set_rgb(reinterpret_cast<const char*>(f.rgb.data.data()), f.rgb.data.size());
-  out->set_depth(reinterpret_cast<const char*>(f.depth.data.data()), f.depth.data.size() * sizeof(float));  // little-endian hosts
+  if (with_pixels) {
+    out->set_rgb(reinterpret_cast<const char*>(f.rgb.data.data()), f.rgb.data.size());
+    out->set_depth(reinterpret_cast<const char*>(f.depth.data.data()), f.depth.data.size() * sizeof(float));  // little-endian hosts
+  }
   ToProto(f.intrinsics, out->mutable_intrinsics());
   ToProto(f.X_BC, out->mutable_x_bc());
   out->set_timestamp_s(f.timestamp_s);
 }
 
-std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f) {
+std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f, const SharedFrameReader* shared) {
   const int64_t w = m.width(), h = m.height();
   if (w < 1 || h < 1 || w > 8192 || h > 8192) {
     return "frame size " + std::to_string(w) + "x" + std::to_string(h) + ": must be within 1..8192 pixels a side";
   }
   const size_t px = static_cast<size_t>(w * h);
-  if (m.rgb().size() != px * 3) {
+  const bool in_shared = m.shared_sequence() != 0;
+  if (in_shared && shared == nullptr) {
+    return "frame shared_sequence = " + std::to_string(m.shared_sequence()) + ": the client asked for no shared-memory frame";
+  }
+  if (in_shared && (!m.rgb().empty() || !m.depth().empty())) {
+    return "frame shared_sequence is set and rgb/depth are not empty: a frame travels one way";
+  }
+  if (!in_shared && m.rgb().size() != px * 3) {
     return "frame rgb has " + std::to_string(m.rgb().size()) + " bytes: must be width*height*3 = " + std::to_string(px * 3);
   }
-  if (m.depth().size() != px * sizeof(float)) {
+  if (!in_shared && m.depth().size() != px * sizeof(float)) {
     return "frame depth has " + std::to_string(m.depth().size()) + " bytes: must be width*height*4 = " +
            std::to_string(px * sizeof(float));
   }
@@ -101,6 +112,13 @@ std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f) {
            std::to_string(c.fx()) + ", fy " + std::to_string(c.fy()) + "): must match the frame size, fx and fy > 0";
   }
   if (!std::isfinite(m.timestamp_s())) return "frame timestamp_s is not finite";
+  if (in_shared) {  // the pixels last, from the file, once the rest checked out
+    if (std::string why = shared->Read(m.shared_sequence(), static_cast<int>(w), static_cast<int>(h), f); !why.empty()) return why;
+    f.intrinsics = FromProto(c);
+    f.X_BC = FromProto(m.x_bc());
+    f.timestamp_s = m.timestamp_s();
+    return "";
+  }
   f.rgb.width = f.depth.width = static_cast<int>(w);
   f.rgb.height = f.depth.height = static_cast<int>(h);
   f.rgb.channels = 3;

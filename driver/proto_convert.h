@@ -28,11 +28,15 @@ std::string CheckPose(const v1::Pose& p, const std::string& field);
 void ToProto(const robot::Waypoint& w, v1::Waypoint* out);
 robot::Waypoint FromProto(const v1::Waypoint& w);
 
-/// An RgbdFrame into a Frame message (little-endian float32 depth).
-void ToProto(const robot::RgbdFrame& f, v1::Frame* out);
+class SharedFrameReader;
+
+/// An RgbdFrame into a Frame message (little-endian float32 depth); without its pixels (rgb
+/// and depth left empty) when they travel through shared memory.
+void ToProto(const robot::RgbdFrame& f, v1::Frame* out, bool with_pixels = true);
 /// A Frame message into an RgbdFrame: "" on success, else what is wrong (sizes, non-finite
-/// intrinsics or pose), naming the field and its value.
-std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f);
+/// intrinsics or pose), naming the field and its value. A frame whose pixels are in shared
+/// memory (shared_sequence set) reads them from `shared`, and is refused without one.
+std::string FromProto(const v1::Frame& m, robot::RgbdFrame& f, const SharedFrameReader* shared = nullptr);
 
 /// Evaluation-only ground truth (a simulated driver's) into its message, and back: "" on
 /// success, else what is wrong (a non-finite or negative number, a fraction outside [0, 1]).

@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <cstdio>
+#include <cstring>
 #include <stdexcept>
 #include <thread>
 
@@ -60,6 +62,33 @@ RemoteRobot::RemoteRobot(std::shared_ptr<grpc::Channel> channel, RemoteRobotOpti
 
 RemoteRobot::~RemoteRobot() = default;
 
+bool IsLocalTarget(const std::string& target) {
+  std::string t = target;
+  if (t.rfind("unix:", 0) == 0) return true;
+  for (const char* scheme : {"dns:///", "ipv4:", "ipv6:"}) {
+    if (t.rfind(scheme, 0) == 0) t = t.substr(std::strlen(scheme));
+  }
+  std::string host;
+  if (!t.empty() && t[0] == '[') {  // [v6]:port
+    const size_t close = t.find(']');
+    if (close == std::string::npos) return false;
+    host = t.substr(1, close - 1);
+  } else {
+    const size_t colon = t.rfind(':');
+    host = t.substr(0, colon);
+    if (host.find(':') != std::string::npos) host = t;  // a bare v6 address without a port
+  }
+  if (host == "localhost" || host == "::1") return true;
+  // 127.0.0.0/8, written as four decimal parts
+  int parts[4];
+  char tail;
+  if (std::sscanf(host.c_str(), "%d.%d.%d.%d%c", &parts[0], &parts[1], &parts[2], &parts[3], &tail) != 4) return false;
+  for (int p : parts) {
+    if (p < 0 || p > 255) return false;
+  }
+  return parts[0] == 127;
+}
+
 std::unique_ptr<RemoteRobot> RemoteRobot::Connect(const std::string& target, const RemoteRobotOptions& options) {
   ValidateOptions(options);
   grpc::ChannelArguments args;
@@ -94,8 +123,22 @@ std::unique_ptr<RemoteRobot> RemoteRobot::Connect(const std::string& target, con
   v1::EvalTruthReply truth;
   const grpc::Status t = r->stub_->EvalTruth(r->Context(options.call_deadline_ms).get(), v1::EvalTruthRequest(), &truth);
   r->has_truth_ = t.ok();  // a real driver leaves it unimplemented
+  std::string shared = "not offered";
+  if (info.has_shared_frames()) {
+    if (!options.shared_frames) {
+      shared = "off (RemoteRobotOptions.shared_frames)";
+    } else if (!IsLocalTarget(target)) {
+      shared = "offered, but the driver is not on this host";
+    } else {
+      std::string why;
+      r->shared_ = SharedFrameReader::Open(info.shared_frames().path(), info.shared_frames().size_bytes(),
+                                           info.shared_frames().token(), &why);
+      shared = r->shared_ ? "mapped " + info.shared_frames().path() : "refused: " + why;  // frames then come in messages
+    }
+  }
   r->Log("connect", {{"target", target}, {"driver_version", info.driver_version()}, {"base_frame", info.base_frame()},
-                     {"lease_ms", info.lease_ms()}, {"dry_run", options.dry_run}, {"eval_truth", r->has_truth_}});
+                     {"lease_ms", info.lease_ms()}, {"dry_run", options.dry_run}, {"eval_truth", r->has_truth_},
+                     {"shared_frames", shared}});
   v1::DriverState s;
   if (r->stub_->GetState(r->Context(options.call_deadline_ms).get(), v1::GetStateRequest(), &s).ok()) r->Remember(s);
   return r;
@@ -162,6 +205,7 @@ robot::ExecStatus RemoteRobot::Capture(robot::RgbdFrame& frame) {
   const auto t0 = Clock::now();
   v1::CaptureRequest req;
   req.set_with_eval_truth(has_truth_);  // the truth of the frame's moment with it: one call less a step
+  req.set_via_shared_memory(shared_ != nullptr);
   const grpc::Status st = stub_->Capture(Context(options_.capture_deadline_ms).get(), req, &m);
   robot::ExecStatus out;
   if (!st.ok()) {
@@ -170,12 +214,13 @@ robot::ExecStatus RemoteRobot::Capture(robot::RgbdFrame& frame) {
     Log("capture_failed", {{"message", out.message}});
     return out;
   }
-  if (std::string why = FromProto(m, frame); !why.empty()) {
+  if (std::string why = FromProto(m, frame, shared_.get()); !why.empty()) {
     out.code = Code::kFault;
     out.message = "capture: " + why;
     Log("capture_rejected", {{"message", out.message}});
     return out;
   }
+  if (m.shared_sequence() != 0) ++shared_frames_received_;
   if (m.has_state() && CheckPose(m.state().x_btool(), "X_BTool").empty()) Remember(m.state());
   // evaluation-only: a bad one is not the frame's fault (Truth() then asks EvalTruth itself)
   truth_valid_ = false;

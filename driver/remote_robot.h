@@ -24,6 +24,7 @@
 #include "cleanarena/v1/robot_driver.grpc.pb.h"
 #include "driver/command_log.h"
 #include "driver/safety_limits.h"
+#include "driver/shared_frames.h"
 #include "env/robot/robot.h"
 
 namespace cleanarena::driver {
@@ -36,7 +37,14 @@ struct RemoteRobotOptions {
   int capture_deadline_ms = 10000;
   int watchdog_ms = 200;        // the driver quiet this long during a path: fault
   int heartbeat_ms = 50;        // lease renewal while a path runs
+  /// Take frames through the driver's shared memory when it offers them and the target is
+  /// on this host (a loopback address or a unix socket; docs/robot-driver.md#frames).
+  bool shared_frames = true;
 };
+
+/// Whether a gRPC target names this host: 127.x.x.x, localhost, ::1 (with an optional ipv4:,
+/// ipv6: or dns:/// scheme and a port), or a unix: socket.
+bool IsLocalTarget(const std::string& target);
 
 /// Throws std::invalid_argument naming the field.
 void ValidateOptions(const RemoteRobotOptions& options);
@@ -67,6 +75,8 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   double last_watchdog_latch_ms() const { return last_latch_ms_; }
   /// Motion commands sent to the driver (paths, retracts, resets): 0 in a dry run.
   int motions_sent() const { return motions_sent_; }
+  /// Frames received through shared memory (0 where the driver offers none, or it is remote).
+  int shared_frames_received() const { return shared_frames_received_; }
 
  private:
   RemoteRobot(std::shared_ptr<grpc::Channel> channel, RemoteRobotOptions options);
@@ -90,6 +100,8 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   robot::EvalTruth truth_;
   bool truth_valid_ = false;
   int truth_motions_ = 0;
+  std::unique_ptr<SharedFrameReader> shared_;  // the driver's frame file, when mapped
+  int shared_frames_received_ = 0;
   v1::Frame frame_message_;  // Capture's, reused: a 2 MB frame's buffers are not allocated afresh each call
   mutable std::mutex mu_;  // what follows
   mutable v1::DriverState state_;

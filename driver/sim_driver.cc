@@ -1,6 +1,7 @@
 #include "driver/sim_driver.h"
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <future>
 #include <sstream>
@@ -65,6 +66,11 @@ SimDriver::SimDriver(const core::Scenario& scenario, uint64_t seed, SimDriverOpt
   }
   robot_.ResetWorld(seed);
   X_BTool_ = robot_.Status().X_BTool;
+  if (options.shared_frames) {
+    std::string why;
+    shared_ = SharedFrameWriter::Create(robot_.camera().intrinsics.width, robot_.camera().intrinsics.height, &why);
+    if (!shared_) std::fprintf(stderr, "serve-robot-sim: no shared-memory frames (%s): frames travel in their messages\n", why.c_str());
+  }
   contact_ns_ = NowNs();
   watchdog_ = std::thread([this] { Watchdog(); });
 }
@@ -130,6 +136,11 @@ Status SimDriver::GetInfo(grpc::ServerContext*, const v1::GetInfoRequest*, v1::D
   out->set_has_vacuum(true);
   out->set_lease_ms(options_.lease_ms);
   out->set_max_frame_bytes(64ll << 20);
+  if (shared_) {
+    out->mutable_shared_frames()->set_path(shared_->path());
+    out->mutable_shared_frames()->set_size_bytes(shared_->size_bytes());
+    out->mutable_shared_frames()->set_token(shared_->token());
+  }
   std::lock_guard<std::mutex> state(state_mu_);
   out->set_epoch(epoch_);
   return Status::OK;
@@ -170,16 +181,21 @@ Status SimDriver::Reset(grpc::ServerContext*, const v1::ResetRobotRequest* req, 
 Status SimDriver::Capture(grpc::ServerContext*, const v1::CaptureRequest* request, v1::Frame* out) {
   Contact();
   const int n = captures_++;
-  robot::RgbdFrame frame;
-  robot::EvalTruth truth;
-  {
-    std::lock_guard<std::mutex> lock(sim_mu_);
-    frame = robot_.Capture();
-    if (request->with_eval_truth()) robot_.Truth(truth);  // the same moment as the frame
+  std::lock_guard<std::mutex> lock(sim_mu_);  // the simulator, and frame_
+  robot::RgbdFrame& frame = frame_;
+  robot_.Capture(frame);
+  if (request->with_eval_truth()) {  // the same moment as the frame
+    robot::EvalTruth truth;
+    robot_.Truth(truth);
+    ToProto(truth, out->mutable_eval_truth());
   }
-  if (request->with_eval_truth()) ToProto(truth, out->mutable_eval_truth());
   if (n == options_.faults.nan_frame && !frame.depth.data.empty()) frame.depth.data[frame.depth.data.size() / 2] = NAN;
-  ToProto(frame, out);
+  uint64_t in_shared = 0;
+  if (request->via_shared_memory() && shared_ && n != options_.faults.malformed_frame) {
+    in_shared = shared_->Write(frame);  // 0 (a frame of another size): in the message
+  }
+  ToProto(frame, out, /*with_pixels=*/in_shared == 0);
+  out->set_shared_sequence(in_shared);
   if (n == options_.faults.malformed_frame) out->mutable_rgb()->resize(out->rgb().size() / 2);
   FillState(out->mutable_state());
   out->set_epoch(out->state().epoch());

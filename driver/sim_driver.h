@@ -16,6 +16,7 @@
 
 #include "cleanarena/v1/robot_driver.grpc.pb.h"
 #include "env/core/scenario.h"
+#include "driver/shared_frames.h"
 #include "env/sim/sim_robot.h"
 
 namespace cleanarena::driver {
@@ -25,12 +26,16 @@ struct SimDriverFaults {
   int latency_ms = 0;        // added to every call, [0, 10000]
   int stall_path = -1;       // this ExecutePath goes quiet and never ends (a wedged stream)
   int nan_frame = -1;        // this Capture has a NaN depth
-  int malformed_frame = -1;  // this Capture's rgb is cut short
+  int malformed_frame = -1;  // this Capture's rgb is cut short (sent in the message)
   int die_in_path = -1;      // the process exits (status 3) during this ExecutePath
 };
 
 struct SimDriverOptions {
   int lease_ms = 200;  // the watchdog lease, [10, 10000]
+  /// Offer frames through shared memory to clients on this host (DriverInfo.shared_frames;
+  /// docs/robot-driver.md#frames). Where the platform has no sealed memfds, frames travel in
+  /// their messages only.
+  bool shared_frames = true;
   SimDriverFaults faults;
 };
 
@@ -84,6 +89,10 @@ class SimDriver final : public v1::RobotDriver::Service {
   std::atomic<int> paths_{0}, captures_{0}, resets_{0}, watchdog_halts_{0}, eval_truth_calls_{0};
   std::atomic<bool> quit_{false};
   std::thread watchdog_;
+  // under sim_mu_: the last frame (kept, so that its buffers' pages are reused) and the shared
+  // frame file (null: frames travel in their messages only)
+  robot::RgbdFrame frame_;
+  std::unique_ptr<SharedFrameWriter> shared_;
 };
 
 /// Serves `driver` on `address` (port 0: a free one, written to *port). Frames of 640x480 are

@@ -119,9 +119,10 @@ robot::ExecStatus SimRobot::Reset(uint64_t seed) {
   return st;
 }
 
-robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
-  frame = Capture();
-  return {};
+robot::RgbdFrame SimRobot::Capture() {
+  robot::RgbdFrame frame;
+  Capture(frame);
+  return frame;
 }
 
 robot::ExecStatus SimRobot::ClearStop() {
@@ -142,10 +143,10 @@ robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {
   return {};
 }
 
-robot::RgbdFrame SimRobot::Capture() {
+robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
   renderer_.Render(MakeScene(world_), camera_, render_);
   const v1::Camera& cam = world_.scenario().camera();
-  robot::RgbdFrame frame;
+  // into the caller's buffers: a caller that keeps its frame (a driver) reuses their pages
   frame.intrinsics = camera_.intrinsics;
   frame.X_BC = camera_.X_BC;
   frame.timestamp_s = world_.time_s();
@@ -168,7 +169,7 @@ robot::RgbdFrame SimRobot::Capture() {
     if (d > 0.0f) d = std::max(0.0f, d + depth_sigma * gaussian_[at]);
     at = (at + stride) & mask;
   }
-  return frame;
+  return {};
 }
 
 robot::ExecStatus SimRobot::Execute(const robot::ToolPath& path) {

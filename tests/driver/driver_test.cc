@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -18,6 +21,7 @@
 #include "driver/proto_convert.h"
 #include "driver/remote_robot.h"
 #include "driver/safety_limits.h"
+#include "driver/shared_frames.h"
 #include "driver/sim_driver.h"
 #include "env/cleaning_env.h"
 #include "env/core/scenario.h"
@@ -61,8 +65,11 @@ TEST(RemoteRobotTest, AnEpisodeOverTheDriverIsTheInProcessEpisode) {
   agents::TransitionLearner a, b;
   const agents::EpisodeRecord here = agents::RunEpisode(*local, a, 3);
   Served served(s);
-  env::CleaningEnv remote(s, RemoteRobot::Connect(served.target, Options()));
+  auto robot = RemoteRobot::Connect(served.target, Options());
+  const RemoteRobot* link = robot.get();
+  env::CleaningEnv remote(s, std::move(robot));
   const agents::EpisodeRecord there = agents::RunEpisode(remote, b, 3);
+  EXPECT_GT(link->shared_frames_received(), 0) << "a driver on this host: frames through shared memory";
   EXPECT_EQ(there.actions, here.actions);
   EXPECT_EQ(there.dirt_fraction, here.dirt_fraction) << "the same debris removed, step by step";
   EXPECT_EQ(there.total_reward, here.total_reward);
@@ -71,6 +78,93 @@ TEST(RemoteRobotTest, AnEpisodeOverTheDriverIsTheInProcessEpisode) {
   EXPECT_EQ(remote.last().info.privileged.dirt_per_cell, local->last().info.privileged.dirt_per_cell);
   EXPECT_TRUE(there.fault.empty()) << there.fault;
   EXPECT_EQ(served.driver->eval_truth_calls(), 1) << "Connect's probe only: each step's truth came with its frame";
+}
+
+// Frames in their messages (shared memory off) make the same episode.
+TEST(RemoteRobotTest, FramesInTheirMessagesMakeTheSameEpisode) {
+  const core::Scenario s = Scenario(4);
+  auto local = sim::MakeSimCleaningEnv(s);
+  agents::TransitionLearner a, b;
+  const agents::EpisodeRecord here = agents::RunEpisode(*local, a, 5);
+  Served served(s);
+  RemoteRobotOptions o = Options();
+  o.shared_frames = false;
+  auto robot = RemoteRobot::Connect(served.target, o);
+  const RemoteRobot* link = robot.get();
+  env::CleaningEnv remote(s, std::move(robot));
+  const agents::EpisodeRecord there = agents::RunEpisode(remote, b, 5);
+  EXPECT_EQ(link->shared_frames_received(), 0);
+  EXPECT_EQ(there.actions, here.actions);
+  EXPECT_EQ(there.dirt_fraction, here.dirt_fraction);
+}
+
+robot::RgbdFrame TestFrame(int w, int h, uint8_t v) {
+  robot::RgbdFrame f;
+  f.rgb.width = f.depth.width = w;
+  f.rgb.height = f.depth.height = h;
+  f.rgb.channels = 3;
+  f.depth.channels = 1;
+  f.rgb.data.assign(static_cast<size_t>(w * h * 3), v);
+  f.depth.data.assign(static_cast<size_t>(w * h), 0.5f + v);
+  return f;
+}
+
+TEST(SharedFramesTest, AFrameWrittenIsReadBackAndAnOverwrittenOneIsRefused) {
+  std::string why;
+  auto writer = SharedFrameWriter::Create(8, 6, &why);
+  ASSERT_TRUE(writer) << why;
+  auto reader = SharedFrameReader::Open(writer->path(), writer->size_bytes(), writer->token(), &why);
+  ASSERT_TRUE(reader) << why;
+  const uint64_t first = writer->Write(TestFrame(8, 6, 7));
+  ASSERT_EQ(first, 1u);
+  robot::RgbdFrame f;
+  ASSERT_EQ(reader->Read(first, 8, 6, f), "");
+  EXPECT_EQ(f.rgb.data, TestFrame(8, 6, 7).rgb.data);
+  EXPECT_EQ(f.depth.data, TestFrame(8, 6, 7).depth.data);
+  EXPECT_EQ(writer->Write(TestFrame(4, 6, 1)), 0u) << "a frame of another size is not written";
+  EXPECT_EQ(writer->Write(TestFrame(8, 6, 9)), 2u);
+  EXPECT_NE(reader->Read(first, 8, 6, f).find("is not in the file"), std::string::npos);
+  EXPECT_NE(reader->Read(2, 9, 6, f).find("the reply says 9x6"), std::string::npos);
+}
+
+// The client maps only a sealed frame file of the stated size and token: never any file a
+// driver names.
+TEST(SharedFramesTest, OnlyTheDriversSealedFileIsMapped) {
+  std::string why;
+  auto writer = SharedFrameWriter::Create(8, 6, &why);
+  ASSERT_TRUE(writer) << why;
+  EXPECT_FALSE(SharedFrameReader::Open("/etc/passwd", writer->size_bytes(), writer->token(), &why));
+  EXPECT_NE(why.find("must be /proc/<pid>/fd/<fd>"), std::string::npos) << why;
+  EXPECT_FALSE(SharedFrameReader::Open(writer->path() + "/..", writer->size_bytes(), writer->token(), &why));
+  EXPECT_FALSE(SharedFrameReader::Open(writer->path(), writer->size_bytes() + 1, writer->token(), &why));
+  EXPECT_NE(why.find("not a sealed frame file"), std::string::npos) << why;
+  EXPECT_FALSE(SharedFrameReader::Open(writer->path(), writer->size_bytes(), writer->token() ^ 1, &why));
+  EXPECT_NE(why.find("magic or token"), std::string::npos) << why;
+  EXPECT_FALSE(SharedFrameReader::Open(writer->path(), int64_t{1} << 40, writer->token(), &why));
+  // a regular file of the right size, named through /proc: it has no seals
+  const std::string path = (fs::temp_directory_path() / "cleanarena_shared_frames_test.bin").string();
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << std::string(static_cast<size_t>(writer->size_bytes()), '\0');
+  }
+  const int fd = ::open(path.c_str(), O_RDONLY);
+  ASSERT_GE(fd, 0);
+  const std::string proc = "/proc/" + std::to_string(::getpid()) + "/fd/" + std::to_string(fd);
+  EXPECT_FALSE(SharedFrameReader::Open(proc, writer->size_bytes(), writer->token(), &why));
+  EXPECT_NE(why.find("not a sealed frame file"), std::string::npos) << why;
+  ::close(fd);
+  fs::remove(path);
+}
+
+TEST(SharedFramesTest, OnlyTargetsOnThisHostAreLocal) {
+  for (const char* t : {"127.0.0.1:50061", "127.1.2.3:1", "localhost:50061", "[::1]:50061", "ipv4:127.0.0.1:5",
+                        "dns:///localhost:50061", "unix:/tmp/driver.sock"}) {
+    EXPECT_TRUE(IsLocalTarget(t)) << t;
+  }
+  for (const char* t : {"10.0.0.7:50061", "robot.lab:50061", "128.0.0.1:1", "127.0.0.1.example.com:1", "[::2]:1",
+                        "dns:///robot:50061", "127.0.0.256:1", ""}) {
+    EXPECT_FALSE(IsLocalTarget(t)) << t;
+  }
 }
 
 // Evaluation truth from outside the process is checked like any reply.
