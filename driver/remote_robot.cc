@@ -237,8 +237,11 @@ robot::ExecStatus RemoteRobot::Capture(robot::RgbdFrame& frame) {
   return out;
 }
 
-robot::ExecStatus RemoteRobot::Execute(const robot::ToolPath& path) {
-  if (estopped_) return Latch(Code::kStopped, "the robot is stopped (latched): ClearStop() clears it");
+bool RemoteRobot::Refused(const robot::ToolPath& path, robot::ExecStatus* out) {
+  if (estopped_) {
+    *out = Latch(Code::kStopped, "the robot is stopped (latched): ClearStop() clears it");
+    return true;
+  }
   Eigen::Vector3d p0;
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -253,16 +256,29 @@ robot::ExecStatus RemoteRobot::Execute(const robot::ToolPath& path) {
       st.message += " (the scenario's arm.travel_speed_mps and arm.clean_speed_mps set the path's speeds; the cap is "
                     "SafetyLimits.max_tool_speed_mps, `drive --max-tool-speed`)";
     }
-    return st;
+    *out = st;
+    return true;
   }
   if (options_.dry_run) {
     Log("path", {{"sent", false}, {"waypoints", PathJson(path)}});
     robot::ExecStatus st;
     st.waypoints_done = static_cast<int>(path.waypoints.size());
     st.seconds = Duration(path, p0);
-    return st;
+    *out = st;
+    return true;
   }
-  return RunStream(false, path);
+  return false;
+}
+
+robot::ExecStatus RemoteRobot::Execute(const robot::ToolPath& path) {
+  robot::ExecStatus out;
+  return Refused(path, &out) ? out : RunStream(false, path);
+}
+
+robot::ExecStatus RemoteRobot::ExecuteThenRetract(const robot::ToolPath& path, robot::ExecStatus& retract) {
+  if (!info_.retract_after_path() || options_.dry_run) return Robot::ExecuteThenRetract(path, retract);
+  robot::ExecStatus out;
+  return Refused(path, &out) ? out : RunStream(false, path, &retract);
 }
 
 robot::ExecStatus RemoteRobot::Retract() {
@@ -274,7 +290,7 @@ robot::ExecStatus RemoteRobot::Retract() {
   return RunStream(true, {});
 }
 
-robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& path) {
+robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& path, robot::ExecStatus* after) {
   const uint64_t id = next_path_id_++;
   uint64_t epoch;
   Eigen::Vector3d p0;
@@ -283,7 +299,7 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
     epoch = state_.epoch();
     p0 = FromProto(state_.x_btool().p());
   }
-  const double expected_s = retract ? 10.0 : Duration(path, p0);
+  const double expected_s = retract ? 10.0 : Duration(path, p0) + (after ? 10.0 : 0.0);
   auto ctx = Context(static_cast<int>(std::min(3.6e6, 1000.0 * (2.0 * expected_s + 10.0))));
   Log(retract ? "retract" : "path", {{"sent", true}, {"path_id", id}, {"epoch", epoch}, {"waypoints", PathJson(path)}});
   ++motions_sent_;
@@ -298,6 +314,7 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
     req.set_path_id(id);
     req.set_epoch(epoch);
     for (const auto& w : path.waypoints) ToProto(w, req.add_waypoints());
+    req.set_retract_after(after != nullptr);
     reader = stub_->ExecutePath(ctx.get(), req);
   }
   // the lease (heartbeats) and the watchdog (the driver's silence), while the path runs: each
@@ -385,6 +402,22 @@ robot::ExecStatus RemoteRobot::RunStream(bool retract, const robot::ToolPath& pa
                     {"waypoints_done", out.waypoints_done}, {"seconds", out.seconds}});
   if (last.code() == v1::PATH_STALE_EPOCH || out.code == Code::kFault || out.code == Code::kStopped) {
     Latch(out.code, out.message);
+  }
+  if (after != nullptr && out.ok()) {  // the retract that came with the path
+    if (!last.has_retract()) {
+      *after = Latch(Code::kFault, "driver: path " + std::to_string(id) + " ended ok without the retract it was asked for");
+      return out;
+    }
+    const v1::PathProgress& r = last.retract();
+    after->code = FromProto(r.code());
+    after->message = r.message();
+    after->seconds = r.seconds();
+    after->waypoints_done = r.waypoints_done();
+    Log("retract_done", {{"path_id", id}, {"code", std::string(robot::ExecCodeName(after->code))}, {"message", after->message},
+                         {"seconds", after->seconds}});
+    if (r.code() == v1::PATH_STALE_EPOCH || after->code == Code::kFault || after->code == Code::kStopped) {
+      Latch(after->code, after->message);
+    }
   }
   return out;
 }

@@ -61,6 +61,9 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
   robot::ExecStatus Capture(robot::RgbdFrame& frame) override;
   robot::ExecStatus Execute(const robot::ToolPath& path) override;
   robot::ExecStatus Retract() override;
+  /// One ExecutePath with retract_after where the driver offers it (DriverInfo.retract_after_path),
+  /// else Execute then Retract.
+  robot::ExecStatus ExecuteThenRetract(const robot::ToolPath& path, robot::ExecStatus& retract) override;
   void Stop() override;
   robot::ExecStatus ClearStop() override;
   /// The driver's state no older than heartbeat_ms (a path's last message carries it; else a
@@ -81,7 +84,12 @@ class RemoteRobot final : public robot::Robot, public robot::GroundTruthSource {
  private:
   RemoteRobot(std::shared_ptr<grpc::Channel> channel, RemoteRobotOptions options);
   robot::ExecStatus Latch(robot::ExecStatus::Code code, const std::string& message);
-  robot::ExecStatus RunStream(bool retract, const robot::ToolPath& path);
+  // The path's checks (latch, safety layer, dry run): true, with the status to return in *out,
+  // when it is not to be sent.
+  bool Refused(const robot::ToolPath& path, robot::ExecStatus* out);
+  // A path (or, `retract`, a Retract) over a stream; with `after` set the path carries
+  // retract_after and *after gets the retract's outcome.
+  robot::ExecStatus RunStream(bool retract, const robot::ToolPath& path, robot::ExecStatus* after = nullptr);
   void Log(const std::string& kind, nlohmann::json body) const;
   void Remember(const v1::DriverState& s) const;
   std::unique_ptr<grpc::ClientContext> Context(int deadline_ms) const;

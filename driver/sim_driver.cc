@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <future>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -136,6 +137,7 @@ Status SimDriver::GetInfo(grpc::ServerContext*, const v1::GetInfoRequest*, v1::D
   out->set_has_vacuum(true);
   out->set_lease_ms(options_.lease_ms);
   out->set_max_frame_bytes(64ll << 20);
+  out->set_retract_after_path(options_.retract_after_path);
   if (shared_) {
     out->mutable_shared_frames()->set_path(shared_->path());
     out->mutable_shared_frames()->set_size_bytes(shared_->size_bytes());
@@ -202,7 +204,7 @@ Status SimDriver::Capture(grpc::ServerContext*, const v1::CaptureRequest* reques
   return Status::OK;
 }
 
-Status SimDriver::Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch, bool retract,
+Status SimDriver::Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch, bool retract, bool retract_after,
                       const robot::ToolPath& path, grpc::ServerWriter<v1::PathProgress>* writer) {
   const int n = paths_++;
   v1::PathProgress last;
@@ -228,9 +230,13 @@ Status SimDriver::Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch
     return Status::OK;
   }
   moving_ = true;
+  std::optional<robot::ExecStatus> after;  // the retract after the path (retract_after)
   auto done = std::async(std::launch::async, [&] {
     std::lock_guard<std::mutex> lock(sim_mu_);
-    return retract ? robot_.Retract() : robot_.Execute(path);
+    if (retract) return robot_.Retract();
+    robot::ExecStatus st = robot_.Execute(path);
+    if (st.ok() && retract_after) after = robot_.Retract();
+    return st;
   });
   const bool stall = n == options_.faults.stall_path && !retract;
   if (n == options_.faults.die_in_path) {  // the driver process dies with the arm moving
@@ -263,6 +269,17 @@ Status SimDriver::Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch
       last.set_code(v1::PATH_FAULT);
       last.set_message(fault_);
     }
+    if (after) {
+      v1::PathProgress* r = last.mutable_retract();
+      r->set_waypoints_done(after->waypoints_done);
+      r->set_seconds(after->seconds);
+      r->set_code(ToProto(after->code));
+      r->set_message(after->message);
+      if (!fault_.empty() && !after->ok()) {
+        r->set_code(v1::PATH_FAULT);
+        r->set_message(fault_);
+      }
+    }
   }
   if (stall) {
     // wedged: never report; only a cancelled call (the client gave up) ends it
@@ -279,12 +296,13 @@ Status SimDriver::ExecutePath(grpc::ServerContext* ctx, const v1::ExecutePathReq
   Contact();
   robot::ToolPath path;
   for (const v1::Waypoint& w : req->waypoints()) path.waypoints.push_back(FromProto(w));
-  return Run(ctx, req->path_id(), req->epoch(), false, path, writer);
+  return Run(ctx, req->path_id(), req->epoch(), false, req->retract_after() && options_.retract_after_path, path, writer);
 }
 
 Status SimDriver::Retract(grpc::ServerContext* ctx, const v1::RetractRequest* req, grpc::ServerWriter<v1::PathProgress>* writer) {
   Contact();
-  return Run(ctx, req->path_id(), req->epoch(), true, {}, writer);
+  ++retract_calls_;
+  return Run(ctx, req->path_id(), req->epoch(), true, false, {}, writer);
 }
 
 Status SimDriver::Stop(grpc::ServerContext*, const v1::StopRequest*, v1::DriverState* out) {

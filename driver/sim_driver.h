@@ -36,6 +36,9 @@ struct SimDriverOptions {
   /// docs/robot-driver.md#frames). Where the platform has no sealed memfds, frames travel in
   /// their messages only.
   bool shared_frames = true;
+  /// Honour ExecutePathRequest.retract_after (DriverInfo.retract_after_path): a path and the
+  /// retract after it in one call.
+  bool retract_after_path = true;
   SimDriverFaults faults;
 };
 
@@ -68,11 +71,16 @@ class SimDriver final : public v1::RobotDriver::Service {
   /// EvalTruth calls received (for tests: a client that asks for truth with its frames needs
   /// none but the first).
   int eval_truth_calls() const { return eval_truth_calls_; }
+  /// Retract calls received (for tests: the retracts that came with their paths are not).
+  int retract_calls() const { return retract_calls_; }
 
  private:
   void Contact();   // a call from the client: renews the lease, applies the latency fault
   void FillState(v1::DriverState* out);
-  grpc::Status Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch, bool retract, const robot::ToolPath& path,
+  // retract: this is a Retract call; retract_after: an ExecutePath whose path, once ok, is
+  // followed by a retract in the same stream
+  grpc::Status Run(grpc::ServerContext* ctx, uint64_t path_id, uint64_t epoch, bool retract, bool retract_after,
+                   const robot::ToolPath& path,
                    grpc::ServerWriter<v1::PathProgress>* writer);
   void Watchdog();
 
@@ -86,7 +94,7 @@ class SimDriver final : public v1::RobotDriver::Service {
   double time_s_ = 0.0;
   std::atomic<bool> moving_{false};
   std::atomic<int64_t> contact_ns_{0};
-  std::atomic<int> paths_{0}, captures_{0}, resets_{0}, watchdog_halts_{0}, eval_truth_calls_{0};
+  std::atomic<int> paths_{0}, captures_{0}, resets_{0}, watchdog_halts_{0}, eval_truth_calls_{0}, retract_calls_{0};
   std::atomic<bool> quit_{false};
   std::thread watchdog_;
   // under sim_mu_: the last frame (kept, so that its buffers' pages are reused) and the shared

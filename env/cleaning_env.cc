@@ -48,10 +48,11 @@ struct CleaningEnv::Impl {
     return st;
   }
 
-  // A frame to perceive: after retracting the arm in retract mode.
-  robot::ExecStatus Observe(robot::RgbdFrame& frame) {
+  // A frame to perceive: after retracting the arm in retract mode (unless `retracted`, how the
+  // retract that came with the path ended).
+  robot::ExecStatus Observe(robot::RgbdFrame& frame, const robot::ExecStatus* retracted = nullptr) {
     if (mode == ObservationMode::kRetract) {
-      robot::ExecStatus st = robot.Retract();
+      robot::ExecStatus st = retracted ? *retracted : robot.Retract();
       if (!st.ok()) {
         st.message = "retract failed: " + st.message;
         return st;
@@ -259,8 +260,11 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
   core::Info& info = result.info;
   const int from = result.observation.tool_cell;
   const double t0 = e.robot.Status().time_s;
-  const robot::ExecStatus st =
-      e.robot.Execute(robot::CleanCellPath(e.estimator->table().X_BT, e.grid, cell, e.motion));
+  // in retract mode the retract goes with the path (one command to the robot)
+  const robot::ToolPath path = robot::CleanCellPath(e.estimator->table().X_BT, e.grid, cell, e.motion);
+  robot::ExecStatus retracted;
+  const bool retract = e.mode == ObservationMode::kRetract;
+  const robot::ExecStatus st = retract ? e.robot.ExecuteThenRetract(path, retracted) : e.robot.Execute(path);
   // the tool is where the executed part of the path left it: at the cell once it moved at all
   const bool moved = st.ok() || st.waypoints_done > 0;
   info.travel_m = moved ? spec().grid.Distance(from, cell) : 0.0;
@@ -273,7 +277,7 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
   }
   e.pending[static_cast<size_t>(cell)] = 1;
   robot::RgbdFrame frame;
-  const robot::ExecStatus seen = e.Observe(frame);
+  const robot::ExecStatus seen = e.Observe(frame, retract ? &retracted : nullptr);
   info.action_seconds = e.robot.Status().time_s - t0;
   if (!seen.ok()) {
     e.Fail(result, seen);

@@ -62,6 +62,15 @@ class Robot {
   /// Moves the arm out of the camera's view (for unoccluded captures).
   virtual ExecStatus Retract() = 0;
 
+  /// Execute(path) and, once it ended ok, Retract(), into `retract` (left as it is when the
+  /// path did not end ok): one command where the robot can make it one (RemoteRobot: one
+  /// driver call, not two). Returns the path's status.
+  virtual ExecStatus ExecuteThenRetract(const ToolPath& path, ExecStatus& retract) {
+    ExecStatus st = Execute(path);
+    if (st.ok()) retract = Retract();
+    return st;
+  }
+
   /// Stops any motion and latches the robot stopped. Idempotent.
   virtual void Stop() = 0;
 

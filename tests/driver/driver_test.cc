@@ -78,24 +78,29 @@ TEST(RemoteRobotTest, AnEpisodeOverTheDriverIsTheInProcessEpisode) {
   EXPECT_EQ(remote.last().info.privileged.dirt_per_cell, local->last().info.privileged.dirt_per_cell);
   EXPECT_TRUE(there.fault.empty()) << there.fault;
   EXPECT_EQ(served.driver->eval_truth_calls(), 1) << "Connect's probe only: each step's truth came with its frame";
+  EXPECT_EQ(served.driver->retract_calls(), 1) << "Reset's only: each step's retract came with its path";
 }
 
-// Frames in their messages (shared memory off) make the same episode.
-TEST(RemoteRobotTest, FramesInTheirMessagesMakeTheSameEpisode) {
+// A driver that offers neither shared frames nor retracts with the path (frames in their
+// messages, a Retract call a step) makes the same episode.
+TEST(RemoteRobotTest, ADriverWithoutTheShortcutsMakesTheSameEpisode) {
   const core::Scenario s = Scenario(4);
   auto local = sim::MakeSimCleaningEnv(s);
   agents::TransitionLearner a, b;
   const agents::EpisodeRecord here = agents::RunEpisode(*local, a, 5);
-  Served served(s);
-  RemoteRobotOptions o = Options();
-  o.shared_frames = false;
-  auto robot = RemoteRobot::Connect(served.target, o);
+  SimDriverOptions plain;
+  plain.shared_frames = false;
+  plain.retract_after_path = false;
+  Served served(s, plain);
+  auto robot = RemoteRobot::Connect(served.target, Options());
   const RemoteRobot* link = robot.get();
   env::CleaningEnv remote(s, std::move(robot));
   const agents::EpisodeRecord there = agents::RunEpisode(remote, b, 5);
   EXPECT_EQ(link->shared_frames_received(), 0);
+  EXPECT_EQ(served.driver->retract_calls(), static_cast<int>(there.actions.size()) + 1) << "Reset's and one a step";
   EXPECT_EQ(there.actions, here.actions);
   EXPECT_EQ(there.dirt_fraction, here.dirt_fraction);
+  EXPECT_EQ(there.seconds, here.seconds);
 }
 
 robot::RgbdFrame TestFrame(int w, int h, uint8_t v) {
