@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "env/core/log.h"
@@ -209,6 +210,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     req.set_session_id(id);
     v1::CloseSessionResponse resp;
     s->stub->CloseSession(&ctx, req, &resp);
+  }
+  // a CreateSession whose deadline passed may still be building (it keeps nothing once it sees
+  // the client gone): its reservation goes when it ends
+  const auto patience = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (s->service->reserved_bytes() != 0 && std::chrono::steady_clock::now() < patience) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   if (s->service->num_sessions() != 0 || s->service->reserved_bytes() != 0) {
     std::fprintf(stderr, "after closing every session: %d sessions, %lld bytes reserved\n", s->service->num_sessions(),

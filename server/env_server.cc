@@ -292,6 +292,17 @@ struct EnvServiceImpl::Impl {
     return Status::OK;
   }
 
+  // Non-OK once the client has given up on the call (cancelled it, or its deadline passed): what
+  // the call made is not kept. A session built for a client gone would hold its memory until
+  // reaped, and a client that cancels large CreateSessions could so starve admission.
+  static Status GaveUp(grpc::ServerContext* ctx) {
+    if (ctx->IsCancelled()) return Status(StatusCode::CANCELLED, "the client gave up on the call: nothing kept");
+    if (std::chrono::system_clock::now() > ctx->deadline()) {
+      return Status(StatusCode::DEADLINE_EXCEEDED, "the call's deadline passed while the session was built: nothing kept");
+    }
+    return Status::OK;
+  }
+
   // The preamble of every call on a session: authorized, the session found and locked.
   Status Admit(grpc::ServerContext* ctx, const std::string& id, std::shared_ptr<Session>* s,
                std::unique_lock<std::timed_mutex>& lock) {
@@ -519,6 +530,9 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     }
     if (Status st = impl_->admission.Reserve(cost, &session->admission); !st.ok()) return st;
     for (int i = 0; i < n_envs; ++i) {
+      // a client that gave up (its deadline, a cancel) while its envs were built gets nothing
+      // built further and nothing kept: the reservation goes with `session`
+      if (Status st = Impl::GaveUp(ctx); !st.ok()) return st;
       if (req->fidelity() == v1::GRID) {
         session->envs.push_back(std::make_unique<env::GridEnv>(scenario));
       } else if (req->fidelity() == v1::ROBOT) {
@@ -551,6 +565,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   session->stream_seed.resize(static_cast<size_t>(n_envs));
   for (int i = 0; i < n_envs; ++i) session->stream_seed[static_cast<size_t>(i)] = req->seed() + static_cast<uint64_t>(i);
   session->owner = Impl::Identity(ctx);
+  if (Status st = Impl::GaveUp(ctx); !st.ok()) return st;
   std::string id;
   {
     std::lock_guard lock(impl_->mutex);

@@ -632,6 +632,30 @@ TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
   EXPECT_EQ(At<int32_t>(r.results().actions_taken(), 0), 1) << "the hurried step never ran";
 }
 
+// A client that gives up while its session is built (found by fuzz/env_service_fuzzer: its
+// reservation stayed, and the session it would never close was registered once built) leaves
+// nothing behind.
+TEST_F(EnvServerTest, ASessionWhoseClientGaveUpWhileItWasBuiltIsNotKept) {
+  Start();
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
+  v1::CreateSessionRequest req;
+  req.set_scenario_name("paper-env-1");
+  req.set_fidelity(v1::PHYSICS);  // a few hundred ms per env to build
+  req.set_num_envs(4);
+  v1::CreateSessionResponse created;
+  EXPECT_EQ(stub_->CreateSession(&ctx, req, &created).error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  // the handler goes on until it sees the client gone: wait for its end (its reservation)
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (service_->reserved_bytes() > 0 && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // a session registered late would show now
+  EXPECT_EQ(service_->reserved_bytes(), 0);
+  EXPECT_EQ(service_->num_sessions(), 0);
+  EXPECT_TRUE(Healthy());
+}
+
 // The same agent on a RemoteEnv and on the local env: the same episode, bit for bit.
 TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
   Start();
