@@ -113,7 +113,9 @@ check "exit 0" test "$rc" -eq 0
 check "apt-get update once, then install of exactly the missing ones (in list order)" \
   test "$(apt_log)" = "update -q
 install -y -q --no-install-recommends ccache libbullet-dev python3-numpy"
-check "names the missing packages" err_has "3 of 37 Debian packages are missing: ccache libbullet-dev python3-numpy"
+# the list's length, from the script itself (it grows)
+listed=$(sed -n '/^packages=(/,/^)/p' "$setup" | grep -v '[()]' | wc -w)
+check "names the missing packages" err_has "3 of $listed Debian packages are missing: ccache libbullet-dev python3-numpy"
 check "says what it did" err_has "installed 3 packages"
 
 # 3. a package dpkg has never heard of counts as missing too
