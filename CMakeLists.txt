@@ -52,3 +52,8 @@ if(CLEANARENA_BUILD_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
   add_subdirectory(benchmarks)
 endif()
+
+# `cmake --install` (the container image, Containerfile): the binary, and the data it reads at
+# run time (scenarios, robot files) under share/cleanarena, which CLEANARENA_DATA_DIR names
+install(TARGETS cleanarena RUNTIME DESTINATION bin)
+install(DIRECTORY scenarios robots DESTINATION share/cleanarena)
