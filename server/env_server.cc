@@ -25,6 +25,7 @@
 #include "env/core/rng.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
+#include "server/probs_encoding.h"
 #include "server/work_pool.h"
 
 namespace cleanarena::server {
@@ -37,11 +38,11 @@ using grpc::StatusCode;
 // axis: env i fills slice i, so envs stepped on different threads write disjoint bytes.
 class ResultsWriter {
  public:
-  ResultsWriter(v1::Results* out, int num_envs, const core::Spec& spec, bool images)
-      : n_(static_cast<size_t>(spec.num_cells())), k_(static_cast<size_t>(spec.num_classes)) {
+  ResultsWriter(v1::Results* out, int num_envs, const core::Spec& spec, bool images, ProbsEncoding probs)
+      : n_(static_cast<size_t>(spec.num_cells())), k_(static_cast<size_t>(spec.num_classes)), probs_(probs) {
     out->set_num_envs(num_envs);
     const int64_t N = num_envs, n = spec.num_cells(), k = spec.num_classes;
-    class_probs_ = Shape(out->mutable_class_probs(), "float32", {N, n, k}, sizeof(float));
+    class_probs_ = Shape(out->mutable_class_probs(), ProbsEncodingName(probs), {N, n, k}, ProbsEncodingBytes(probs));
     tool_cell_ = Shape(out->mutable_tool_cell(), "int32", {N}, sizeof(int32_t));
     observed_ = Shape(out->mutable_observed(), "uint8", {N, n}, 1);
     reward_ = Shape(out->mutable_reward(), "float64", {N}, sizeof(double));
@@ -68,7 +69,7 @@ class ResultsWriter {
   // Env i's result; `reset` marks the first observation of an episode.
   void Put(int i, const core::StepResult& r, bool reset) {
     const size_t e = static_cast<size_t>(i);
-    Slot(class_probs_, e, r.observation.class_probs.data(), n_ * k_);
+    EncodeProbs(probs_, r.observation.class_probs.data(), n_, k_, class_probs_ + e * n_ * k_ * ProbsEncodingBytes(probs_));
     Slot(tool_cell_, e, &r.observation.tool_cell, 1);
     Slot(observed_, e, r.observation.observed.data(), n_);
     Slot(action_mask_, e, r.info.action_mask.data(), n_ + 1);
@@ -123,6 +124,7 @@ class ResultsWriter {
   }
 
   size_t n_, k_;
+  ProbsEncoding probs_;
   size_t image_bytes_ = 0;
   char *class_probs_, *tool_cell_, *observed_, *reward_, *terminated_, *truncated_, *reset_, *action_mask_,
       *cell_transitions_, *changed_fraction_, *travel_m_, *action_seconds_, *actions_taken_, *dirt_fraction_,
@@ -137,7 +139,8 @@ void FillSpace(v1::Space* s, const core::BoxSpace& b) {
   s->set_high(b.high);
 }
 
-void FillSpec(const core::Spec& spec, bool images, v1::EnvSpec* out) {
+void FillSpec(const core::Spec& spec, bool images, ProbsEncoding probs, v1::EnvSpec* out) {
+  out->set_class_probs_encoding(ProbsEncodingName(probs));
   out->set_scenario(spec.scenario);
   out->set_fidelity(spec.fidelity);
   out->set_rows(spec.grid.rows());
@@ -193,6 +196,7 @@ struct Session {
   std::vector<std::unique_ptr<core::Env>> envs;
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
   bool images = false;                 // results carry the camera frames
+  ProbsEncoding probs = ProbsEncoding::kFloat32;  // how class_probs travels
   int grain = 1;                       // envs per work-pool task
   // per env: the seed of its stream (seed + i, or the last seed a Reset named) and its resets
   // since that seed; an unseeded reset continues the stream (NextSeed)
@@ -352,7 +356,7 @@ struct EnvServiceImpl::Impl {
                                                                      "is masked out (info.action_mask) at this step"));
       }
     }
-    ResultsWriter out(resp->mutable_results(), n_envs, spec, s.images);
+    ResultsWriter out(resp->mutable_results(), n_envs, spec, s.images, s.probs);
     const Status st = ForEachEnv(s, [&](int i) {
       const size_t e = static_cast<size_t>(i);
       core::Env& env = *s.envs[e];
@@ -477,6 +481,11 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   if (req->send_images() && req->fidelity() == v1::GRID) {
     return Status(StatusCode::INVALID_ARGUMENT, "send_images = true: fidelity GRID has no camera (use PHYSICS)");
   }
+  ProbsEncoding probs = ProbsEncoding::kFloat32;
+  if (!req->probs_encoding().empty() && !ParseProbsEncoding(req->probs_encoding(), &probs)) {
+    return Status(StatusCode::INVALID_ARGUMENT,
+                  core::FieldError("probs_encoding", req->probs_encoding(), "must be float32, float16 or uint8"));
+  }
   const std::string mode = req->observation_mode().empty() ? "retract" : req->observation_mode();
   if (mode != "retract" && mode != "occluded") {
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("observation_mode", mode, "must be retract or occluded"));
@@ -558,6 +567,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   }
   session->autoreset = req->autoreset();
   session->images = req->send_images();
+  session->probs = probs;
   // a physics step takes milliseconds: one env per task; a grid step ~0.1 µs: batches of envs
   session->grain = req->fidelity() == v1::GRID ? 64 : 1;
   session->pending_reset.assign(static_cast<size_t>(n_envs), 0);
@@ -578,7 +588,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   resp->set_session_id(id);
   resp->set_num_envs(n_envs);
   const core::Spec& spec = session->envs.front()->spec();
-  FillSpec(spec, session->images, resp->mutable_spec());
+  FillSpec(spec, session->images, session->probs, resp->mutable_spec());
   core::Log(core::LogLevel::kInfo, "session " + id + ": created for " + ctx->peer() + ": " + spec.scenario +
                                        ", " + spec.fidelity + ", " + std::to_string(n_envs) + " env(s)" +
                                        (session->images ? ", with images" : ""));
@@ -591,7 +601,7 @@ Status EnvServiceImpl::GetSpec(grpc::ServerContext* ctx, const v1::SessionReques
   if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
   resp->set_session_id(req->session_id());
   resp->set_num_envs(static_cast<int>(s->envs.size()));
-  FillSpec(s->envs.front()->spec(), s->images, resp->mutable_spec());
+  FillSpec(s->envs.front()->spec(), s->images, s->probs, resp->mutable_spec());
   return Status::OK;
 }
 
@@ -604,7 +614,7 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("seeds", std::to_string(req->seeds_size()) + " seeds",
                                                                  "must be empty or one per env: " + std::to_string(n_envs)));
   }
-  ResultsWriter out(resp->mutable_results(), n_envs, s->envs.front()->spec(), s->images);
+  ResultsWriter out(resp->mutable_results(), n_envs, s->envs.front()->spec(), s->images, s->probs);
   const Status st = impl_->ForEachEnv(*s, [&](int i) {
     const size_t e = static_cast<size_t>(i);
     if (req->seeds_size()) {  // a new stream

@@ -11,6 +11,7 @@
 
 #include "env/core/errors.h"
 #include "env/core/log.h"
+#include "server/probs_encoding.h"
 
 namespace cleanarena::server {
 namespace {
@@ -41,13 +42,26 @@ void Decode(const v1::Tensor& t, const char* dtype, size_t count, const char* fi
   std::memcpy(out, t.data().data(), t.data().size());
 }
 
-void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, core::StepResult& out) {
+void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, const std::string& probs_encoding,
+          core::StepResult& out) {
   if (r.num_envs() != 1) {
     throw std::runtime_error(std::string("server reply: ") + rpc + " returned " + std::to_string(r.num_envs()) +
                              " results, expected 1");
   }
   const size_t n = static_cast<size_t>(spec.num_cells()), k = static_cast<size_t>(spec.num_classes);
-  Decode(r.class_probs(), "float32", n * k, "class_probs", out.observation.class_probs.data());
+  {
+    ProbsEncoding enc;
+    if (!ParseProbsEncoding(probs_encoding, &enc)) {
+      throw std::runtime_error("server reply: class_probs_encoding \"" + probs_encoding + "\" is not float32, float16 or uint8");
+    }
+    const v1::Tensor& t = r.class_probs();
+    if (t.dtype() != ProbsEncodingName(enc) || t.data().size() != n * k * ProbsEncodingBytes(enc)) {
+      throw std::runtime_error("server reply: class_probs is " + t.dtype() + " of " + std::to_string(t.data().size()) +
+                               " bytes, expected " + ProbsEncodingName(enc) + " of " +
+                               std::to_string(n * k * ProbsEncodingBytes(enc)));
+    }
+    DecodeProbs(enc, t.data().data(), n, k, out.observation.class_probs.data());
+  }
   Decode(r.observed(), "uint8", n, "observed", out.observation.observed.data());
   Decode(r.action_mask(), "uint8", n + 1, "action_mask", out.info.action_mask.data());
   Decode(r.cell_transitions(), "int32", k * k, "cell_transitions", out.info.cell_transitions.data());
@@ -223,6 +237,7 @@ RemoteEnv::Connection RemoteEnv::Connect(Remote& remote, const core::Scenario& s
   *req.mutable_scenario() = scenario;
   req.set_fidelity(fidelity == "grid" ? v1::GRID : v1::PHYSICS);
   req.set_observation_mode(mode);
+  req.set_probs_encoding(remote.options().probs_encoding);
   const auto stub = v1::EnvService::NewStub(remote.balancer());
   if (const grpc::Status st = stub->CreateSession(&ctx, req, &c.session); !st.ok()) Throw(st);
   c.peer = ctx.peer();  // the server round_robin picked: the session lives there
@@ -236,7 +251,9 @@ RemoteEnv::RemoteEnv(std::shared_ptr<Remote> remote, const core::Scenario& scena
 
 RemoteEnv::RemoteEnv(std::shared_ptr<Remote> remote, Connection c)
     : core::Env(SpecFrom(c.session.spec())), remote_(std::move(remote)), peer_(c.peer),
-      stub_(v1::EnvService::NewStub(remote_->ChannelTo(c.peer))), session_(c.session.session_id()) {}
+      stub_(v1::EnvService::NewStub(remote_->ChannelTo(c.peer))), session_(c.session.session_id()),
+      // a server from before encodings sends float32 and says nothing
+      probs_encoding_(c.session.spec().class_probs_encoding().empty() ? "float32" : c.session.spec().class_probs_encoding()) {}
 
 RemoteEnv::~RemoteEnv() {
   grpc::ClientContext ctx;
@@ -256,7 +273,7 @@ void RemoteEnv::DoReset(uint64_t seed, core::StepResult& result) {
   req.add_seeds(seed);
   v1::ResetResponse resp;
   if (const grpc::Status st = stub_->Reset(&ctx, req, &resp); !st.ok()) Throw(st);
-  Fill(resp.results(), "Reset", spec(), result);
+  Fill(resp.results(), "Reset", spec(), probs_encoding_, result);
 }
 
 void RemoteEnv::DoStep(int cell, core::StepResult& result) {
@@ -267,7 +284,7 @@ void RemoteEnv::DoStep(int cell, core::StepResult& result) {
   req.add_actions(cell);
   v1::StepResponse resp;
   if (const grpc::Status st = stub_->Step(&ctx, req, &resp); !st.ok()) Throw(st);
-  Fill(resp.results(), "Step", spec(), result);
+  Fill(resp.results(), "Step", spec(), probs_encoding_, result);
 }
 
 }  // namespace cleanarena::server

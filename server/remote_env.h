@@ -24,6 +24,9 @@ struct RemoteOptions {
   std::string tls_client_cert;   // PEM chain and key of this client, for servers that require
   std::string tls_client_key;    // client certificates (mutual TLS)
   std::chrono::seconds deadline{120};  // per call
+  /// How the sessions' class probabilities travel: "float32", "float16" or "uint8"
+  /// (server/probs_encoding.h); RemoteEnv decodes them to float32 either way.
+  std::string probs_encoding = "float32";
 };
 
 /// The servers behind `targets`, one of:
@@ -45,6 +48,7 @@ class Remote {
   std::shared_ptr<grpc::Channel> ChannelTo(const std::string& peer);
   /// Adds the token and the deadline to a call's context.
   void Prepare(grpc::ClientContext& ctx) const;
+  const RemoteOptions& options() const { return options_; }
 
  private:
   std::shared_ptr<grpc::Channel> Make(const std::string& target, bool round_robin) const;
@@ -91,6 +95,7 @@ class RemoteEnv final : public core::Env {
   std::string peer_;
   std::unique_ptr<v1::EnvService::Stub> stub_;
   std::string session_;
+  std::string probs_encoding_;  // the spec's: how class_probs arrives
 };
 
 }  // namespace cleanarena::server

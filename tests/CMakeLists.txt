@@ -101,5 +101,5 @@ cleanarena_add_test(apps_test
   DEPS cleanarena_apps cleanarena_sim_env
   TIMEOUT 300)
 cleanarena_add_test(server_test
-  SOURCES server/env_server_test.cc server/work_pool_test.cc
+  SOURCES server/env_server_test.cc server/work_pool_test.cc server/probs_encoding_test.cc
   DEPS cleanarena_server cleanarena_agents)

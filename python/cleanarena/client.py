@@ -85,6 +85,24 @@ _OBSERVATION = ("class_probs", "tool_cell", "observed")
 _DTYPES = {name: np.dtype(name).newbyteorder("<") for name in ("uint8", "int32", "int64", "float32", "float64")}
 
 
+_PROBS_ENCODINGS = ("float32", "float16", "uint8")
+
+
+def _probs(t, encoding):
+    """class_probs as float32, from the session's encoding (docs/protocol.md#compact-observations):
+    float32 a read-only view of the reply's bytes; float16 widened; uint8 fixed point q / 255."""
+    if t.dtype != encoding:
+        raise ValueError(f"server reply: class_probs is {t.dtype!r}, the session's encoding is {encoding!r}")
+    if encoding == "float32":
+        return _array(t)
+    raw = np.frombuffer(t.data, dtype=np.dtype("<f2") if encoding == "float16" else np.uint8).reshape(t.shape)
+    out = raw.astype(np.float32)
+    if encoding == "uint8":
+        out /= np.float32(255.0)
+    out.flags.writeable = False
+    return out
+
+
 def _array(t):
     """A read-only numpy view of a Tensor's bytes (no per-element copy)."""
     dtype = _DTYPES.get(t.dtype)
@@ -118,11 +136,12 @@ _INFO = ("action_mask", "cell_transitions", "changed_fraction", "travel_m", "act
 class _Batch:
     """A Results message as arrays with a leading N axis."""
 
-    def __init__(self, r, num_envs):
+    def __init__(self, r, num_envs, probs_encoding="float32"):
         if r.num_envs != num_envs or tuple(r.class_probs.shape[:1]) != (num_envs,):
             raise ValueError(f"server reply: {r.num_envs} results of shape {tuple(r.class_probs.shape)}, "
                              f"expected {num_envs}")
-        self.obs = {k: _array(getattr(r, k)) for k in _OBSERVATION}
+        self.obs = {k: _array(getattr(r, k)) for k in _OBSERVATION if k != "class_probs"}
+        self.obs["class_probs"] = _probs(r.class_probs, probs_encoding)
         self.reward = _array(r.reward)
         self.terminated = _array(r.terminated).astype(bool)
         self.truncated = _array(r.truncated).astype(bool)
@@ -159,7 +178,9 @@ _AUTORESET = {"disabled": pb.AUTORESET_DISABLED, "next_step": pb.NEXT_STEP, "sam
 class _Session:
     def __init__(self, scenario, address, fidelity, seed, num_envs, autoreset, mode, token, timeout,
                  send_images=False, root_certificates=None, server_name=None, stream=False,
-                 certificate_chain=None, private_key=None):
+                 certificate_chain=None, private_key=None, probs_encoding="float32"):
+        if probs_encoding not in _PROBS_ENCODINGS:
+            raise ValueError(f"probs_encoding = {probs_encoding!r}: must be one of {list(_PROBS_ENCODINGS)}")
         if fidelity not in _FIDELITY:
             raise ValueError(f"fidelity = {fidelity!r}: must be one of {sorted(_FIDELITY)}")
         if autoreset not in _AUTORESET:
@@ -182,13 +203,14 @@ class _Session:
         self.timeout = timeout
         req = pb.CreateSessionRequest(seed=seed, fidelity=_FIDELITY[fidelity], num_envs=num_envs,
                                       autoreset=_AUTORESET[autoreset], observation_mode=mode,
-                                      send_images=send_images)
+                                      send_images=send_images, probs_encoding=probs_encoding)
         if isinstance(scenario, str):
             req.scenario_name = scenario
         else:
             req.scenario.CopyFrom(scenario)
         resp = self.call("CreateSession", req)
         self.id, self.spec, self.num_envs = resp.session_id, resp.spec, resp.num_envs
+        self.probs_encoding = resp.spec.class_probs_encoding or "float32"  # a server from before encodings says nothing
         self.autoreset = autoreset
         self.stream, self._requests, self._replies = stream, None, None
 
@@ -196,18 +218,19 @@ class _Session:
         return getattr(self.stub, method)(req, timeout=self.timeout, metadata=self.metadata)
 
     def reset(self, seeds):
-        return _Batch(self.call("Reset", pb.ResetRequest(session_id=self.id, seeds=seeds)).results, self.num_envs)
+        return _Batch(self.call("Reset", pb.ResetRequest(session_id=self.id, seeds=seeds)).results, self.num_envs,
+                      self.probs_encoding)
 
     def step(self, actions):
         req = pb.StepRequest(session_id=self.id, actions=actions)
         if not self.stream:
-            return _Batch(self.call("Step", req).results, self.num_envs)
+            return _Batch(self.call("Step", req).results, self.num_envs, self.probs_encoding)
         if self._replies is None:  # one StepStream for the session's steps, opened on first use
             self._requests = queue.SimpleQueue()
             self._replies = self.stub.StepStream(iter(self._requests.get, None), metadata=self.metadata)
         self._requests.put(req)
         try:
-            return _Batch(next(self._replies).results, self.num_envs)
+            return _Batch(next(self._replies).results, self.num_envs, self.probs_encoding)
         except grpc.RpcError:
             # the server ended the stream with this status (the session lives on): let go of
             # the old request stream; the next step opens a new one
@@ -334,8 +357,12 @@ class CleanArenaVectorEnv(_SessionOwner, _VectorBase):
 
 def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", seed=0, num_envs=1,
          autoreset="disabled", observation_mode="retract", token=None, timeout=60.0, render_mode=None,
-         root_certificates=None, server_name=None, stream=False, certificate_chain=None, private_key=None):
+         root_certificates=None, server_name=None, stream=False, certificate_chain=None, private_key=None,
+         probs_encoding="float32"):
     """An env (num_envs = 1) or a vector env over a server session.
+
+    probs_encoding: how class_probs travels — "float32" (4 bytes a value), "float16" (2) or
+    "uint8" (1: q / 255, each cell's row summing to exactly 1); observations are float32 either way.
 
     scenario: a shipped scenario's name or a cleanarena.v1.Scenario message. render_mode
     "rgb_array" (physics only) has the server send camera frames for render(). TLS: pass the
@@ -350,7 +377,7 @@ def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", 
     session = _Session(scenario, address, fidelity, seed, num_envs, autoreset, observation_mode, token, timeout,
                        send_images=render_mode == "rgb_array", root_certificates=root_certificates,
                        server_name=server_name, stream=stream, certificate_chain=certificate_chain,
-                       private_key=private_key)
+                       private_key=private_key, probs_encoding=probs_encoding)
     cls = CleanArenaEnv if num_envs == 1 else CleanArenaVectorEnv
     return cls(session, render_mode=render_mode)
 

@@ -261,3 +261,23 @@ def test_tournament_spreads_sessions_over_two_servers(tmp_path):
     finally:
         stop(a)
         stop(b)
+
+
+def test_compact_encodings_give_the_float32_observation_within_their_rounding(server):
+    """probs_encoding="float16" / "uint8": float32 arrays, within 2^-12 / 1/255 of the float32
+    session's, uint8 rows summing to 1; a vector session of 64 decodes the same way."""
+    def first(encoding, num_envs=1):
+        with cleanarena.make("paper-env-2", address=server, fidelity="grid", seed=4, num_envs=num_envs,
+                             probs_encoding=encoding) as env:
+            obs, _ = env.reset(seed=4)
+            return obs["class_probs"]
+    want = first("float32")
+    half, fixed = first("float16"), first("uint8")
+    assert half.dtype == fixed.dtype == np.float32 and half.shape == fixed.shape == want.shape
+    assert np.max(np.abs(half - want)) <= 2.0 ** -12
+    assert np.max(np.abs(fixed - want)) < 1 / 255 + 1e-6
+    assert np.allclose(fixed.sum(axis=-1), 1.0, atol=1e-6)
+    many = first("uint8", num_envs=64)
+    assert many.shape[0] == 64 and np.allclose(many.sum(axis=-1), 1.0, atol=1e-6)
+    with pytest.raises(ValueError, match="probs_encoding"):
+        cleanarena.make("paper-env-2", address=server, fidelity="grid", probs_encoding="int4")

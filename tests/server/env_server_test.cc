@@ -8,6 +8,7 @@
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
 #include "server/admission.h"
+#include "server/probs_encoding.h"
 #include "server/remote_env.h"
 #include "server/serve.h"
 #include "tests/test_main.h"
@@ -20,6 +21,7 @@
 #include <cstdlib>
 #include <type_traits>
 #include <cstring>
+#include <map>
 #include <set>
 #include <filesystem>
 #include <functional>
@@ -654,6 +656,73 @@ TEST_F(EnvServerTest, ASessionWhoseClientGaveUpWhileItWasBuiltIsNotKept) {
   EXPECT_EQ(service_->reserved_bytes(), 0);
   EXPECT_EQ(service_->num_sessions(), 0);
   EXPECT_TRUE(Healthy());
+}
+
+// class_probs in float16 and uint8: the same observation within the encoding's rounding, rows
+// of uint8 summing to exactly 255, a half / a quarter of the bytes; the rest of the reply (the
+// server's own computation) unchanged; RemoteEnv decodes them; an unknown encoding is refused.
+TEST_F(EnvServerTest, CompactEncodingsCarryTheSameObservation) {
+  Start();
+  auto create = [&](const std::string& encoding, v1::CreateSessionResponse* out) {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_scenario_name("paper-env-1");
+    req.set_fidelity(v1::GRID);
+    req.set_num_envs(4);
+    req.set_seed(11);
+    req.set_probs_encoding(encoding);
+    return stub_->CreateSession(&ctx, req, out);
+  };
+  std::map<std::string, v1::StepResponse> replies;
+  for (const std::string encoding : {"float32", "float16", "uint8"}) {
+    v1::CreateSessionResponse created;
+    ASSERT_TRUE(create(encoding, &created).ok()) << encoding;
+    EXPECT_EQ(created.spec().class_probs_encoding(), encoding);
+    Reset(created.session_id());
+    ASSERT_TRUE(Step(created.session_id(), {3, 17, 60, 100}, &replies[encoding]).ok()) << encoding;
+  }
+  const v1::Results& f32 = replies["float32"].results();
+  const size_t values = f32.class_probs().data().size() / sizeof(float);
+  const int64_t k = f32.class_probs().shape(2);
+  EXPECT_EQ(replies["float16"].results().class_probs().data().size(), values * 2);
+  EXPECT_EQ(replies["uint8"].results().class_probs().data().size(), values);
+  std::vector<float> want(values), half(values), fixed(values);
+  DecodeProbs(ProbsEncoding::kFloat32, f32.class_probs().data().data(), values / static_cast<size_t>(k), static_cast<size_t>(k), want.data());
+  DecodeProbs(ProbsEncoding::kFloat16, replies["float16"].results().class_probs().data().data(), values / static_cast<size_t>(k),
+              static_cast<size_t>(k), half.data());
+  DecodeProbs(ProbsEncoding::kUint8, replies["uint8"].results().class_probs().data().data(), values / static_cast<size_t>(k),
+              static_cast<size_t>(k), fixed.data());
+  const auto* q = reinterpret_cast<const uint8_t*>(replies["uint8"].results().class_probs().data().data());
+  for (size_t i = 0; i < values; ++i) {
+    EXPECT_LE(std::abs(half[i] - want[i]), std::ldexp(1.0f, -12));
+    EXPECT_LT(std::abs(fixed[i] - want[i]), 1.0f / 255 + 1e-6f);
+  }
+  for (size_t row = 0; row < values / static_cast<size_t>(k); ++row) {
+    int units = 0;
+    for (int64_t j = 0; j < k; ++j) units += q[row * static_cast<size_t>(k) + static_cast<size_t>(j)];
+    ASSERT_EQ(units, 255) << "row " << row;
+  }
+  for (const auto& [encoding, r] : replies) {
+    EXPECT_EQ(r.results().reward().data(), f32.reward().data()) << encoding;
+    EXPECT_EQ(r.results().cell_transitions().data(), f32.cell_transitions().data()) << encoding;
+  }
+  v1::CreateSessionResponse refused;
+  const grpc::Status bad = create("int4", &refused);
+  EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(bad.error_message().find("probs_encoding"), std::string::npos) << bad.error_message();
+  // RemoteEnv: uint8 decoded to the local env's observation within 1/255
+  RemoteOptions o;
+  o.probs_encoding = "uint8";
+  auto remote = std::make_shared<Remote>(address(), o);
+  const core::Scenario scenario = core::LoadScenario("paper-env-1");
+  RemoteEnv there(remote, scenario, "grid");
+  env::GridEnv here(scenario);
+  const core::StepResult& a = there.Reset(5);
+  const core::StepResult& b = here.Reset(5);
+  ASSERT_EQ(a.observation.class_probs.size(), b.observation.class_probs.size());
+  for (size_t i = 0; i < a.observation.class_probs.size(); ++i) {
+    EXPECT_LT(std::abs(a.observation.class_probs[i] - b.observation.class_probs[i]), 1.0f / 255 + 1e-6f);
+  }
 }
 
 // The same agent on a RemoteEnv and on the local env: the same episode, bit for bit.
