@@ -7,10 +7,13 @@
 //  vector_N_wire: the same gRPC step vs a bare echo of its request and reply sizes (what the
 //    wire alone costs).
 //  vector_N_stream: the same steps over one StepStream (how a throughput-minded client steps).
+//  vector_N_uint8, vector_N_uint8_wire: vector_N and its wire floor with class_probs sent as
+//    uint8 (CreateSessionRequest.probs_encoding; docs/protocol.md#compact-observations).
 #include <benchmark/benchmark.h>
 #include <grpcpp/grpcpp.h>
 
 #include <memory>
+#include <string>
 
 #include "benchmarks/echo.grpc.pb.h"
 #include "env/core/scenario.h"
@@ -48,7 +51,7 @@ struct Fixture {
   std::unique_ptr<v1::EnvService::Stub> env_stub;
   std::string session;
 
-  explicit Fixture(int num_envs) {
+  explicit Fixture(int num_envs, const std::string& probs_encoding = "float32") {
     server::ServeOptions serve;  // as `cleanarena serve` builds it (allocator tuning included)
     serve.address = "127.0.0.1:0";
     int port = 0;
@@ -61,6 +64,7 @@ struct Fixture {
     req.set_fidelity(v1::GRID);
     req.set_num_envs(num_envs);
     req.set_autoreset(v1::NEXT_STEP);
+    req.set_probs_encoding(probs_encoding);
     v1::CreateSessionResponse resp;
     env_stub->CreateSession(&ctx, req, &resp);
     session = resp.session_id();
@@ -91,8 +95,8 @@ void StepUnaryOurs(benchmark::State& state) {
 }
 
 // The sizes of one step's request and reply for a session of num_envs envs, bytes.
-std::pair<size_t, size_t> StepSizes(int num_envs = 1) {
-  Fixture f(num_envs);
+std::pair<size_t, size_t> StepSizes(int num_envs = 1, const std::string& probs_encoding = "float32") {
+  Fixture f(num_envs, probs_encoding);
   grpc::ClientContext ctx;
   v1::StepResponse resp;
   f.env_stub->Step(&ctx, f.StepReq(0, num_envs), &resp);
@@ -105,7 +109,8 @@ struct EchoFixture {
   std::unique_ptr<grpc::Server> server;
   std::unique_ptr<bench::Echo::Stub> stub;
   bench::Blob request;
-  explicit EchoFixture(int num_envs = 1) : EchoFixture(StepSizes(num_envs)) {}
+  explicit EchoFixture(int num_envs = 1, const std::string& probs_encoding = "float32")
+      : EchoFixture(StepSizes(num_envs, probs_encoding)) {}
   explicit EchoFixture(std::pair<size_t, size_t> sizes) : echo(sizes.second) {
     grpc::ServerBuilder builder;
     int port = 0;
@@ -154,8 +159,8 @@ void StepStreamFloor(benchmark::State& state) {
   stream->Finish();
 }
 
-void VectorOurs(benchmark::State& state, int n) {
-  Fixture f(n);
+void VectorOurs(benchmark::State& state, int n, const std::string& probs_encoding = "float32") {
+  Fixture f(n, probs_encoding);
   int i = 0;
   for (auto _ : state) {
     grpc::ClientContext ctx;
@@ -166,8 +171,8 @@ void VectorOurs(benchmark::State& state, int n) {
 }
 
 // A bare echo of a vector step's request and reply sizes: the wire's own cost.
-void VectorWireFloor(benchmark::State& state, int n) {
-  EchoFixture f(n);
+void VectorWireFloor(benchmark::State& state, int n, const std::string& probs_encoding = "float32") {
+  EchoFixture f(n, probs_encoding);
   for (auto _ : state) {
     grpc::ClientContext ctx;
     bench::Blob resp;
@@ -232,6 +237,15 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark((name + "_stream/ours").c_str(), [n](benchmark::State& s) { VectorStreamOurs(s, n); })
         ->Unit(benchmark::kMicrosecond)->UseRealTime();
     benchmark::RegisterBenchmark((name + "_stream/floor").c_str(), [n](benchmark::State& s) { VectorFloor(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_uint8/ours").c_str(), [n](benchmark::State& s) { VectorOurs(s, n, "uint8"); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_uint8/floor").c_str(), [n](benchmark::State& s) { VectorFloor(s, n); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_uint8_wire/ours").c_str(), [n](benchmark::State& s) { VectorOurs(s, n, "uint8"); })
+        ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    benchmark::RegisterBenchmark((name + "_uint8_wire/floor").c_str(),
+                                 [n](benchmark::State& s) { VectorWireFloor(s, n, "uint8"); })
         ->Unit(benchmark::kMicrosecond)->UseRealTime();
   }
   benchmark::Initialize(&argc, argv);

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <numeric>
 #include <vector>
 
 namespace cleanarena::server {
@@ -93,27 +92,39 @@ void EncodeProbs(ProbsEncoding e, const float* probs, size_t rows, size_t k, cha
     }
     return;
   }
-  // uint8: each row scaled to 255 units, floored, and the units its floors lost given to the
-  // values with the largest remainders (ties: the lower class), so that the row sums to 255
-  std::vector<size_t> order(k);
-  std::vector<double> scaled(k);
+  // uint8: each row scaled to 255 units, floored, and the units its floors lost (fewer than k)
+  // given to the values with the largest remainders (ties: the lower class), so that the row
+  // sums to 255. No allocation or sort: a row has at most a few classes (k <= 8 on a valid
+  // scenario; a larger k takes a copy per row).
+  std::vector<float> wide(k > 8 ? k : 0);
   for (size_t r = 0; r < rows; ++r) {
     const float* p = probs + r * k;
     uint8_t* q = reinterpret_cast<uint8_t*>(out) + r * k;
-    double sum = 0.0;
-    for (size_t j = 0; j < k; ++j) sum += std::clamp(static_cast<double>(p[j]), 0.0, 1.0);
+    float local[8];
+    float* rest = k > 8 ? wide.data() : local;
+    float sum = 0.0f;
+    for (size_t j = 0; j < k; ++j) sum += std::isfinite(p[j]) ? std::clamp(p[j], 0.0f, 1.0f) : 0.0f;
+    if (!(sum > 0.0f)) {  // no mass at all: all of it on the first class
+      for (size_t j = 0; j < k; ++j) q[j] = j == 0 ? 255 : 0;
+      continue;
+    }
+    const float scale = 255.0f / sum;
     int units = 0;
     for (size_t j = 0; j < k; ++j) {
-      const double v = sum > 0.0 ? std::clamp(static_cast<double>(p[j]), 0.0, 1.0) / sum * 255.0 : (j == 0 ? 255.0 : 0.0);
-      scaled[j] = v;
-      q[j] = static_cast<uint8_t>(std::floor(v));
-      units += q[j];
+      const float v = (std::isfinite(p[j]) ? std::clamp(p[j], 0.0f, 1.0f) : 0.0f) * scale;
+      const int f = std::min(static_cast<int>(v), 255);  // v >= 0: truncation is the floor
+      q[j] = static_cast<uint8_t>(f);
+      rest[j] = v - static_cast<float>(f);
+      units += f;
     }
-    std::iota(order.begin(), order.end(), size_t{0});
-    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      return scaled[a] - std::floor(scaled[a]) > scaled[b] - std::floor(scaled[b]);
-    });
-    for (size_t i = 0; units < 255 && i < k; ++i, ++units) ++q[order[i]];
+    // the `deficit` (< k) largest remainders get a unit each: a value's rank among them, without
+    // branches (a row has few classes; the rounds of a selection loop mispredict)
+    const int deficit = 255 - units;
+    for (size_t j = 0; j < k; ++j) {
+      int rank = 0;
+      for (size_t i = 0; i < k; ++i) rank += (rest[i] > rest[j]) | ((rest[i] == rest[j]) & (i < j));
+      q[j] = static_cast<uint8_t>(q[j] + (rank < deficit));
+    }
   }
 }
 
