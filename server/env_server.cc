@@ -38,11 +38,14 @@ using grpc::StatusCode;
 // axis: env i fills slice i, so envs stepped on different threads write disjoint bytes.
 class ResultsWriter {
  public:
-  ResultsWriter(v1::Results* out, int num_envs, const core::Spec& spec, bool images, ProbsEncoding probs)
-      : n_(static_cast<size_t>(spec.num_cells())), k_(static_cast<size_t>(spec.num_classes)), probs_(probs) {
+  // encoders: the session's, one per env (class_probs in their encoding)
+  ResultsWriter(v1::Results* out, int num_envs, const core::Spec& spec, bool images, std::vector<ProbsEncoder>& encoders)
+      : n_(static_cast<size_t>(spec.num_cells())), k_(static_cast<size_t>(spec.num_classes)), encoders_(encoders) {
     out->set_num_envs(num_envs);
     const int64_t N = num_envs, n = spec.num_cells(), k = spec.num_classes;
-    class_probs_ = Shape(out->mutable_class_probs(), ProbsEncodingName(probs), {N, n, k}, ProbsEncodingBytes(probs));
+    const ProbsEncoding probs = encoders.front().encoding();
+    probs_bytes_ = ProbsEncodingBytes(probs);
+    class_probs_ = Shape(out->mutable_class_probs(), ProbsEncodingName(probs), {N, n, k}, probs_bytes_);
     tool_cell_ = Shape(out->mutable_tool_cell(), "int32", {N}, sizeof(int32_t));
     observed_ = Shape(out->mutable_observed(), "uint8", {N, n}, 1);
     reward_ = Shape(out->mutable_reward(), "float64", {N}, sizeof(double));
@@ -69,7 +72,7 @@ class ResultsWriter {
   // Env i's result; `reset` marks the first observation of an episode.
   void Put(int i, const core::StepResult& r, bool reset) {
     const size_t e = static_cast<size_t>(i);
-    EncodeProbs(probs_, r.observation.class_probs.data(), n_, k_, class_probs_ + e * n_ * k_ * ProbsEncodingBytes(probs_));
+    encoders_[e].Encode(r.observation.class_probs.data(), n_, k_, class_probs_ + e * n_ * k_ * probs_bytes_);
     Slot(tool_cell_, e, &r.observation.tool_cell, 1);
     Slot(observed_, e, r.observation.observed.data(), n_);
     Slot(action_mask_, e, r.info.action_mask.data(), n_ + 1);
@@ -124,7 +127,8 @@ class ResultsWriter {
   }
 
   size_t n_, k_;
-  ProbsEncoding probs_;
+  std::vector<ProbsEncoder>& encoders_;
+  size_t probs_bytes_ = 4;
   size_t image_bytes_ = 0;
   char *class_probs_, *tool_cell_, *observed_, *reward_, *terminated_, *truncated_, *reset_, *action_mask_,
       *cell_transitions_, *changed_fraction_, *travel_m_, *action_seconds_, *actions_taken_, *dirt_fraction_,
@@ -197,6 +201,7 @@ struct Session {
   v1::AutoReset autoreset = v1::AUTORESET_DISABLED;
   bool images = false;                 // results carry the camera frames
   ProbsEncoding probs = ProbsEncoding::kFloat32;  // how class_probs travels
+  std::vector<ProbsEncoder> encoders;  // one per env, in that encoding
   int grain = 1;                       // envs per work-pool task
   // per env: the seed of its stream (seed + i, or the last seed a Reset named) and its resets
   // since that seed; an unseeded reset continues the stream (NextSeed)
@@ -356,7 +361,7 @@ struct EnvServiceImpl::Impl {
                                                                      "is masked out (info.action_mask) at this step"));
       }
     }
-    ResultsWriter out(resp->mutable_results(), n_envs, spec, s.images, s.probs);
+    ResultsWriter out(resp->mutable_results(), n_envs, spec, s.images, s.encoders);
     const Status st = ForEachEnv(s, [&](int i) {
       const size_t e = static_cast<size_t>(i);
       core::Env& env = *s.envs[e];
@@ -568,6 +573,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   session->autoreset = req->autoreset();
   session->images = req->send_images();
   session->probs = probs;
+  session->encoders.assign(static_cast<size_t>(n_envs), ProbsEncoder(probs));
   // a physics step takes milliseconds: one env per task; a grid step ~0.1 µs: batches of envs
   session->grain = req->fidelity() == v1::GRID ? 64 : 1;
   session->pending_reset.assign(static_cast<size_t>(n_envs), 0);
@@ -614,7 +620,7 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("seeds", std::to_string(req->seeds_size()) + " seeds",
                                                                  "must be empty or one per env: " + std::to_string(n_envs)));
   }
-  ResultsWriter out(resp->mutable_results(), n_envs, s->envs.front()->spec(), s->images, s->probs);
+  ResultsWriter out(resp->mutable_results(), n_envs, s->envs.front()->spec(), s->images, s->encoders);
   const Status st = impl_->ForEachEnv(*s, [&](int i) {
     const size_t e = static_cast<size_t>(i);
     if (req->seeds_size()) {  // a new stream

@@ -128,6 +128,28 @@ void EncodeProbs(ProbsEncoding e, const float* probs, size_t rows, size_t k, cha
   }
 }
 
+void ProbsEncoder::Encode(const float* probs, size_t rows, size_t k, char* out) {
+  const size_t bytes = ProbsEncodingBytes(e_), count = rows * k;
+  if (e_ == ProbsEncoding::kFloat32) {
+    EncodeProbs(e_, probs, rows, k, out);
+    return;
+  }
+  if (seen_.size() != count) {  // the first call (or a table of another size)
+    seen_.assign(probs, probs + count);
+    sent_.resize(count * bytes);
+    EncodeProbs(e_, probs, rows, k, sent_.data());
+  } else {
+    for (size_t r = 0; r < rows; ++r) {
+      const float* row = probs + r * k;
+      float* last = seen_.data() + r * k;
+      if (std::memcmp(row, last, k * sizeof(float)) == 0) continue;
+      std::memcpy(last, row, k * sizeof(float));
+      EncodeProbs(e_, row, 1, k, sent_.data() + r * k * bytes);
+    }
+  }
+  std::memcpy(out, sent_.data(), count * bytes);
+}
+
 void DecodeProbs(ProbsEncoding e, const char* in, size_t rows, size_t k, float* out) {
   const size_t count = rows * k;
   if (e == ProbsEncoding::kFloat32) {

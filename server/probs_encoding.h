@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace cleanarena::server {
 
@@ -28,6 +29,22 @@ bool ParseProbsEncoding(const std::string& name, ProbsEncoding* out);
 void EncodeProbs(ProbsEncoding e, const float* probs, size_t rows, size_t k, char* out);
 /// Decodes what EncodeProbs wrote (rows·k values) into float32.
 void DecodeProbs(ProbsEncoding e, const char* in, size_t rows, size_t k, float* out);
+
+/// One env's rows encoded step after step, each row re-encoded only when it changed since the
+/// last call (a table mostly stays as it was: GridEnv re-reads one cell a step), so that the
+/// compact encodings cost little more than float32's copy. Not thread-safe: one per env.
+class ProbsEncoder {
+ public:
+  explicit ProbsEncoder(ProbsEncoding e = ProbsEncoding::kFloat32) : e_(e) {}
+  ProbsEncoding encoding() const { return e_; }
+  /// As EncodeProbs(encoding(), probs, rows, k, out).
+  void Encode(const float* probs, size_t rows, size_t k, char* out);
+
+ private:
+  ProbsEncoding e_;
+  std::vector<float> seen_;  // the rows last encoded
+  std::vector<char> sent_;   // their encoding
+};
 
 /// IEEE 754 binary16 from and to float, round to nearest even (subnormals, infinities, NaN kept).
 uint16_t FloatToHalf(float f);

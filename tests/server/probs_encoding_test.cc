@@ -56,5 +56,28 @@ TEST(ProbsEncodingTest, HalfPrecisionHasIeeeBitsAndRoundsToNearest) {
   }
 }
 
+// The encoder that re-encodes only changed rows writes what a full encode would, every call.
+TEST(ProbsEncodingTest, AnEncoderThatKeepsUnchangedRowsWritesWhatAFullEncodeWould) {
+  std::mt19937 rng(3);
+  const size_t rows = 40, k = 4;
+  std::vector<float> table(rows * k, 0.25f);
+  for (ProbsEncoding e : {ProbsEncoding::kFloat16, ProbsEncoding::kUint8, ProbsEncoding::kFloat32}) {
+    ProbsEncoder encoder(e);
+    const size_t bytes = rows * k * ProbsEncodingBytes(e);
+    for (int step = 0; step < 50; ++step) {
+      for (int changes = static_cast<int>(rng() % 4); changes > 0; --changes) {  // a few rows change a step
+        float* row = &table[(rng() % rows) * k];
+        float sum = 0.0f;
+        for (size_t j = 0; j < k; ++j) sum += row[j] = std::uniform_real_distribution<float>(0.0f, 1.0f)(rng);
+        for (size_t j = 0; j < k; ++j) row[j] /= sum;
+      }
+      std::vector<char> kept(bytes), full(bytes);
+      encoder.Encode(table.data(), rows, k, kept.data());
+      EncodeProbs(e, table.data(), rows, k, full.data());
+      ASSERT_EQ(kept, full) << ProbsEncodingName(e) << ", step " << step;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace cleanarena::server
