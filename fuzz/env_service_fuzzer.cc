@@ -78,6 +78,14 @@ void CheckResults(const v1::Results& r, int envs, const char* call) {
   }
 }
 
+// The env count of session `id` if this input created it, else -1.
+int EnvsOf(const std::vector<std::string>& ids, const std::vector<int>& envs, const std::string& id) {
+  for (size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] == id) return envs[i];
+  }
+  return -1;
+}
+
 std::string SessionId(cleanarena::fuzz::ByteReader& in, const std::vector<std::string>& ids) {
   if (!ids.empty() && in.Bool()) return ids[in.Int<size_t>(0, ids.size() - 1)];
   return in.Text(40);
@@ -155,17 +163,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       case 1: {
         v1::StepRequest req;
         req.set_session_id(SessionId(in, ids));
+        const int known = EnvsOf(ids, envs, req.session_id());
         int n = in.Int(0, 12);
-        for (size_t i = 0; i < ids.size(); ++i) {
-          if (ids[i] == req.session_id() && in.Bool()) n = envs[i];  // mostly the right count
-        }
+        if (known >= 0 && in.Bool()) n = known;  // mostly the right count
         for (int i = 0; i < n; ++i) req.add_actions(in.Int(-3, 140));
         v1::StepResponse resp;
         const grpc::Status st = s->stub->Step(&ctx, req, &resp);
         Check(st, "Step");
-        for (size_t i = 0; st.ok() && i < ids.size(); ++i) {
-          if (ids[i] == req.session_id()) CheckResults(resp.results(), envs[i], "Step");
-        }
+        if (st.ok() && known >= 0) CheckResults(resp.results(), known, "Step");
         break;
       }
       case 2: {
@@ -176,8 +181,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         v1::ResetResponse resp;
         const grpc::Status st = s->stub->Reset(&ctx, req, &resp);
         Check(st, "Reset");
-        for (size_t i = 0; st.ok() && i < ids.size(); ++i) {
-          if (ids[i] == req.session_id()) CheckResults(resp.results(), envs[i], "Reset");
+        if (const int known = EnvsOf(ids, envs, req.session_id()); st.ok() && known >= 0) {
+          CheckResults(resp.results(), known, "Reset");
         }
         break;
       }
