@@ -70,6 +70,19 @@ double ReadingModel::Reading(std::span<const float> probs) const {
   return z;
 }
 
+double DirtBelief::Expectation::Upper(double z) const {
+  double upper = total + z * std::sqrt(variance);
+  if (stay > 0.0 && stay_sd > 0.0) {
+    const double factor = 1.0 + z * stay_sd / stay;
+    double power = 1.0;
+    for (size_t c = 1; c < by_cleans.size(); ++c) {
+      power *= factor;
+      upper += by_cleans[c] * (power - 1.0);
+    }
+  }
+  return upper;
+}
+
 double ReadingModel::MaxRemovable() const {
   double most = 0.0;
   for (double r : removal) most = std::max(most, r);
@@ -399,6 +412,28 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     out.var[c] = std::max(0.0, e2 - e * e);
     out.variance += out.var[c];
     out.at_reset += at_reset;
+  }
+
+  // The removal rates are estimated from a few dozen cleans: an error in them moves the remnant
+  // of every cleaned cell the same way (Upper). The sd of stay = Σρ²(1−ρ)/Σρ² from theirs, by
+  // its gradient in ρ_j, (2ρ_j − 3ρ_j² − 2ρ_j·stay)/Σρ².
+  out.stay = stay;
+  if (!model.removal_variance.empty() && stay_den > 0.0) {
+    CLEANARENA_CHECK(model.removal_variance.size() == k);
+    double stay_variance = 0.0;
+    for (size_t j = 0; j < k; ++j) {
+      const double r = model.removal[j];
+      const double grad = (2.0 * r - 3.0 * r * r - 2.0 * r * stay) / stay_den;
+      stay_variance += grad * grad * std::max(0.0, model.removal_variance[j]);
+    }
+    out.stay_sd = std::sqrt(stay_variance);
+  }
+  for (size_t c = 0; c < n; ++c) {
+    size_t cleans = 0;
+    for (const Reading& r : history_[c]) cleans += static_cast<size_t>(r.cleans_after);
+    if (cleans == 0) continue;
+    if (out.by_cleans.size() <= cleans) out.by_cleans.resize(cleans + 1, 0.0);
+    out.by_cleans[cleans] += out.now[c];
   }
 
   // The priors are fitted to a few dozen cells each: of the cells read once and never cleaned,

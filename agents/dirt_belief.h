@@ -35,7 +35,12 @@
 ///     yet (pending) has only its prediction;
 ///   - the variance of the total adds the priors' own uncertainty (they are fitted to a few
 ///     dozen cells each) over the cells read once and never cleaned, whose dirt only a prior
-///     and one reading tell: drawn from the Dirichlet posterior of the priors' weights.
+///     and one reading tell: drawn from the Dirichlet posterior of the priors' weights;
+///   - and, apart, what the cleaned cells hold by their number of cleans (Expectation::by_cleans)
+///     with the rate a clean leaves and its sd (Expectation::stay, stay_sd, from
+///     ReadingModel::removal_variance): a cleaned cell's remnant is mostly the share stay^c of
+///     what it held, under noise that hides a pixel or two, so an error in the rate moves every
+///     remnant the same way, and not linearly — Expectation::Upper puts the rate at its bound.
 /// Everything is recomputed from the recorded readings under the current model at each
 /// Update(): the model sharpens as cleans are seen, and the past is re-read with it. The prior's
 /// fit starts from the previous one (EM is slow to converge, and the model changes little
@@ -53,6 +58,7 @@ namespace cleanarena::agents {
 struct ReadingModel {
   std::vector<double> removal;  // [k] ρ_j in [0, 1]: net fraction of class j's pixels a clean removes
   double pixels = 0.0;          // pixels per cell (> 0 for a usable model)
+  std::vector<double> removal_variance;  // [k] Var of each ρ_j as estimated (empty: known exactly)
 
   /// z = Σ_j ρ_j p_j of one cell's reading (k entries).
   double Reading(std::span<const float> probs) const;
@@ -83,6 +89,15 @@ class DirtBelief {
     double variance = 0.0;    // Var[Σ u]: Σ over cells of Var[u] (independent given the
                               // priors) plus prior_variance
     double prior_variance = 0.0;  // of Σ u over the cells read once, from the priors' uncertainty
+    std::vector<double> by_cleans;  // [c] Σ E[u] over the cells cleaned c times (c ≥ 1; [0] is 0)
+    double stay = 0.0;     // the share of a cell's removable dirt a clean leaves, Σρ²(1−ρ)/Σρ²
+    double stay_sd = 0.0;  // its sd, from the removal rates' variances (0: known exactly)
+
+    /// The one-sided upper bound of Σ u at the normal quantile z ≥ 0: total + z·sd of the sum
+    /// given the rates, plus what the cleaned cells would hold more were the rate a clean
+    /// leaves z sd higher, Σ_c by_cleans[c]·((1 + z·stay_sd/stay)^c − 1) — the two bounds added,
+    /// not in quadrature: at least as wide as the joint one.
+    double Upper(double z) const;
     double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
     std::vector<double> floor;  // [k] f_j, from the first readings
     double sd = 0.0;            // sd of z on a clean cell

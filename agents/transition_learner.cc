@@ -77,6 +77,7 @@ void TransitionLearner::DoReset(const core::StepResult& first, uint64_t /*seed*/
   counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
   seen_cleans_ = 0;
   pixels_sum_ = 0.0;
+  outcomes_.clear();
   belief_.Reset(first.observation.class_probs, spec().num_classes, spec().grid.rows(), spec().grid.cols());
   dirt_ = {};
   dirt_ = belief_.Update(Reading());
@@ -89,6 +90,17 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
   if (seen > 0) {
     ++seen_cleans_;
     pixels_sum_ += seen;  // the cells' size in pixels, from what the cleans' outcomes count
+    const int k = spec().num_classes;
+    const size_t at = outcomes_.size();
+    outcomes_.resize(at + 2 * static_cast<size_t>(k) + 1, 0.0);
+    for (int i = 0; i < k; ++i) {
+      for (int j = 0; j < k; ++j) {
+        const double c = result.info.cell_transitions[static_cast<size_t>(i * k + j)];
+        outcomes_[at + static_cast<size_t>(i)] += c;      // seen as i before
+        outcomes_[at + static_cast<size_t>(k + j)] += c;  // seen as j after
+      }
+    }
+    outcomes_[at + 2 * static_cast<size_t>(k)] = seen;
   }
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
   belief_.Observe(result.info.acted_cell, result.observation);
@@ -144,7 +156,7 @@ double TransitionLearner::StopStatistic(const core::Observation& obs) const {
       const ReadingModel m = Reading();
       const double pixel = m.pixels > 0 ? m.MaxRemovable() / m.pixels : 0.0;
       const double shown = std::max(dirt_.at_reset, pixel);
-      return shown > 0.0 ? (dirt_.total + upper_z_ * std::sqrt(dirt_.variance)) / shown : 0.0;
+      return shown > 0.0 ? dirt_.Upper(upper_z_) / shown : 0.0;
     }
   }
   return 0.0;
@@ -195,9 +207,14 @@ ReadingModel TransitionLearner::Reading() const {
   const double prior = counts_.prior();
   // removal net of noise: pixels seen as j before a clean minus after, over the pixels truly j
   // before (those seen as j less what noise shows as j on all counted pixels); the prior is a
-  // pseudo-observation of k·prior pixels of which (k-1)/k leave (eq. 10's uniform start)
+  // pseudo-observation of k·prior pixels of which (k-1)/k leave (eq. 10's uniform start).
+  // Its variance, by the delta method of this ratio over the seen outcomes: each outcome's
+  // residual (removed − ρ_j · truly) squared, over the denominator squared — the binomial
+  // scatter of what a clean takes and the noise of both readings, as the outcomes show them.
   const double pseudo = prior * k;
   const double counted = counts_.observed_pixels();
+  m.removal_variance.assign(static_cast<size_t>(k), 0.0);
+  const size_t stride = 2 * static_cast<size_t>(k) + 1;
   for (int j = 0; j < k; ++j) {
     double before = 0.0, after = 0.0;
     for (int i = 0; i < k; ++i) {
@@ -206,7 +223,16 @@ ReadingModel TransitionLearner::Reading() const {
     }
     const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[static_cast<size_t>(j)];  // the last update's
     const double truly = std::max(before - floor * counted, 0.1 * before);
-    m.removal[static_cast<size_t>(j)] = std::clamp((before - after + pseudo * (k - 1) / k) / (truly + pseudo), 0.0, 1.0);
+    const double rho = std::clamp((before - after + pseudo * (k - 1) / k) / (truly + pseudo), 0.0, 1.0);
+    m.removal[static_cast<size_t>(j)] = rho;
+    double scatter = 0.0;
+    for (size_t at = 0; at < outcomes_.size(); at += stride) {
+      const double b = outcomes_[at + static_cast<size_t>(j)], a = outcomes_[at + static_cast<size_t>(k + j)];
+      const double t = std::max(b - floor * outcomes_[at + stride - 1], 0.1 * b);
+      const double e = (b - a) - rho * t;
+      scatter += e * e;
+    }
+    m.removal_variance[static_cast<size_t>(j)] = scatter / ((truly + pseudo) * (truly + pseudo));
   }
   // the cells' size in pixels: what the seen outcomes counted, per step that delivered some
   m.pixels = seen_cleans_ > 0 ? pixels_sum_ / seen_cleans_ : 0.0;

@@ -69,7 +69,7 @@ struct LearnerConfig {
   double stop_fraction = 0.05;
   /// kExcess: how sure the agent must be of it, [0.5, 1): it stops once the one-sided upper
   /// bound at this confidence of the dirt left is at most stop_fraction.
-  double stop_confidence = 0.9;
+  double stop_confidence = 0.95;
   /// kExcess: eq. 6 chooses among the cells that promise at least this share of the best
   /// cell's expected removable dirt, [0, 1]; the best cell when its choice promises less.
   double useful_share = 0.5;
@@ -105,8 +105,8 @@ class TransitionLearner : public Agent {
   /// Steps whose observation delivered clean outcomes (cell_transitions not all zero).
   int seen_cleans() const { return seen_cleans_; }
   /// What cleaning does, from the counts (see kExcess): removal ρ_j net of noise (over the
-  /// pixels truly j, with the last update's noise floors), and the pixels per cell that the
-  /// seen outcomes counted.
+  /// pixels truly j, with the last update's noise floors), its variance from how the seen
+  /// outcomes scatter about it, and the pixels per cell that the seen outcomes counted.
   ReadingModel Reading() const;
   /// The belief of every cell's removable dirt after the latest observation (kExcess).
   const DirtBelief::Expectation& dirt() const { return dirt_; }
@@ -135,6 +135,9 @@ class TransitionLearner : public Agent {
   model::TransitionCounts counts_;
   int seen_cleans_ = 0;
   double pixels_sum_ = 0.0;  // pixels the seen outcomes counted, summed
+  // per step that delivered outcomes: k pixels seen as each class before, k after, and the
+  // pixels counted (2k + 1 numbers each), for the removal rates' uncertainty
+  std::vector<double> outcomes_;
   double upper_z_ = 0.0;  // the normal quantile of stop_confidence
   DirtBelief belief_;
   DirtBelief::Expectation dirt_;

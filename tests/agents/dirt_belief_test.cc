@@ -29,7 +29,7 @@ struct Readings {
   }
 };
 
-ReadingModel Removes(double rho) { return ReadingModel{.removal = {0.0, rho}, .pixels = 100.0}; }
+ReadingModel Removes(double rho) { return ReadingModel{.removal = {0.0, rho}, .pixels = 100.0, .removal_variance = {}}; }
 
 TEST(DirtBeliefTest, NoiseOnEveryCellIsNotDirt) {
   Readings r(0.01f);
@@ -179,7 +179,7 @@ TEST(DirtBeliefTest, AClassACleanHardlyRemovesIsNotCountedAsDirtPixels) {
   probs[static_cast<size_t>(k * 55 + 2)] = 0.4f;
   DirtBelief belief;
   belief.Reset(probs, k, kRows, kCols);
-  const ReadingModel model{.removal = {0.0, 0.005, 0.99}, .pixels = 450.0};
+  const ReadingModel model{.removal = {0.0, 0.005, 0.99}, .pixels = 450.0, .removal_variance = {}};
   const auto e = belief.Update(model);
   const double pixel = 0.99 / 450.0;
   for (int c = 1; c < kN; c += 2) {
@@ -245,6 +245,47 @@ TEST(DirtBeliefTest, ReadingsOfACellNotCleanedReplaceEachOther) {
   r.Set(33, 0.3f);  // debris pushed in from a neighbour's clean
   belief.Observe(34, r.Observation());
   EXPECT_GT(belief.Update(Removes(0.9)).now[33], 0.2) << "the new reading, not the first one";
+}
+
+// Upper: the sum's normal bound plus the remnants at the rate a clean leaves put z sd higher,
+// c cleans scaling them by its c-th power.
+TEST(DirtBeliefTest, TheUpperBoundPutsTheRateACleanLeavesAtItsBound) {
+  DirtBelief::Expectation e;
+  e.total = 1.0;
+  e.variance = 0.04;
+  e.stay = 0.2;
+  e.stay_sd = 0.05;
+  e.by_cleans = {0.0, 0.3, 0.1};
+  // 1 + 2·0.2, then factor 1 + 2·0.05/0.2 = 1.5: 0.3·0.5 + 0.1·(1.5² − 1)
+  EXPECT_DOUBLE_EQ(e.Upper(2.0), 1.0 + 0.4 + 0.15 + 0.125);
+  e.stay_sd = 0.0;
+  EXPECT_DOUBLE_EQ(e.Upper(2.0), 1.4) << "a rate known exactly adds nothing";
+}
+
+// What the cleaned cells hold, by their number of cleans, and the sd of the rate a clean
+// leaves: for one removable class stay = 1 − ρ, so its sd is ρ's.
+TEST(DirtBeliefTest, RemnantsAreSummedByTheirNumberOfCleans) {
+  Readings r(0.0f);
+  r.Set(22, 0.5f);
+  r.Set(77, 0.5f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  r.Set(22, 0.05f);
+  belief.Observe(22, r.Observation());
+  r.Set(77, 0.05f);
+  belief.Observe(77, r.Observation());
+  r.Set(77, 0.01f);
+  belief.Observe(77, r.Observation());
+  ReadingModel model = Removes(0.9);
+  model.removal_variance = {0.0, 0.03 * 0.03};
+  const auto e = belief.Update(model);
+  ASSERT_EQ(e.by_cleans.size(), 3u);
+  EXPECT_DOUBLE_EQ(e.by_cleans[1], e.now[22]);
+  EXPECT_DOUBLE_EQ(e.by_cleans[2], e.now[77]);
+  EXPECT_GT(e.now[22], 0.0);
+  EXPECT_NEAR(e.stay, 0.1, 1e-12);
+  EXPECT_NEAR(e.stay_sd, 0.03, 1e-12);
+  EXPECT_GT(e.Upper(1.64), e.total + 1.64 * std::sqrt(e.variance));
 }
 
 }  // namespace

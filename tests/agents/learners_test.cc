@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -11,6 +12,7 @@
 #include "agents/tournament.h"
 #include "agents/transition_learner.h"
 #include "env/core/scenario.h"
+#include "env/core/scenario_family.h"
 #include "env/grid_env.h"
 
 namespace cleanarena::agents {
@@ -53,6 +55,58 @@ TEST(TransitionLearnerTest, PrefersTheCellWhoseClassItHasSeenChange) {
   EXPECT_EQ(learner.Act(t.state).index, 44);
   EXPECT_GT(learner.model().ChangeProbability(2), 0.7);
   EXPECT_LT(learner.model().ChangeProbability(1), 0.05);
+}
+
+// The removal rate's variance, by the delta method over the seen outcomes: class 2 went
+// 100 -> 20 and 50 -> 10 pixels (no noise floor on a bare table): ρ = (150 − 30 + 2)/(150 + 3)
+// with the prior's pseudo-observation, and each outcome's residual (removed − ρ·before).
+TEST(TransitionLearnerTest, TheRemovalRatesVarianceIsHowTheOutcomesScatterAboutIt) {
+  Table t;
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  core::StepResult r = t.state;
+  r.info.cell_transitions = {100, 0, 0, 0, 100, 0, 80, 0, 20};
+  learner.Observe(r);
+  r.info.cell_transitions = {100, 0, 0, 0, 100, 0, 40, 0, 10};
+  learner.Observe(r);
+  const ReadingModel m = learner.Reading();
+  const double rho = 122.0 / 153.0;
+  EXPECT_NEAR(m.removal[2], rho, 1e-12);
+  const double a = 80.0 - rho * 100.0, b = 40.0 - rho * 50.0;
+  EXPECT_NEAR(m.removal_variance[2], (a * a + b * b) / (153.0 * 153.0), 1e-15);
+  EXPECT_EQ(m.removal[1], learner.Reading().removal[1]);
+}
+
+// ... and it is what the rate's error is: over episodes on a table no constant was tuned on,
+// the error of the learned ρ over its claimed sd has a root mean square near 1.
+TEST(TransitionLearnerTest, TheRemovalRatesClaimedSdIsItsError) {
+  const core::Scenario scenario = core::GenerateTable(core::LoadScenario("paper-env-1"), 31);
+  env::GridEnv env(scenario);
+  const core::Spec& spec = env.spec();
+  int dirt = -1;
+  for (int j = 0; j < spec.num_classes; ++j) {
+    if (scenario.grid_fidelity().true_transition(j).p(j) < 1.0) dirt = j;
+  }
+  ASSERT_GE(dirt, 0);
+  const double truth = 1.0 - scenario.grid_fidelity().true_transition(dirt).p(dirt);
+  double z2 = 0.0;
+  constexpr int kSeeds = 12;
+  for (int seed = 0; seed < kSeeds; ++seed) {
+    TransitionLearner learner;
+    learner.Reset(spec, env.Reset(static_cast<uint64_t>(seed)), static_cast<uint64_t>(seed));
+    for (int step = 0; step < 15 && env.episode_running(); ++step) {
+      const core::Action a = learner.Act(env.last());
+      if (a.index >= spec.num_cells()) break;
+      learner.Observe(env.Step(a));
+    }
+    const ReadingModel m = learner.Reading();
+    const double z = (m.removal[static_cast<size_t>(dirt)] - truth) / std::sqrt(m.removal_variance[static_cast<size_t>(dirt)]);
+    z2 += z * z;
+  }
+  const double rms = std::sqrt(z2 / kSeeds);
+  EXPECT_GT(rms, 0.5) << "the claimed sd is too wide";
+  EXPECT_LT(rms, 1.6) << "the claimed sd is too narrow";
+  std::printf("rms of the learned removal rate's error over its claimed sd, %d episodes: %.2f\n", kSeeds, rms);
 }
 
 TEST(TransitionLearnerTest, TravelBreaksTies) {
