@@ -15,7 +15,7 @@ int ActionsToDirtFraction(const EpisodeRecord& record, double fraction) {
 
 uint64_t AgentSeed(uint64_t episode_seed) { return core::DeriveSeed(episode_seed, 0xA6E27); }
 
-EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
+EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* sink) {
   EpisodeRecord record;
   record.scenario = env.spec().scenario;
   record.fidelity = env.spec().fidelity;
@@ -25,10 +25,12 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
   const core::StepResult& first = env.Reset(seed);
   record.truth_available = first.info.privileged.available;
   record.dirt_fraction.push_back(first.info.privileged.dirt_fraction);
+  if (sink) sink->OnReset(env, seed, first);
   agent.Reset(env.spec(), first, AgentSeed(seed));
   while (env.episode_running()) {
     const core::Action action = agent.Act(env.last());
     const core::StepResult& result = env.Step(action);
+    if (sink) sink->OnStep(env, action, result);
     agent.Observe(result);
     record.actions.push_back(action.index);
     record.truth_available = record.truth_available && result.info.privileged.available;
@@ -58,6 +60,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed) {
     record.final_dominant_class.push_back(static_cast<int>(std::max_element(p, p + k) - p));
   }
   record.class_colors = env.class_colors();
+  if (sink) sink->OnEnd(record);
   return record;
 }
 

@@ -52,7 +52,22 @@ int ActionsToDirtFraction(const EpisodeRecord& record, double fraction);
 /// The seed an agent gets for episode `seed` (a stream independent of the env's).
 uint64_t AgentSeed(uint64_t episode_seed);
 
-/// Resets env and agent with `seed` and steps until the episode ends.
-EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed);
+/// Sees every step of an episode as RunEpisode runs it (a recorder). The results are the env's
+/// buffers, valid only during the call: copy what is kept.
+class StepSink {
+ public:
+  virtual ~StepSink() = default;
+  /// After env.Reset(seed): the first observation.
+  virtual void OnReset(const core::Env& env, uint64_t seed, const core::StepResult& first) = 0;
+  /// After each env.Step(action) (STOP included).
+  virtual void OnStep(const core::Env& env, const core::Action& action, const core::StepResult& result) = 0;
+  /// After the last step, with what RunEpisode returns (a recorder writes its file here, on
+  /// the episode's own thread).
+  virtual void OnEnd(const EpisodeRecord& /*record*/) {}
+};
+
+/// Resets env and agent with `seed` and steps until the episode ends; `sink`, when given, sees
+/// every step.
+EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* sink = nullptr);
 
 }  // namespace cleanarena::agents

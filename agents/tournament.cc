@@ -34,7 +34,7 @@ std::unique_ptr<Agent> MakeAgent(const std::string& name, const AgentOptions& op
 }
 
 void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const AgentFactory& make_agent,
-                   const std::function<void(const EpisodeRecord&, int, int)>& on_episode) {
+                   const std::function<void(const EpisodeRecord&, int, int)>& on_episode, const SinkFactory& make_sink) {
   if (plan.threads < 1 || plan.threads > 64) {
     throw std::invalid_argument(core::FieldError("threads", plan.threads, "must be in [1, 64]"));
   }
@@ -65,7 +65,8 @@ void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const
         auto& env = envs[job.scenario];
         if (!env) env = make_env(job.scenario);
         std::unique_ptr<Agent> agent = make_agent(job.agent);
-        EpisodeRecord record = RunEpisode(*env, *agent, job.seed);
+        std::unique_ptr<StepSink> sink = make_sink ? make_sink(job.scenario, job.agent, job.seed) : nullptr;
+        EpisodeRecord record = RunEpisode(*env, *agent, job.seed, sink.get());
         std::lock_guard lock(mutex);
         on_episode(record, ++finished, total);
       }

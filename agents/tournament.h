@@ -21,6 +21,8 @@ namespace cleanarena::agents {
 
 using EnvFactory = std::function<std::unique_ptr<core::Env>(const std::string& scenario)>;
 using AgentFactory = std::function<std::unique_ptr<Agent>(const std::string& agent)>;
+/// A StepSink for one episode (a recorder), or nullptr for none.
+using SinkFactory = std::function<std::unique_ptr<StepSink>(const std::string& scenario, const std::string& agent, uint64_t seed)>;
 
 struct TournamentPlan {
   std::vector<std::string> scenarios;
@@ -32,9 +34,12 @@ struct TournamentPlan {
 };
 
 /// Runs every missing episode; on_episode(record, finished, total) is called once per
-/// episode, serialised. Throws what an env or agent throws (after the workers stop).
+/// episode, serialised; make_sink, when given, makes each episode's StepSink (called on the
+/// episode's thread, as the sink's hooks are). Throws what an env, agent or sink throws
+/// (after the workers stop).
 void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const AgentFactory& make_agent,
-                   const std::function<void(const EpisodeRecord&, int finished, int total)>& on_episode);
+                   const std::function<void(const EpisodeRecord&, int finished, int total)>& on_episode,
+                   const SinkFactory& make_sink = nullptr);
 
 /// Settings a tournament applies to every agent that has them.
 struct AgentOptions {

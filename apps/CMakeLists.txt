@@ -7,7 +7,7 @@ find_package(ZLIB REQUIRED)
 cleanarena_add_library(cleanarena_apps
   SOURCES png.cc report.cc perceive.cc process.cc tournament_report.cc robot_commands.cc
   DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_sim_env cleanarena_grid_env
-       cleanarena_server cleanarena_driver cleanarena_sim_driver
+       cleanarena_server cleanarena_driver cleanarena_sim_driver cleanarena_record
        nlohmann_json::nlohmann_json
   PRIVATE_DEPS ${OpenCV_LIBS} ZLIB::ZLIB)
 target_include_directories(cleanarena_apps SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

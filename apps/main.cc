@@ -317,6 +317,16 @@ int main(int argc, char** argv) {
   tour_cmd->add_option("--tls-client-cert", tour.tls_client_cert, "PEM certificate of this client (servers with --tls-client-ca)");
   tour_cmd->add_option("--tls-client-key", tour.tls_client_key, "PEM private key of --tls-client-cert");
 
+  tour_cmd->add_option("--record", tour.record,
+                       "Record every episode (robomimic's HDF5 layout) into DIR: DIR/episodes/*.hdf5 as each ends, "
+                       "DIR/dataset.hdf5 at the end; replay with `cleanarena replay`");
+  tour_cmd->add_flag("--record-frames", tour.record_frames, "With --record: the camera frames too (physics; 0.9 MB a step at 640x480)");
+
+  apps::ReplayOptions replay;
+  CLI::App* replay_cmd = app.add_subcommand("replay", "Re-run recorded episodes and check them step by step against the record");
+  replay_cmd->add_option("file", replay.file, "A recording: DIR/dataset.hdf5 or one episode's file")->required();
+  replay_cmd->add_option("--episode", replay.episode, "The demo index (default: every demo)")->check(CLI::NonNegativeNumber);
+
   ServeCommand serve;
   CLI::App* serve_cmd = app.add_subcommand(
       "serve", "Serve environments over gRPC (EnvService). Loopback by default: gRPC 1.51 has unfixed HTTP/2 "
@@ -409,6 +419,7 @@ int main(int argc, char** argv) {
     if (*perceive_cmd) return apps::RunPerceive(perceive);
     if (*robot_sim_cmd) return apps::RunServeRobotSim(robot_sim);
     if (*drive_cmd) return apps::RunDrive(drive);
+    if (*replay_cmd) return apps::RunReplayCommand(replay);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cleanarena: %s\n", e.what());
     return 2;

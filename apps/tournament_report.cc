@@ -7,6 +7,8 @@
 
 #include <unistd.h>
 
+#include <google/protobuf/text_format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -23,6 +25,8 @@
 #include "env/sim/sim_env.h"
 #include "env/core/atomic_file.h"
 #include "env/grid_env.h"
+#include "record/recording.h"
+#include "record/replay.h"
 #include "server/remote_env.h"
 
 namespace cleanarena::apps {
@@ -60,6 +64,52 @@ std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::st
     return sim::MakeSimCleaningEnv(scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract);
   }
   throw std::invalid_argument("--fidelity = " + fidelity + ": must be physics or grid");
+}
+
+int RunReplayCommand(const ReplayOptions& opt) {
+  record::Recording rec;
+  try {
+    rec = record::OpenRecording(opt.file);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "replay: %s\n", e.what());
+    return 2;
+  }
+  std::vector<std::string> demos = rec.demos;
+  if (opt.episode >= 0) {
+    if (static_cast<size_t>(opt.episode) >= demos.size()) {
+      std::fprintf(stderr, "replay: --episode = %d: %s holds %zu episodes (0..%zu)\n", opt.episode, opt.file.c_str(), demos.size(),
+                   demos.empty() ? 0 : demos.size() - 1);
+      return 2;
+    }
+    demos = {demos[static_cast<size_t>(opt.episode)]};
+  }
+  int differ = 0;
+  for (const std::string& demo : demos) {
+    record::Trace trace;
+    std::unique_ptr<core::Env> env;
+    try {
+      trace = record::ReadDemo(opt.file, demo);
+      const nlohmann::json args = nlohmann::json::parse(trace.env_args);
+      const auto& kw = args.at("env_kwargs");
+      core::Scenario scenario = core::ParseScenario(kw.at("scenario_textproto").get<std::string>(), opt.file + ":" + demo);
+      env = MakeEnv(scenario, kw.at("fidelity").get<std::string>(), kw.at("mode").get<std::string>());
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "replay: %s: %s\n", demo.c_str(), e.what());
+      return 2;
+    }
+    const record::ReplayResult r = record::Replay(*env, trace);
+    std::printf("%s (%s, %s, seed %llu): ", demo.c_str(), trace.scenario.c_str(), trace.agent.c_str(),
+                static_cast<unsigned long long>(trace.seed));
+    if (r.equal) {
+      std::printf("bit-equal, %zu steps%s; steps replayed in %.1f ms, recorded in %.1f ms (agent included)\n", r.steps,
+                  r.states_compared ? ", states compared" : " (no state fingerprints)", 1e3 * r.step_seconds, 1e3 * trace.wall_s);
+    } else {
+      ++differ;
+      std::printf("differs at step %d in %s: %s\n", r.step, r.field.c_str(), r.detail.c_str());
+    }
+  }
+  std::fflush(stdout);
+  return differ ? 1 : 0;
 }
 
 nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
@@ -239,6 +289,28 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     return MakeEnv(scenarios.at(name), opt.fidelity, opt.mode);
   };
   const auto make_agent = [&](const std::string& name) { return agents::MakeAgent(name, agent_options); };
+  // recording: one file per episode as it ends, on its own thread; the dataset at the end
+  agents::SinkFactory make_sink;
+  std::map<std::string, std::string> env_args;  // per scenario
+  if (!opt.record.empty()) {
+    fs::create_directories(opt.record + "/episodes");
+    for (const auto& [name, s] : scenarios) {
+      std::string text;
+      google::protobuf::TextFormat::PrintToString(s, &text);
+      env_args[name] = record::EnvArgsJson(name, text, opt.fidelity, opt.mode);
+    }
+    make_sink = [&](const std::string& scenario, const std::string& agent, uint64_t seed) -> std::unique_ptr<agents::StepSink> {
+      record::RecordOptions ro;
+      ro.frames = opt.record_frames;
+      return std::make_unique<record::EpisodeRecorder>(record::EpisodePath(opt.record, scenario, agent, seed), env_args.at(scenario), ro);
+    };
+    size_t unrecorded = 0;
+    for (const auto& [scenario, agent, seed] : plan.done) unrecorded += !fs::exists(record::EpisodePath(opt.record, scenario, agent, seed));
+    if (unrecorded > 0) {
+      std::fprintf(stderr, "record: %zu episodes of %s were run without --record %s and are not in its dataset (a new --out records them)\n",
+                   unrecorded, episodes_path.c_str(), opt.record.c_str());
+    }
+  }
   agents::RunTournament(plan, make_env, make_agent,
                         [&](const agents::EpisodeRecord& r, int finished, int total) {
                           nlohmann::json e = report::EpisodeJson(r);
@@ -254,7 +326,12 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                                          r.scenario.c_str(), r.agent.c_str(), static_cast<unsigned long long>(r.seed));
                             if (finished == total) std::fprintf(stderr, "\n");
                           }
-                        });
+                        },
+                        make_sink);
+  if (!opt.record.empty()) {
+    const int demos = record::AssembleDataset(opt.record);
+    std::printf("record: %s/dataset.hdf5 (%d episodes; one file each in %s/episodes)\n", opt.record.c_str(), demos, opt.record.c_str());
+  }
   const nlohmann::json summary = {{"fidelity", opt.fidelity}, {"mode", opt.mode}, {"scenarios", Summarize(episodes)}};
   core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");
 

@@ -29,12 +29,24 @@ struct TournamentOptions {
   std::string tls_server_name;       // the name the servers' certificates carry ("" = the host)
   std::string tls_client_cert;       // PEM files of this client's certificate and key (mutual TLS)
   std::string tls_client_key;
+  std::string record;                // "" or a directory: every episode recorded there (docs/recording.md)
+  bool record_frames = false;        // with the camera frames and depth (physics)
 };
 
 /// The env of a fidelity: "physics" → CleaningEnv (mode retract|occluded), "grid" → GridEnv.
 /// Throws std::invalid_argument naming the flag for anything else.
 std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::string& fidelity,
                                    const std::string& mode = "retract");
+
+struct ReplayOptions {
+  std::string file;     // a dataset.hdf5 or one episode's file
+  int episode = -1;     // the demo index; -1: every demo
+};
+
+/// `cleanarena replay`: re-runs recorded episodes on envs rebuilt from their env_args and
+/// prints, per demo, "bit-equal" or the first step and field that differ. 0 when all are
+/// equal, 1 when one differs, 2 for a file or episode that cannot be read.
+int RunReplayCommand(const ReplayOptions& opt);
 
 /// summary.json's per-scenario, per-agent statistics from episodes.jsonl lines.
 nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes);

@@ -1,6 +1,5 @@
 #include "env/cleaning_env.h"
 
-#include <optional>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -8,6 +7,7 @@
 #include <utility>
 
 #include "env/core/errors.h"
+#include "env/core/state_hash.h"
 #include "env/model/reward.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
@@ -168,6 +168,16 @@ robot::Robot& CleaningEnv::robot() { return impl_->robot; }
 CleaningEnv::~CleaningEnv() = default;
 
 ObservationMode CleaningEnv::mode() const { return impl_->mode; }
+
+std::optional<uint64_t> CleaningEnv::StateHash() const {
+  const std::optional<uint64_t> robot = impl_->robot.StateHash();
+  if (!robot) return std::nullopt;
+  core::StateHasher h;
+  h.Add(*robot);
+  h.Add(std::span<const uint8_t>(impl_->last_seen));
+  h.Add(std::span<const uint8_t>(impl_->pending));
+  return h.Digest();
+}
 
 std::vector<float> CleaningEnv::class_colors() const {
   std::vector<float> colors;

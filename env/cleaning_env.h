@@ -56,6 +56,9 @@ class CleaningEnv final : public core::Env {
 
   /// Class mean colours (sRGB, [0, 1]) of this episode's perceived classes, [k][3].
   std::vector<float> class_colors() const override;
+  /// The robot's (a simulator's world) combined with what perception keeps between steps (each
+  /// pixel's last label, the owed transitions); nullopt on a robot without one (hardware).
+  std::optional<uint64_t> StateHash() const override;
 
  private:
   void DoReset(uint64_t seed, core::StepResult& result) override;

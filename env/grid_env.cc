@@ -6,6 +6,7 @@
 
 #include "env/core/check.h"
 #include "env/core/scene.h"
+#include "env/core/state_hash.h"
 #include "env/model/reward.h"
 
 namespace cleanarena::env {
@@ -310,5 +311,14 @@ void GridEnv::StepK(int cell, StepResult& result) {
 }
 
 void GridEnv::DoStep(int cell, StepResult& result) { (this->*step_)(cell, result); }
+
+std::optional<uint64_t> GridEnv::StateHash() const {
+  core::StateHasher h;
+  h.Add(std::span<const uint16_t>(joint_));
+  h.Add(rng_.state()[0]), h.Add(rng_.state()[1]), h.Add(rng_.state()[2]), h.Add(rng_.state()[3]);
+  h.Add(last().observation.tool_cell);
+  h.Add(dirt_total_);
+  return h.Digest();
+}
 
 }  // namespace cleanarena::env

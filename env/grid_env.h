@@ -37,6 +37,8 @@ class GridEnv final : public core::Env {
   const core::Scenario& scenario() const { return scenario_; }
 
   std::vector<float> class_colors() const override;
+  /// The pixels' (true, observed) classes of every cell, the generator, the tool's cell.
+  std::optional<uint64_t> StateHash() const override;
 
   /// Pixels of `cell` whose true class is `cls` now (privileged; for tests and evaluation).
   int TruePixels(int cell, int cls) const;

@@ -24,6 +24,8 @@ cleanarena_add_test(agents_test
 add_test(NAME scripts.setup COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/setup_test.sh)
 add_test(NAME scripts.drive COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/drive_test.sh $<TARGET_FILE:cleanarena>)
 set_tests_properties(scripts.drive PROPERTIES TIMEOUT 300)
+add_test(NAME scripts.record_replay COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/record_replay_test.sh $<TARGET_FILE:cleanarena>)
+set_tests_properties(scripts.record_replay PROPERTIES TIMEOUT 300 PASS_REGULAR_EXPRESSION "record_replay_test: passed")
 add_test(NAME scripts.serve_signals COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/serve_signals_test.sh $<TARGET_FILE:cleanarena>)
 set_tests_properties(scripts.serve_signals PROPERTIES TIMEOUT 300)
 set_tests_properties(scripts.setup PROPERTIES PASS_REGULAR_EXPRESSION "setup_test: [0-9]+ passed, 0 failed")
@@ -99,6 +101,10 @@ cleanarena_add_test(driver_test
 cleanarena_add_test(apps_test
   SOURCES apps/tournament_test.cc apps/png_test.cc
   DEPS cleanarena_apps cleanarena_sim_env
+  TIMEOUT 300)
+cleanarena_add_test(record_test
+  SOURCES record/recording_test.cc
+  DEPS cleanarena_record cleanarena_grid_env cleanarena_sim_env cleanarena_agents
   TIMEOUT 300)
 cleanarena_add_test(server_test
   SOURCES server/env_server_test.cc server/work_pool_test.cc server/probs_encoding_test.cc

@@ -12,6 +12,7 @@
 /// this env: copy it to keep it.
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "env/core/spec.h"
@@ -43,6 +44,11 @@ class Env {
   /// The colours of the observation's classes, [k][3] sRGB in [0, 1], for pictures (the
   /// perceived class means in CleaningEnv); empty when the env has none.
   virtual std::vector<float> class_colors() const { return {}; }
+  /// A fingerprint of everything the env's next steps depend on (StateHasher), after the
+  /// latest Reset or Step, where the env can see all of it: a simulator. nullopt where it
+  /// cannot (a real robot). Same build, same CPU features, same seed and actions ⇒ the same
+  /// fingerprints: what verified replay checks.
+  virtual std::optional<uint64_t> StateHash() const { return std::nullopt; }
 
  protected:
   explicit Env(Spec spec);

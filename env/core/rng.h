@@ -6,6 +6,7 @@
 /// gives the same stream on every platform and standard library.
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "env/core/check.h"
@@ -55,6 +56,10 @@ class Rng {
 
   /// Standard normal (Marsaglia polar method).
   double Normal();
+
+  /// The generator's state (for state fingerprints: two generators with the same state draw
+  /// the same numbers).
+  std::span<const uint64_t, 4> state() const { return s_; }
 
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }

@@ -7,6 +7,7 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -86,6 +87,10 @@ class Robot {
 
   /// Evaluation-only ground truth, where the robot has it (a simulator); nullptr on hardware.
   virtual const GroundTruthSource* ground_truth() const { return nullptr; }
+
+  /// A fingerprint of the whole robot and world state (core::StateHasher), where the robot can
+  /// see all of it: a simulator. nullopt on hardware.
+  virtual std::optional<uint64_t> StateHash() const { return std::nullopt; }
 };
 
 }  // namespace cleanarena::robot

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "env/core/state_hash.h"
+
 namespace cleanarena::sim {
 namespace {
 
@@ -128,6 +130,13 @@ robot::RgbdFrame SimRobot::Capture() {
 robot::ExecStatus SimRobot::ClearStop() {
   estopped_ = false;
   return {};
+}
+
+std::optional<uint64_t> SimRobot::StateHash() const {
+  core::StateHasher h;
+  h.Add(world_.StateHash());
+  for (uint64_t w : noise_rng_.state()) h.Add(w);
+  return h.Digest();
 }
 
 robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {

@@ -42,6 +42,8 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   bool estopped() const { return estopped_; }
   const robot::GroundTruthSource* ground_truth() const override { return this; }
   robot::ExecStatus Truth(robot::EvalTruth& truth) const override;
+  /// The world's (SimWorld::StateHash) and the camera noise's generator.
+  std::optional<uint64_t> StateHash() const override;
 
   SimWorld& world() { return world_; }
   const SimWorld& world() const { return world_; }

@@ -19,6 +19,7 @@
 #include "env/core/check.h"
 #include "env/core/rng.h"
 #include "env/core/scene.h"
+#include "env/core/state_hash.h"
 
 namespace cleanarena::sim {
 namespace {
@@ -614,6 +615,35 @@ const core::CellGrid& SimWorld::grid() const { return impl_->grid; }
 const ArmModel& SimWorld::arm() const { return impl_->arm; }
 const Eigen::Isometry3d& SimWorld::X_BT() const { return impl_->X_BT; }
 const Eigen::Isometry3d& SimWorld::X_BR() const { return impl_->X_BR; }
+uint64_t SimWorld::StateHash() const {
+  core::StateHasher h;
+  const Impl& m = *impl_;
+  auto body = [&h](const btCollisionObject& b, const btVector3& v, const btVector3& w) {
+    const btTransform& x = b.getWorldTransform();
+    for (int r = 0; r < 3; ++r) h.Add(x.getBasis()[r].x()), h.Add(x.getBasis()[r].y()), h.Add(x.getBasis()[r].z());
+    h.Add(x.getOrigin().x()), h.Add(x.getOrigin().y()), h.Add(x.getOrigin().z());
+    h.Add(v.x()), h.Add(v.y()), h.Add(v.z()), h.Add(w.x()), h.Add(w.y()), h.Add(w.z());
+    h.Add(b.getActivationState());
+  };
+  for (const Impl::Body& b : m.debris) {
+    h.Add(static_cast<int>(b.status));
+    if (b.status == DebrisStatus::kOnTable) {
+      body(*b.body, b.body->getLinearVelocity(), b.body->getAngularVelocity());
+    } else {
+      h.Add(b.last.getOrigin().x()), h.Add(b.last.getOrigin().y()), h.Add(b.last.getOrigin().z());
+    }
+  }
+  if (m.mb) {
+    for (int i = 0; i < m.mb->getNumLinks(); ++i) h.Add(m.mb->getJointPos(i)), h.Add(m.mb->getJointVel(i));
+  }
+  h.Add(std::span<const double>(m.q_cmd.data(), static_cast<size_t>(m.q_cmd.size())));
+  h.Add(std::span<const double>(m.p_cmd_B.data(), 3));
+  h.Add(std::span<const double>(m.z_cmd_B.data(), 3));
+  for (uint64_t w : m.motion_rng.state()) h.Add(w);
+  h.Add(m.steps);
+  return h.Digest();
+}
+
 double SimWorld::time_s() const { return static_cast<double>(impl_->steps) * impl_->dt; }
 int64_t SimWorld::steps() const { return impl_->steps; }
 int64_t SimWorld::arm_table_contacts() const { return impl_->arm_table_contacts; }

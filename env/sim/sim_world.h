@@ -83,6 +83,9 @@ class SimWorld {
   SimGroundTruth GroundTruth() const;
 
   /// Simulated time since Reset, seconds; physics steps since Reset.
+  /// Every body's pose, velocities and status, the arm's joints and commands, the motion
+  /// noise's generator and the clock (core::StateHasher).
+  uint64_t StateHash() const;
   double time_s() const;
   int64_t steps() const;
   /// Contact points seen between any arm link and the table since Reset.
