@@ -386,6 +386,8 @@ int main(int argc, char** argv) {
   drive_cmd->add_option("--seed", drive.seed, "Seeds the agent (and a simulated driver's world)")->capture_default_str();
   drive_cmd->add_flag("--execute", drive.execute, "Send motion to the robot (without it: validate and log only)");
   drive_cmd->add_flag("--clear-stop", drive.clear_stop, "Clear a latched stop or fault first (an operator's decision)");
+  drive_cmd->add_option("--record", drive.record, "Record the episode (robomimic's HDF5 layout) into DIR (see tournament --record)");
+  drive_cmd->add_flag("--record-frames", drive.record_frames, "With --record: the camera frames too");
   drive_cmd->add_option("--out", drive.out, "Report directory (episodes.jsonl, summary.json, commands.log)")->capture_default_str();
   drive_cmd->add_option("--max-tool-speed", drive.max_tool_speed_mps, "Safety cap on tool speed, m/s")
       ->check(CLI::Range(0.001, 2.0))->capture_default_str();

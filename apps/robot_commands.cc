@@ -2,6 +2,8 @@
 
 #include "apps/process.h"
 
+#include <google/protobuf/text_format.h>
+
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -16,6 +18,7 @@
 #include "env/cleaning_env.h"
 #include "env/core/atomic_file.h"
 #include "env/core/errors.h"
+#include "record/recording.h"
 
 namespace cleanarena::apps {
 namespace {
@@ -71,8 +74,19 @@ int RunDrive(const DriveOptions& opt) {
                        opt.mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract);
   auto agent = agents::MakeAgent(opt.agent);
   agents::EpisodeRecord record;
+  std::unique_ptr<record::EpisodeRecorder> recorder;
+  if (!opt.record.empty()) {
+    std::filesystem::create_directories(opt.record + "/episodes");
+    std::string text;
+    google::protobuf::TextFormat::PrintToString(scenario, &text);
+    record::RecordOptions ro;
+    ro.frames = opt.record_frames;
+    // fidelity "robot": what the camera saw of a real table; replay has no world to re-run it in
+    recorder = std::make_unique<record::EpisodeRecorder>(record::EpisodePath(opt.record, scenario.name(), opt.agent, opt.seed),
+                                                         record::EnvArgsJson(scenario.name(), text, "robot", opt.mode), ro);
+  }
   try {
-    record = agents::RunEpisode(env, *agent, opt.seed);
+    record = agents::RunEpisode(env, *agent, opt.seed, recorder.get());
   } catch (const env::RobotFault& e) {
     std::fprintf(stderr, "drive: the robot cannot start: %s\n", e.what());
     return 1;
@@ -86,6 +100,10 @@ int RunDrive(const DriveOptions& opt) {
     if (RunProgram({"/usr/bin/python3", opt.plot_script, opt.out}, true) != 0) {
       std::fprintf(stderr, "plots: /usr/bin/python3 %s failed\n", opt.plot_script.c_str());
     }
+  }
+  if (recorder) {
+    record::AssembleDataset(opt.record);
+    std::printf("record: %s/dataset.hdf5\n", opt.record.c_str());
   }
   char dirt[32] = "n/a (no ground truth)";
   if (record.truth_available) std::snprintf(dirt, sizeof dirt, "%.1f %%", 100 * record.final_dirt_fraction);

@@ -33,6 +33,8 @@ struct DriveOptions {
   double max_tool_speed_mps = 0.25;
   int max_actions = 0;   // > 0 overrides the scenario's
   std::string plot_script;
+  std::string record;          // "" or a directory: the episode recorded there (docs/recording.md)
+  bool record_frames = false;  // with the camera frames
 };
 
 /// One episode; 0 when it ended by the agent's STOP or the action limit, 1 when the robot

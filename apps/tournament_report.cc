@@ -91,6 +91,9 @@ int RunReplayCommand(const ReplayOptions& opt) {
       trace = record::ReadDemo(opt.file, demo);
       const nlohmann::json args = nlohmann::json::parse(trace.env_args);
       const auto& kw = args.at("env_kwargs");
+      if (kw.at("fidelity") == "robot") {
+        throw std::runtime_error("recorded on a robot (cleanarena drive): there is no simulated world to re-run it in");
+      }
       core::Scenario scenario = core::ParseScenario(kw.at("scenario_textproto").get<std::string>(), opt.file + ":" + demo);
       env = MakeEnv(scenario, kw.at("fidelity").get<std::string>(), kw.at("mode").get<std::string>());
     } catch (const std::exception& e) {

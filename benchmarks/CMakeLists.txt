@@ -23,3 +23,5 @@ cleanarena_add_benchmark(bench_grpc
 target_include_directories(bench_grpc SYSTEM PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 cleanarena_add_benchmark(bench_driver SOURCES driver_bench.cc
   DEPS cleanarena_sim_driver cleanarena_sim_env)
+cleanarena_add_benchmark(bench_record SOURCES record_bench.cc
+  DEPS cleanarena_record cleanarena_grid_env cleanarena_sim_env cleanarena_agents)

@@ -101,7 +101,8 @@ std::vector<std::string> Members(hid_t group) {
 }
 
 template <typename T>
-void WriteDataset(hid_t parent, const std::string& name, const std::vector<hsize_t>& dims, const std::vector<T>& data) {
+void WriteDataset(hid_t parent, const std::string& name, const std::vector<hsize_t>& dims, const std::vector<T>& data,
+                  bool compress) {
   hsize_t count = 1;
   for (hsize_t d : dims) count *= d;
   if (count != data.size()) Fail(name + ": " + std::to_string(data.size()) + " values for a shape of " + std::to_string(count));
@@ -113,8 +114,8 @@ void WriteDataset(hid_t parent, const std::string& name, const std::vector<hsize
     std::vector<hsize_t> chunk = dims;
     const hsize_t row = count / dims[0] * sizeof(T);
     chunk[0] = std::max<hsize_t>(1, std::min<hsize_t>(dims[0], (64 * 1024) / std::max<hsize_t>(row, 1)));
-    if (H5Pset_chunk(props.get(), static_cast<int>(chunk.size()), chunk.data()) < 0 || H5Pset_shuffle(props.get()) < 0 ||
-        H5Pset_deflate(props.get(), 4) < 0) {
+    if (H5Pset_chunk(props.get(), static_cast<int>(chunk.size()), chunk.data()) < 0 ||
+        (compress && (H5Pset_shuffle(props.get()) < 0 || H5Pset_deflate(props.get(), 1) < 0))) {
       Fail(name + ": chunking");
     }
   }
@@ -240,7 +241,7 @@ int64_t ReadIntAttribute(hid_t object, const std::string& name) {
 }
 
 #define CLEANARENA_HDF5_TYPES(T)                                                                           \
-  template void WriteDataset<T>(hid_t, const std::string&, const std::vector<hsize_t>&, const std::vector<T>&); \
+  template void WriteDataset<T>(hid_t, const std::string&, const std::vector<hsize_t>&, const std::vector<T>&, bool); \
   template std::vector<T> ReadDataset<T>(hid_t, const std::string&, std::vector<hsize_t>*);
 CLEANARENA_HDF5_TYPES(float)
 CLEANARENA_HDF5_TYPES(double)

@@ -40,9 +40,12 @@ bool Exists(hid_t parent, const std::string& path);
 /// The names of a group's members, in name order.
 std::vector<std::string> Members(hid_t group);
 
-/// A dataset of `dims` (row-major) from `data` (its size the product of dims).
+/// A dataset of `dims` (row-major) from `data` (its size the product of dims): chunked by rows
+/// of the first axis, and deflated (level 1, after byte shuffling) unless `compress` is false —
+/// camera frames, whose sensor noise deflate hardly shrinks (by a fifth) at 27 ms a frame.
 template <typename T>
-void WriteDataset(hid_t parent, const std::string& name, const std::vector<hsize_t>& dims, const std::vector<T>& data);
+void WriteDataset(hid_t parent, const std::string& name, const std::vector<hsize_t>& dims, const std::vector<T>& data,
+                  bool compress = true);
 /// Fixed-length strings, one per element (robomimic's filter keys).
 void WriteStrings(hid_t parent, const std::string& name, const std::vector<std::string>& values);
 

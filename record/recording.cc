@@ -82,12 +82,12 @@ void WriteDemo(hid_t data, const std::string& name, const Trace& t) {
   WriteDataset(g.get(), "terminated", {T}, t.terminated);
   WriteDataset(g.get(), "truncated", {T}, t.truncated);
   // rows [0, T) and [1, T + 1) of the T + 1 observations
-  auto split = [&](const auto& all, size_t row, const std::vector<hsize_t>& shape, const std::string& key) {
+  auto split = [&](const auto& all, size_t row, const std::vector<hsize_t>& shape, const std::string& key, bool compress = true) {
     using V = typename std::decay_t<decltype(all)>::value_type;
     std::vector<hsize_t> dims = {T};
     dims.insert(dims.end(), shape.begin(), shape.end());
-    WriteDataset(g.get(), "obs/" + key, dims, std::vector<V>(all.begin(), all.begin() + static_cast<ptrdiff_t>(T * row)));
-    WriteDataset(g.get(), "next_obs/" + key, dims, std::vector<V>(all.begin() + static_cast<ptrdiff_t>(row), all.end()));
+    WriteDataset(g.get(), "obs/" + key, dims, std::vector<V>(all.begin(), all.begin() + static_cast<ptrdiff_t>(T * row)), compress);
+    WriteDataset(g.get(), "next_obs/" + key, dims, std::vector<V>(all.begin() + static_cast<ptrdiff_t>(row), all.end()), compress);
   };
   Handle obs = CreateGroup(g.get(), "obs"), next = CreateGroup(g.get(), "next_obs");
   split(t.class_probs, n * k, {n, k}, "class_probs");
@@ -96,8 +96,8 @@ void WriteDemo(hid_t data, const std::string& name, const Trace& t) {
   split(t.action_mask, n + 1, {n + 1}, "action_mask");
   if (!t.rgb.empty()) {
     const hsize_t h = static_cast<hsize_t>(t.frame_h), w = static_cast<hsize_t>(t.frame_w);
-    split(t.rgb, h * w * 3, {h, w, 3}, "rgb");
-    if (!t.depth.empty()) split(t.depth, h * w, {h, w}, "depth");
+    split(t.rgb, h * w * 3, {h, w, 3}, "rgb", false);
+    if (!t.depth.empty()) split(t.depth, h * w, {h, w}, "depth", false);
   }
   WriteDataset(g.get(), "states", {T}, std::vector<uint64_t>(t.state.begin(), t.state.end() - 1));
   WriteDataset(g.get(), "next_states", {T}, std::vector<uint64_t>(t.state.begin() + 1, t.state.end()));

@@ -1,9 +1,10 @@
 #pragma once
 
 /// StateHasher: a 64-bit fingerprint of a simulator's state, for verified replay (a recorded
-/// episode re-run must reach the same state after every step). FNV-1a over the bytes, with a
-/// final avalanche; not cryptographic — it detects divergence, it does not resist forgery.
-/// Doubles are hashed by their bits (−0.0 and 0.0 differ, as they may in the next step).
+/// episode re-run must reach the same state after every step). FNV-1a over 8-byte words (each
+/// product folded), with a final avalanche; not cryptographic — it detects divergence, it does
+/// not resist forgery. Doubles are hashed by their bits (−0.0 and 0.0 differ, as they may in the
+/// next step).
 
 #include <cstdint>
 #include <cstring>
@@ -16,7 +17,15 @@ class StateHasher {
  public:
   void Bytes(const void* data, size_t size) {
     const auto* p = static_cast<const unsigned char*>(data);
-    for (size_t i = 0; i < size; ++i) h_ = (h_ ^ p[i]) * 0x100000001b3ULL;
+    // eight bytes at a time (FNV-1a over words, then over the tail's bytes): a GridEnv state is
+    // a few kilobytes, hashed at every recorded step
+    for (; size >= 8; p += 8, size -= 8) {
+      uint64_t word;
+      std::memcpy(&word, p, 8);
+      h_ = (h_ ^ word) * 0x100000001b3ULL;
+      h_ ^= h_ >> 29;
+    }
+    for (; size > 0; ++p, --size) h_ = (h_ ^ *p) * 0x100000001b3ULL;
   }
   template <typename T>
   void Add(const T& value) {

@@ -38,6 +38,15 @@ check "an executed episode ends well" [ "$rc" -eq 0 ]
 check "it reports the dirt left" grep -Eq "dirt left [0-9.]+ %" <<<"$out"
 check "it writes the record" [ -s "$work/ok/episodes.jsonl" ]
 
+# recorded: one demo, in the layout; replay says it has no world to re-run a robot's episode in
+out=$("$bin" drive --driver 127.0.0.1:$port --execute --max-tool-speed 0.5 --max-actions 3 --out "$work/rec_out" \
+  --record "$work/rec" 2>&1)
+check "a recorded episode ends well" [ "$?" -eq 0 ]
+check "it names its dataset" grep -q "record: $work/rec/dataset.hdf5" <<<"$out"
+out=$("$bin" replay "$work/rec/dataset.hdf5" 2>&1)
+check "replay refuses a robot's episode, saying why" [ "$?" -eq 2 ]
+check "... on a robot" grep -q "recorded on a robot" <<<"$out"
+
 start_driver --inject die_in_path=1
 out=$("$bin" drive --driver 127.0.0.1:$port --execute --max-tool-speed 0.5 --max-actions 12 --out "$work/died" 2>&1)
 rc=$?
