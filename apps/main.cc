@@ -23,6 +23,7 @@
 #include "apps/perceive.h"
 #include "apps/report.h"
 #include "apps/robot_commands.h"
+#include "apps/video.h"
 #include "apps/tournament_report.h"
 #include "server/env_server.h"
 #include "server/serve.h"
@@ -320,12 +321,20 @@ int main(int argc, char** argv) {
   tour_cmd->add_option("--record", tour.record,
                        "Record every episode (robomimic's HDF5 layout) into DIR: DIR/episodes/*.hdf5 as each ends, "
                        "DIR/dataset.hdf5 at the end; replay with `cleanarena replay`");
+  tour_cmd->add_flag("--videos", tour.videos, "With --record: OUT/videos/<scenario>__<agent>__<seed>.mp4 of each agent's first seed");
   tour_cmd->add_flag("--record-frames", tour.record_frames, "With --record: the camera frames too (physics; 0.9 MB a step at 640x480)");
 
   apps::ReplayOptions replay;
   CLI::App* replay_cmd = app.add_subcommand("replay", "Re-run recorded episodes and check them step by step against the record");
   replay_cmd->add_option("file", replay.file, "A recording: DIR/dataset.hdf5 or one episode's file")->required();
   replay_cmd->add_option("--episode", replay.episode, "The demo index (default: every demo)")->check(CLI::NonNegativeNumber);
+
+  apps::VideoOptions video;
+  CLI::App* video_cmd = app.add_subcommand("video", "A recorded episode as a video: camera frames (where recorded) and the cell states");
+  video_cmd->add_option("file", video.file, "A recording (DIR/dataset.hdf5 or one episode's file)")->required();
+  video_cmd->add_option("--episode", video.episode, "The demo index")->check(CLI::NonNegativeNumber)->capture_default_str();
+  video_cmd->add_option("--out", video.out, "The video file (.mp4)")->capture_default_str();
+  video_cmd->add_option("--fps", video.fps, "Frames per second")->check(CLI::Range(1, 60))->capture_default_str();
 
   ServeCommand serve;
   CLI::App* serve_cmd = app.add_subcommand(
@@ -422,6 +431,7 @@ int main(int argc, char** argv) {
     if (*robot_sim_cmd) return apps::RunServeRobotSim(robot_sim);
     if (*drive_cmd) return apps::RunDrive(drive);
     if (*replay_cmd) return apps::RunReplayCommand(replay);
+    if (*video_cmd) return apps::RunVideoCommand(video);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "cleanarena: %s\n", e.what());
     return 2;

@@ -21,6 +21,7 @@
 #include "agents/stats.h"
 #include "agents/tournament.h"
 #include "apps/report.h"
+#include "apps/video.h"
 #include "env/cleaning_env.h"
 #include "env/sim/sim_env.h"
 #include "env/core/atomic_file.h"
@@ -295,6 +296,9 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // recording: one file per episode as it ends, on its own thread; the dataset at the end
   agents::SinkFactory make_sink;
   std::map<std::string, std::string> env_args;  // per scenario
+  if (opt.videos && opt.record.empty()) {
+    throw std::invalid_argument("--videos: needs --record DIR (the videos are made from the records)");
+  }
   if (!opt.record.empty()) {
     fs::create_directories(opt.record + "/episodes");
     for (const auto& [name, s] : scenarios) {
@@ -304,7 +308,7 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     }
     make_sink = [&](const std::string& scenario, const std::string& agent, uint64_t seed) -> std::unique_ptr<agents::StepSink> {
       record::RecordOptions ro;
-      ro.frames = opt.record_frames;
+      ro.frames = opt.record_frames || (opt.videos && seed == opt.seed_base);  // a video's episode has its frames
       return std::make_unique<record::EpisodeRecorder>(record::EpisodePath(opt.record, scenario, agent, seed), env_args.at(scenario), ro);
     };
     size_t unrecorded = 0;
@@ -334,6 +338,18 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   if (!opt.record.empty()) {
     const int demos = record::AssembleDataset(opt.record);
     std::printf("record: %s/dataset.hdf5 (%d episodes; one file each in %s/episodes)\n", opt.record.c_str(), demos, opt.record.c_str());
+  }
+  if (opt.videos) {
+    fs::create_directories(opt.out + "/videos");
+    for (const std::string& scenario : scenario_names) {
+      for (const std::string& agent : opt.agents) {
+        const std::string file = record::EpisodePath(opt.record, scenario, agent, opt.seed_base);
+        if (!fs::exists(file)) continue;  // run before without --record
+        const std::string video = opt.out + "/videos/" + fs::path(file).stem().string() + ".mp4";
+        const VideoResult v = WriteEpisodeVideo(record::ReadDemo(file, "demo_0"), video);
+        std::printf("video: %s (%d frames, %s)\n", video.c_str(), v.frames, v.codec.c_str());
+      }
+    }
   }
   const nlohmann::json summary = {{"fidelity", opt.fidelity}, {"mode", opt.mode}, {"scenarios", Summarize(episodes)}};
   core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");

@@ -30,7 +30,8 @@ struct TournamentOptions {
   std::string tls_client_cert;       // PEM files of this client's certificate and key (mutual TLS)
   std::string tls_client_key;
   std::string record;                // "" or a directory: every episode recorded there (docs/recording.md)
-  bool record_frames = false;        // with the camera frames and depth (physics)
+  bool record_frames = false;        // with the camera frames (physics)
+  bool videos = false;               // OUT/videos/<scenario>__<agent>.mp4 of each agent's first seed (needs record)
 };
 
 /// The env of a fidelity: "physics" → CleaningEnv (mode retract|occluded), "grid" → GridEnv.

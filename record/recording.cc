@@ -74,6 +74,9 @@ void WriteDemo(hid_t data, const std::string& name, const Trace& t) {
   WriteAttribute(g.get(), "fault", t.fault);
   WriteAttribute(g.get(), "env_args", t.env_args);
   WriteAttribute(g.get(), "wall_s", t.wall_s);
+  WriteAttribute(g.get(), "rows", static_cast<int64_t>(t.rows));
+  WriteAttribute(g.get(), "cols", static_cast<int64_t>(t.cols));
+  WriteDataset(g.get(), "class_colors", {t.class_colors.size() / 3, 3}, t.class_colors);
   WriteDataset(g.get(), "actions", {T, 1}, t.actions);
   WriteDataset(g.get(), "rewards", {T}, t.rewards);
   std::vector<uint8_t> dones(T);
@@ -178,6 +181,8 @@ void EpisodeRecorder::OnReset(const core::Env& env, uint64_t seed, const core::S
   trace_ = {};
   trace_.n = env.spec().num_cells();
   trace_.k = env.spec().num_classes;
+  trace_.rows = env.spec().grid.rows();
+  trace_.cols = env.spec().grid.cols();
   trace_.seed = seed;
   trace_.scenario = env.spec().scenario;
   trace_.env_args = env_args_;
@@ -202,6 +207,8 @@ void EpisodeRecorder::OnStep(const core::Env& env, const core::Action& action, c
 void EpisodeRecorder::OnEnd(const agents::EpisodeRecord& record) {
   trace_.agent = record.agent;
   trace_.agent_settings = record.agent_settings;
+  trace_.class_colors = record.class_colors;
+  if (trace_.class_colors.size() != 3 * static_cast<size_t>(trace_.k)) trace_.class_colors.clear();
   trace_.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const size_t rows = trace_.steps() + 1;
   if (trace_.dirt_per_cell.size() != rows * static_cast<size_t>(trace_.n)) trace_.dirt_per_cell.clear();
@@ -269,6 +276,9 @@ Trace ReadDemo(const std::string& path, const std::string& demo) {
   t.fault = ReadStringAttribute(g.get(), "fault");
   t.env_args = ReadStringAttribute(g.get(), "env_args");
   t.wall_s = ReadDoubleAttribute(g.get(), "wall_s");
+  t.rows = static_cast<int>(ReadIntAttribute(g.get(), "rows"));
+  t.cols = static_cast<int>(ReadIntAttribute(g.get(), "cols"));
+  t.class_colors = ReadDataset<float>(g.get(), "class_colors");
   std::vector<hsize_t> dims;
   t.actions = ReadDataset<int32_t>(g.get(), "actions", &dims);
   const size_t T = t.actions.size();
@@ -294,6 +304,10 @@ Trace ReadDemo(const std::string& path, const std::string& demo) {
     all.insert(all.end(), next.begin(), next.end());
     return all;
   };
+  if (t.rows <= 0 || t.cols <= 0 || t.rows * t.cols != t.n) throw std::runtime_error(demo + ": rows x cols is not the cells' count");
+  if (!t.class_colors.empty() && t.class_colors.size() != 3 * static_cast<size_t>(t.k)) {
+    throw std::runtime_error(demo + "/class_colors: not [k, 3]");
+  }
   const size_t n = static_cast<size_t>(t.n), k = static_cast<size_t>(t.k);
   t.class_probs = rows("class_probs", float{}, n * k);
   t.observed = rows("observed", uint8_t{}, n);

@@ -8,7 +8,7 @@
 /// — its full text, overrides applied — fidelity, mode, seeds, versions, build and CPU), one
 /// group `data/demo_<i>` per episode (attributes `num_samples`, `seed`, `scenario`, `agent`,
 /// `agent_settings`, `env_args` — its own, which replay uses: a dataset may mix scenarios —
-/// `wall_s`; T steps), and `mask/train`, `mask/valid` (demo names; valid: seeds ≡ 9
+/// `wall_s`, `rows`, `cols`, `class_colors`; T steps), and `mask/train`, `mask/valid` (demo names; valid: seeds ≡ 9
 /// mod 10, so paired agents share a split). Per demo, row t is the step that took action t:
 ///   actions [T, 1] int32 (the cell index; n = STOP) · rewards [T] f64 · dones, terminated,
 ///   truncated [T] u8 · states, next_states [T] u64 (the env's StateHash before and after;
@@ -43,6 +43,8 @@ struct RecordOptions {
 /// One episode's steps, as recorded (the arrays of the layout above; row-major).
 struct Trace {
   int n = 0, k = 0;  // cells, classes
+  int rows = 0, cols = 0;  // the grid (n = rows·cols, row-major)
+  std::vector<float> class_colors;  // [k][3] sRGB in [0, 1] (Env::class_colors; empty: none)
   uint64_t seed = 0;
   std::string scenario, agent, agent_settings;
   // T + 1 observations: [0] after reset, [t + 1] after action t

@@ -99,9 +99,13 @@ cleanarena_add_test(driver_test
   DEPS cleanarena_sim_driver cleanarena_sim_env cleanarena_agents
   TIMEOUT 300)
 cleanarena_add_test(apps_test
-  SOURCES apps/tournament_test.cc apps/png_test.cc
-  DEPS cleanarena_apps cleanarena_sim_env
+  SOURCES apps/tournament_test.cc apps/png_test.cc apps/video_test.cc
+  DEPS cleanarena_apps cleanarena_sim_env cleanarena_record
   TIMEOUT 300)
+# the video test decodes what it wrote with OpenCV's videoio (and leaves a PNG of the last frame)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc videoio imgcodecs)
+target_include_directories(apps_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(apps_test PRIVATE ${OpenCV_LIBS})
 cleanarena_add_test(record_test
   SOURCES record/recording_test.cc
   DEPS cleanarena_record cleanarena_grid_env cleanarena_sim_env cleanarena_agents
