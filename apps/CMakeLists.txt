@@ -5,7 +5,7 @@ find_package(ZLIB REQUIRED)
 
 # The commands' implementations, as a library so that tests can run them in-process.
 cleanarena_add_library(cleanarena_apps
-  SOURCES png.cc report.cc perceive.cc process.cc tournament_report.cc robot_commands.cc video.cc
+  SOURCES png.cc report.cc perceive.cc process.cc tournament_report.cc robot_commands.cc video.cc html_report.cc
   DEPS cleanarena_agents cleanarena_sim cleanarena_perception cleanarena_sim_env cleanarena_grid_env
        cleanarena_server cleanarena_driver cleanarena_sim_driver cleanarena_record
        nlohmann_json::nlohmann_json

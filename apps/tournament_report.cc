@@ -20,6 +20,7 @@
 
 #include "agents/stats.h"
 #include "agents/tournament.h"
+#include "apps/html_report.h"
 #include "apps/report.h"
 #include "apps/video.h"
 #include "env/cleaning_env.h"
@@ -385,7 +386,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
       std::fprintf(stderr, "plots: /usr/bin/python3 %s failed (is python3-matplotlib installed?)\n", opt.plot_script.c_str());
     }
   }
-  std::printf("report: %s/summary.json, %s/episodes.jsonl\n", opt.out.c_str(), opt.out.c_str());
+  const std::string html = WriteHtmlReport(opt.out, summary, scenarios);
+  std::printf("report: %s/summary.json, %s/episodes.jsonl, %s\n", opt.out.c_str(), opt.out.c_str(), html.c_str());
   return 0;
 }
 

@@ -92,7 +92,7 @@ run_setup() {  # run_setup NAME [VAR=VALUE...]: runs setup with the stand-ins fi
   local start end
   start=$(date +%s%N)
   env PATH="$fake:$PATH" FAKE_MISSING= FAKE_UNKNOWN= FAKE_APT_FAIL= FAKE_UID=0 FAKE_SUDO=none "$@" \
-    bash "$setup" >"$work/out" 2>"$work/err" </dev/null
+    bash "$setup" ${setup_args:-} >"$work/out" 2>"$work/err" </dev/null
   rc=$?
   end=$(date +%s%N)
   elapsed_ms=$(((end - start) / 1000000))
@@ -150,6 +150,19 @@ run_setup sudo FAKE_MISSING="ccache" FAKE_UID=1000 FAKE_SUDO=ok
 check "exit 0" test "$rc" -eq 0
 check "apt-get run through sudo" \
   test "$(apt_log | grep -c '^sudo apt-get')" -eq 2
+
+# 8a. the tests' packages only with --test (what scripts/dev test runs): a missing browser is
+# installed then, and left alone otherwise
+run_setup test_packages_not_asked FAKE_MISSING="chromium"
+check "exit 0" test "$rc" -eq 0
+check "no install without --test" test ! -e "$FAKE_LOG"
+setup_args=--test run_setup test_packages FAKE_MISSING="chromium ccache"
+check "exit 0" test "$rc" -eq 0
+check "--test installs the build's and the tests' missing packages" \
+  test "$(apt_log | tail -n 1)" = "install -y -q --no-install-recommends ccache chromium"
+setup_args=--bogus run_setup bad_argument
+check "an unknown argument: exit 2" test "$rc" -eq 2
+check "... naming it" err_has "unknown argument --bogus"
 
 # 8. no dpkg-query at all (not Debian): says so, lists the packages, non-zero
 mkdir -p "$work/bare"
