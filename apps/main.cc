@@ -373,6 +373,8 @@ int main(int argc, char** argv) {
   serve_cmd->add_flag("--robot-dry-run", serve.server.robot_options.dry_run,
                       "Robot sessions validate and log motion but send none");
   serve_cmd->add_option("--robot-log", serve.server.robot_options.log_path, "The robot's command log (append-only)");
+  serve_cmd->add_option("--record-dir", serve.server.record_dir,
+                        "Record the sessions that ask (CreateSession.record) here, one directory per session (docs/recording.md)");
 
   apps::ServeRobotSimOptions robot_sim;
   CLI::App* robot_sim_cmd = app.add_subcommand(

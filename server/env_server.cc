@@ -2,6 +2,7 @@
 
 #include "server/admission.h"
 
+#include <google/protobuf/text_format.h>
 #include <sys/random.h>
 
 #include <algorithm>
@@ -10,6 +11,7 @@
 #include <string_view>
 #include <condition_variable>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -25,6 +27,7 @@
 #include "env/core/rng.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
+#include "record/recording.h"
 #include "server/probs_encoding.h"
 #include "server/work_pool.h"
 
@@ -210,6 +213,46 @@ struct Session {
   bool ever_reset = false;
   std::vector<uint8_t> pending_reset;  // NEXT_STEP: this env resets on its next step
   std::chrono::steady_clock::time_point last_used = std::chrono::steady_clock::now();
+  // recording (CreateSessionRequest.record): the session's directory, env_args, and per env the
+  // recorder of its episode in progress (null between episodes)
+  std::string record_dir, env_args;
+  std::vector<std::unique_ptr<record::EpisodeRecorder>> recorders;
+
+  // After env i's Reset(seed): a new episode's recorder (an unfinished one is dropped).
+  void RecordReset(size_t i, uint64_t seed, const core::StepResult& first) {
+    if (record_dir.empty()) return;
+    const core::Env& env = *envs[i];
+    recorders[i] = std::make_unique<record::EpisodeRecorder>(
+        record::EpisodePath(record_dir, env.spec().scenario, "env" + std::to_string(i), seed), env_args);
+    recorders[i]->OnReset(env, seed, first);
+    seeds_recorded[i] = seed;
+  }
+  // After env i's Step: recorded, and the episode's file written when it ended.
+  void RecordStep(size_t i, int action, const core::StepResult& r) {
+    if (record_dir.empty() || !recorders[i]) return;
+    recorders[i]->OnStep(*envs[i], {action}, r);
+    if (!r.done()) return;
+    agents::EpisodeRecord end;
+    end.agent = "env" + std::to_string(i);
+    end.agent_settings = "a remote client's session";
+    end.class_colors = envs[i]->class_colors();
+    try {
+      recorders[i]->OnEnd(end);
+    } catch (const std::exception& e) {  // a full disk: the session goes on, the episode is not kept
+      core::Log(core::LogLevel::kWarning, std::string("recording: ") + e.what());
+    }
+    recorders[i].reset();
+  }
+  std::vector<uint64_t> seeds_recorded;
+
+  ~Session() {
+    if (record_dir.empty()) return;
+    try {
+      record::AssembleDataset(record_dir);
+    } catch (const std::exception& e) {
+      core::Log(core::LogLevel::kWarning, std::string("recording: ") + e.what());
+    }
+  }
 };
 
 }  // namespace
@@ -369,17 +412,22 @@ struct EnvServiceImpl::Impl {
         s.pending_reset[e] = 0;
         const uint64_t seed = NextSeed(s, i);
         ++s.resets[e];
-        out.Put(i, env.Reset(seed), true);
+        const core::StepResult& first = env.Reset(seed);
+        s.RecordReset(e, seed, first);
+        out.Put(i, first, true);
         return;
       }
       const core::StepResult& r = env.Step({req.actions(i)});
+      s.RecordStep(e, req.actions(i), r);
       if (r.done() && s.autoreset == v1::SAME_STEP) {
         // Gymnasium's same-step autoreset: the reset observation with this step's reward and flags
         const bool terminated = r.terminated, truncated = r.truncated;
         const double reward = r.reward;
         const uint64_t seed = NextSeed(s, i);
         ++s.resets[e];
-        out.Put(i, env.Reset(seed), true);
+        const core::StepResult& first = env.Reset(seed);
+        s.RecordReset(e, seed, first);
+        out.Put(i, first, true);
         out.Outcome(i, reward, terminated, truncated);
       } else {
         out.Put(i, r, false);
@@ -483,6 +531,9 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
       return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("num_envs", n_envs, "must be 1 for fidelity ROBOT (one robot)"));
     }
   }
+  if (req->record() && impl_->options.record_dir.empty()) {
+    return Status(StatusCode::FAILED_PRECONDITION, "record = true: this server records no sessions (its operator starts it with --record-dir)");
+  }
   if (req->send_images() && req->fidelity() == v1::GRID) {
     return Status(StatusCode::INVALID_ARGUMENT, "send_images = true: fidelity GRID has no camera (use PHYSICS)");
   }
@@ -511,6 +562,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     }
     session->robot_lease = std::shared_ptr<void>(nullptr, [impl = impl_.get()](void*) { impl->robot_leased = false; });
   }
+  core::Scenario recorded_scenario;  // as built: what a recording's env_args name
   try {
     core::Scenario scenario;
     if (req->has_scenario()) {
@@ -543,6 +595,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
                                          std::to_string(impl_->options.max_reply_bytes >> 10) + " KiB: use fewer envs"));
     }
     if (Status st = impl_->admission.Reserve(cost, &session->admission); !st.ok()) return st;
+    recorded_scenario = scenario;
     for (int i = 0; i < n_envs; ++i) {
       // a client that gave up (its deadline, a cancel) while its envs were built gets nothing
       // built further and nothing kept: the reservation goes with `session`
@@ -589,6 +642,22 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
       return Status(StatusCode::RESOURCE_EXHAUSTED, "max_sessions reached");
     }
     do id = NewSessionId(); while (impl_->sessions.count(id));
+    if (req->record()) {  // before the session is visible: its first Reset records
+      std::error_code ec;
+      const std::string dir = impl_->options.record_dir + "/" + id;
+      std::filesystem::create_directories(dir + "/episodes", ec);
+      if (ec) {
+        core::Log(core::LogLevel::kWarning, "recording: cannot create " + dir + ": " + ec.message());
+        return Status(StatusCode::UNAVAILABLE, "record = true: the server cannot record now (its record directory is not writable)");
+      }
+      std::string text;
+      google::protobuf::TextFormat::PrintToString(recorded_scenario, &text);
+      session->env_args = record::EnvArgsJson(recorded_scenario.name(), text,
+                                              req->fidelity() == v1::GRID ? "grid" : req->fidelity() == v1::ROBOT ? "robot" : "physics", mode);
+      session->recorders.resize(static_cast<size_t>(n_envs));
+      session->seeds_recorded.assign(static_cast<size_t>(n_envs), 0);
+      session->record_dir = dir;
+    }
     impl_->sessions[id] = session;
   }
   resp->set_session_id(id);
@@ -627,7 +696,10 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
       s->stream_seed[e] = req->seeds(i);
       s->resets[e] = 0;
     }
-    out.Put(i, s->envs[e]->Reset(Impl::NextSeed(*s, i)), true);
+    const uint64_t seed = Impl::NextSeed(*s, i);
+    const core::StepResult& first = s->envs[e]->Reset(seed);
+    s->RecordReset(e, seed, first);
+    out.Put(i, first, true);
     s->pending_reset[e] = 0;
     ++s->resets[e];
   });

@@ -32,6 +32,9 @@ struct EnvServerOptions {
   /// the server's operator names it; clients cannot.
   std::string robot_driver;
   driver::RemoteRobotOptions robot_options;    // the safety limits, dry run and log for it
+  /// Where sessions that ask (CreateSessionRequest.record) are recorded, one directory per
+  /// session; "": recording refused. Only the server's operator names it.
+  std::string record_dir;
 };
 
 class EnvServiceImpl final : public v1::EnvService::Service {

@@ -112,4 +112,4 @@ cleanarena_add_test(record_test
   TIMEOUT 300)
 cleanarena_add_test(server_test
   SOURCES server/env_server_test.cc server/work_pool_test.cc server/probs_encoding_test.cc
-  DEPS cleanarena_server cleanarena_agents)
+  DEPS cleanarena_server cleanarena_agents cleanarena_record)

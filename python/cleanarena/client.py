@@ -178,7 +178,7 @@ _AUTORESET = {"disabled": pb.AUTORESET_DISABLED, "next_step": pb.NEXT_STEP, "sam
 class _Session:
     def __init__(self, scenario, address, fidelity, seed, num_envs, autoreset, mode, token, timeout,
                  send_images=False, root_certificates=None, server_name=None, stream=False,
-                 certificate_chain=None, private_key=None, probs_encoding="float32"):
+                 certificate_chain=None, private_key=None, probs_encoding="float32", record=False):
         if probs_encoding not in _PROBS_ENCODINGS:
             raise ValueError(f"probs_encoding = {probs_encoding!r}: must be one of {list(_PROBS_ENCODINGS)}")
         if fidelity not in _FIDELITY:
@@ -203,7 +203,7 @@ class _Session:
         self.timeout = timeout
         req = pb.CreateSessionRequest(seed=seed, fidelity=_FIDELITY[fidelity], num_envs=num_envs,
                                       autoreset=_AUTORESET[autoreset], observation_mode=mode,
-                                      send_images=send_images, probs_encoding=probs_encoding)
+                                      send_images=send_images, probs_encoding=probs_encoding, record=bool(record))
         if isinstance(scenario, str):
             req.scenario_name = scenario
         else:
@@ -358,8 +358,12 @@ class CleanArenaVectorEnv(_SessionOwner, _VectorBase):
 def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", seed=0, num_envs=1,
          autoreset="disabled", observation_mode="retract", token=None, timeout=60.0, render_mode=None,
          root_certificates=None, server_name=None, stream=False, certificate_chain=None, private_key=None,
-         probs_encoding="float32"):
+         probs_encoding="float32", record=False):
     """An env (num_envs = 1) or a vector env over a server session.
+
+    record=True: the server records every finished episode (robomimic's HDF5 layout) in the
+    directory its operator gave (serve --record-dir), one directory per session; a server that
+    records nothing refuses with FAILED_PRECONDITION (docs/recording.md).
 
     probs_encoding: how class_probs travels — "float32" (4 bytes a value), "float16" (2) or
     "uint8" (1: q / 255, each cell's row summing to exactly 1); observations are float32 either way.
@@ -377,7 +381,7 @@ def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", 
     session = _Session(scenario, address, fidelity, seed, num_envs, autoreset, observation_mode, token, timeout,
                        send_images=render_mode == "rgb_array", root_certificates=root_certificates,
                        server_name=server_name, stream=stream, certificate_chain=certificate_chain,
-                       private_key=private_key, probs_encoding=probs_encoding)
+                       private_key=private_key, probs_encoding=probs_encoding, record=record)
     cls = CleanArenaEnv if num_envs == 1 else CleanArenaVectorEnv
     return cls(session, render_mode=render_mode)
 

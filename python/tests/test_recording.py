@@ -97,3 +97,37 @@ def test_replay_is_bit_equal_and_names_a_changed_action(recorded, tmp_path):
     r = subprocess.run([str(BINARY), "replay", str(edited), "--episode", "0"], capture_output=True, text=True)
     assert r.returncode == 1
     assert "differs at step 3" in r.stdout, r.stdout
+
+
+def test_a_session_recorded_by_the_server(tmp_path):
+    """make(record=True) against `serve --record-dir`: the session's episodes land in its own
+    directory on the server, in the same layout, and replay bit-equal; a server without the
+    flag refuses the request."""
+    import grpc
+
+    import cleanarena
+    server = cleanarena.LocalServer("--record-dir", str(tmp_path), binary=str(BINARY))
+    try:
+        with cleanarena.make("paper-env-1", address=server.address, fidelity="grid", record=True) as env:
+            env.reset(seed=5)
+            for cell in (3, 4, 5):
+                env.step(cell)
+            *_, terminated, _, _ = env.step(env.action_space.n - 1)
+            assert terminated
+    finally:
+        assert server.stop() == 0
+    datasets = list(tmp_path.glob("*/dataset.hdf5"))
+    assert len(datasets) == 1, list(tmp_path.rglob("*"))
+    with h5py.File(datasets[0], "r") as f:
+        demo = f["data/demo_0"]
+        assert demo["actions"][:, 0].tolist() == [3, 4, 5, 135]
+        assert int(demo.attrs["seed"]) == 5
+    r = subprocess.run([str(BINARY), "replay", str(datasets[0])], capture_output=True, text=True)
+    assert r.returncode == 0 and "bit-equal, 4 steps" in r.stdout, r.stdout + r.stderr
+    plain = cleanarena.LocalServer(binary=str(BINARY))
+    try:
+        with pytest.raises(grpc.RpcError) as e:
+            cleanarena.make("paper-env-1", address=plain.address, fidelity="grid", record=True)
+        assert e.value.code() == grpc.StatusCode.FAILED_PRECONDITION and "--record-dir" in e.value.details()
+    finally:
+        plain.stop()

@@ -28,6 +28,8 @@
 #include <thread>
 
 #include "env/core/atomic_file.h"
+#include "record/recording.h"
+#include "record/replay.h"
 
 namespace cleanarena::server {
 namespace {
@@ -555,6 +557,68 @@ TEST_F(EnvServerTest, NextStepAutoresetAndStreaming) {
   }
   EXPECT_EQ(replies, 20);
   EXPECT_TRUE(stream->Finish().ok());
+}
+
+// Recording a session (CreateSessionRequest.record): refused where the operator gave no
+// directory; else every finished episode of every env is recorded under the session's own
+// directory (a reset cutting one short records nothing of it), assembled into the session's
+// dataset when it closes, and replays bit-equal.
+TEST_F(EnvServerTest, ARecordedSessionsEpisodesReplayBitEqual) {
+  Start();
+  {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_fidelity(v1::GRID);
+    req.set_record(true);
+    v1::CreateSessionResponse resp;
+    const grpc::Status st = stub_->CreateSession(&ctx, req, &resp);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(st.error_message().find("--record-dir"), std::string::npos) << st.error_message();
+  }
+  server_->Shutdown();
+  const std::string dir = ::testing::TempDir() + "/server_record";
+  std::filesystem::remove_all(dir);
+  EnvServerOptions options;
+  options.record_dir = dir;
+  Start(options);
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.set_scenario_name("paper-env-1");
+  req.set_fidelity(v1::GRID);
+  req.set_num_envs(2);
+  req.set_seed(40);
+  req.set_autoreset(v1::SAME_STEP);
+  req.set_record(true);
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
+  const std::string id = created.session_id();
+  ASSERT_TRUE(Reset(id).ok());
+  // env 0 cleans 3 cells and stops (an episode); env 1 cleans 4 and is reset before it ends
+  for (int t = 0; t < 4; ++t) ASSERT_TRUE(Step(id, {t < 3 ? 10 + t : 135, 20 + t}).ok());
+  ASSERT_TRUE(Reset(id).ok());
+  ASSERT_TRUE(Step(id, {135, 135}).ok());  // both stop: two more episodes
+  grpc::ClientContext close_ctx;
+  v1::SessionRequest close;
+  close.set_session_id(id);
+  v1::CloseSessionResponse closed;
+  ASSERT_TRUE(stub_->CloseSession(&close_ctx, close, &closed).ok());
+  for (int i = 0; i < 100 && !std::filesystem::exists(dir + "/" + id + "/dataset.hdf5"); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the session goes with its last request
+  }
+  const std::string dataset = dir + "/" + id + "/dataset.hdf5";
+  ASSERT_TRUE(std::filesystem::exists(dataset));
+  const record::Recording rec = record::OpenRecording(dataset);
+  ASSERT_EQ(rec.demos.size(), 3u) << "env 0's two episodes and env 1's second; not the one cut short";
+  std::vector<size_t> lengths;
+  for (const std::string& demo : rec.demos) {
+    const record::Trace t = record::ReadDemo(dataset, demo);
+    lengths.push_back(t.steps());
+    env::GridEnv local(core::LoadScenario("paper-env-1"));
+    const record::ReplayResult r = record::Replay(local, t);
+    EXPECT_TRUE(r.equal) << demo << ": step " << r.step << " " << r.field << ": " << r.detail;
+  }
+  std::sort(lengths.begin(), lengths.end());
+  EXPECT_EQ(lengths, (std::vector<size_t>{1, 1, 4}));
 }
 
 TEST_F(EnvServerTest, BearerTokenIsRequiredWhenConfigured) {
