@@ -47,6 +47,36 @@ cv::Mat CellPicture(const record::Trace& t, size_t obs, int acted) {
   return img;
 }
 
+// The grid where perception put it (Trace::pixel_cell): cell borders, the acted cell tinted,
+// the tool's path through the cells' pixel centroids.
+void DrawGridOnFrame(const record::Trace& t, size_t obs, int acted, cv::Mat& view) {
+  const int w = t.frame_w, h = t.frame_h;
+  std::vector<double> sx(static_cast<size_t>(t.n), 0.0), sy(static_cast<size_t>(t.n), 0.0), count(static_cast<size_t>(t.n), 0.0);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const int c = t.pixel_cell[static_cast<size_t>(y * w + x)];
+      if (c < 0) continue;
+      sx[static_cast<size_t>(c)] += x, sy[static_cast<size_t>(c)] += y, count[static_cast<size_t>(c)] += 1;
+      cv::Vec3b& p = view.at<cv::Vec3b>(y, x);
+      const bool border = (x + 1 < w && t.pixel_cell[static_cast<size_t>(y * w + x + 1)] != c) ||
+                          (y + 1 < h && t.pixel_cell[static_cast<size_t>((y + 1) * w + x)] != c);
+      if (border) {
+        p = cv::Vec3b(static_cast<uint8_t>((p[0] + 255) / 2), static_cast<uint8_t>((p[1] + 255) / 2), static_cast<uint8_t>((p[2] + 255) / 2));
+      } else if (c == acted) {
+        p = cv::Vec3b(static_cast<uint8_t>(p[0] * 0.6), static_cast<uint8_t>(p[1] * 0.6 + 0.4 * 230), static_cast<uint8_t>(p[2] * 0.6 + 0.4 * 255));
+      }
+    }
+  }
+  auto centroid = [&](int c) {
+    const size_t i = static_cast<size_t>(c);
+    return count[i] > 0 ? cv::Point(static_cast<int>(sx[i] / count[i]), static_cast<int>(sy[i] / count[i])) : cv::Point(-1, -1);
+  };
+  for (size_t i = 1; i <= obs; ++i) {
+    const cv::Point a = centroid(t.tool_cell[i - 1]), b = centroid(t.tool_cell[i]);
+    if (a.x >= 0 && b.x >= 0) cv::line(view, a, b, cv::Scalar(255, 160, 40), 2, cv::LINE_AA);
+  }
+}
+
 std::string Caption(const record::Trace& t, size_t obs) {
   char buf[160];
   const int n = t.n;
@@ -100,7 +130,9 @@ VideoResult WriteEpisodeVideo(const record::Trace& t, const std::string& path, i
     cv::Mat frame(h, w, CV_8UC3, cv::Scalar(20, 20, 20));
     if (camera) {
       cv::Mat rgb(t.frame_h, t.frame_w, CV_8UC3, const_cast<uint8_t*>(&t.rgb[i * px]));
-      cv::cvtColor(rgb, frame(cv::Rect(0, 0, t.frame_w, t.frame_h)), cv::COLOR_RGB2BGR);
+      cv::Mat view = frame(cv::Rect(0, 0, t.frame_w, t.frame_h));
+      cv::cvtColor(rgb, view, cv::COLOR_RGB2BGR);
+      if (!t.pixel_cell.empty()) DrawGridOnFrame(t, i, acted, view);
       // the picture-in-picture: the cell states in the top right corner, a quarter of the width
       const int pw = std::max(2, w / 4), ph = std::max(2, cells.rows * pw / cells.cols);
       cv::Mat small;

@@ -2,9 +2,10 @@
 
 /// Videos of recorded episodes (docs/recording.md#videos): `cleanarena video` and `tournament
 /// --videos`. Each observation of a demo is a frame: the camera image where it was recorded
-/// (physics with frames) with a picture-in-picture of the perceived cell states, else the cell
-/// states alone; on both the acted cell, the tool's path so far, and a caption (step, action,
-/// reward, dirt fraction where there is truth). Encoded through OpenCV's videoio on Debian's
+/// (physics with frames) with the grid drawn where perception put it (the record's pixel_cell)
+/// and a picture-in-picture of the perceived cell states, else the cell states alone; on both
+/// the acted cell, the tool's path so far, and a caption (step, action, reward, dirt fraction
+/// where there is truth). Encoded through OpenCV's videoio on Debian's
 /// FFmpeg libraries: H.264 (libx264) where the build offers it, else MPEG-4 part 2.
 
 #include <string>

@@ -169,6 +169,11 @@ CleaningEnv::~CleaningEnv() = default;
 
 ObservationMode CleaningEnv::mode() const { return impl_->mode; }
 
+std::span<const int32_t> CleaningEnv::PixelCells() const {
+  if (!impl_->estimator) return {};
+  return impl_->estimator->pixel_cell();
+}
+
 std::optional<uint64_t> CleaningEnv::StateHash() const {
   const std::optional<uint64_t> robot = impl_->robot.StateHash();
   if (!robot) return std::nullopt;
@@ -229,6 +234,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   e.classes = std::make_unique<perception::ColorClassifier>(perception::ColorClassifier::Fit(samples, e.k, seed));
   e.estimator->Estimate(frame, *e.classes, e.now);
   result.observation.rgb = std::move(frame.rgb);  // the frame's last use
+  result.observation.depth = std::move(frame.depth);
 
   // which perceived classes look like dirt (privileged, for evaluation): nearest true class
   e.dirt_class.assign(static_cast<size_t>(e.k), 0);
@@ -296,6 +302,7 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
   }
   e.estimator->Estimate(frame, *e.classes, e.now);
   result.observation.rgb = std::move(frame.rgb);  // the frame's last use
+  result.observation.depth = std::move(frame.depth);
 
   // transitions of every cleaned cell seen now, against its labels before the clean
   const size_t k = static_cast<size_t>(e.k);

@@ -8,8 +8,9 @@
 /// seed, a real robot homes its arm and takes the table as it is), captures on a clear view,
 /// detects the table and fits the colour classes. A step turns "clean cell a" into a ToolPath
 /// from the *detected* table pose, executes it, captures, and updates the cell distributions;
-/// the reward is eq. 5 of the acted cell's observed pixel class change. observation.rgb is the
-/// camera frame (sRGB, the scenario's camera size) the observation was perceived from.
+/// the reward is eq. 5 of the acted cell's observed pixel class change. observation.rgb and
+/// observation.depth are the camera frame (sRGB and metres, the scenario's camera size) the
+/// observation was perceived from.
 ///
 /// Robot failures are values on the control path. A failed Execute, Retract or Capture, or a
 /// frame perception cannot use, ends the episode: truncated, info.fault naming it, the tool
@@ -59,6 +60,8 @@ class CleaningEnv final : public core::Env {
   /// The robot's (a simulator's world) combined with what perception keeps between steps (each
   /// pixel's last label, the owed transitions); nullopt on a robot without one (hardware).
   std::optional<uint64_t> StateHash() const override;
+  /// The cell each camera pixel shows, as this episode's detected table maps them.
+  std::span<const int32_t> PixelCells() const override;
 
  private:
   void DoReset(uint64_t seed, core::StepResult& result) override;

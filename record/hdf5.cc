@@ -141,6 +141,17 @@ void WriteStrings(hid_t parent, const std::string& name, const std::vector<std::
   }
 }
 
+std::vector<hsize_t> Shape(hid_t parent, const std::string& name) {
+  if (!Exists(parent, name)) Fail("no dataset " + name);
+  Handle set(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, "cannot open dataset " + name);
+  Handle space(H5Dget_space(set.get()), H5Sclose, name + ": dataspace");
+  const int rank = H5Sget_simple_extent_ndims(space.get());
+  if (rank < 0 || rank > 8) Fail(name + ": rank " + std::to_string(rank));
+  std::vector<hsize_t> shape(static_cast<size_t>(rank));
+  H5Sget_simple_extent_dims(space.get(), shape.data(), nullptr);
+  return shape;
+}
+
 template <typename T>
 std::vector<T> ReadDataset(hid_t parent, const std::string& name, std::vector<hsize_t>* dims) {
   if (!Exists(parent, name)) Fail("no dataset " + name);
@@ -154,7 +165,10 @@ std::vector<T> ReadDataset(hid_t parent, const std::string& name, std::vector<hs
   H5Sget_simple_extent_dims(space.get(), shape.data(), nullptr);
   hsize_t count = 1;
   for (hsize_t d : shape) count *= d;
-  if (count > (hsize_t{1} << 32)) Fail(name + ": " + std::to_string(count) + " values (more than a record holds)");
+  for (hsize_t d : shape) {
+    if (d > (hsize_t{1} << 30)) Fail(name + ": a dimension of " + std::to_string(d) + " (more than a record holds)");
+  }
+  if (count * sizeof(T) > (hsize_t{1} << 30)) Fail(name + ": " + std::to_string(count) + " values (more than a record holds)");
   std::vector<T> data(static_cast<size_t>(count));
   if (count > 0 && H5Dread(set.get(), TypeOf<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()) < 0) Fail("cannot read " + name);
   if (dims) *dims = std::move(shape);

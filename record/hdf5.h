@@ -49,7 +49,10 @@ void WriteDataset(hid_t parent, const std::string& name, const std::vector<hsize
 /// Fixed-length strings, one per element (robomimic's filter keys).
 void WriteStrings(hid_t parent, const std::string& name, const std::vector<std::string>& values);
 
-/// A dataset read whole; `dims` receives its shape. Throws when its type is not T's.
+/// A dataset's shape, without reading it.
+std::vector<hsize_t> Shape(hid_t parent, const std::string& name);
+/// A dataset read whole; `dims` receives its shape. Throws when its type is not T's, or when it
+/// holds more than 1 GiB (a record's largest, 200 steps of 640×480 frames, is 0.2 GiB).
 template <typename T>
 std::vector<T> ReadDataset(hid_t parent, const std::string& name, std::vector<hsize_t>* dims = nullptr);
 std::vector<std::string> ReadStrings(hid_t parent, const std::string& name);

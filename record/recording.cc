@@ -101,6 +101,7 @@ void WriteDemo(hid_t data, const std::string& name, const Trace& t) {
     const hsize_t h = static_cast<hsize_t>(t.frame_h), w = static_cast<hsize_t>(t.frame_w);
     split(t.rgb, h * w * 3, {h, w, 3}, "rgb", false);
     if (!t.depth.empty()) split(t.depth, h * w, {h, w}, "depth", false);
+    if (!t.pixel_cell.empty()) WriteDataset(g.get(), "pixel_cell", {h, w}, t.pixel_cell);
   }
   WriteDataset(g.get(), "states", {T}, std::vector<uint64_t>(t.state.begin(), t.state.end() - 1));
   WriteDataset(g.get(), "next_states", {T}, std::vector<uint64_t>(t.state.begin() + 1, t.state.end()));
@@ -164,6 +165,10 @@ void EpisodeRecorder::AddObservation(const core::Env& env, const core::StepResul
     if (first) {
       trace_.frame_h = o.rgb.height, trace_.frame_w = o.rgb.width;
       with_depth_ = o.depth.height == o.rgb.height && o.depth.width == o.rgb.width && o.depth.channels == 1;
+      const std::span<const int32_t> cells = env.PixelCells();
+      if (cells.size() == static_cast<size_t>(o.rgb.height) * static_cast<size_t>(o.rgb.width)) {
+        trace_.pixel_cell.assign(cells.begin(), cells.end());
+      }
     }
     // frames of one size at every step (and depth at every step, or never), or none at all
     const bool fits = o.rgb.height == trace_.frame_h && o.rgb.width == trace_.frame_w &&
@@ -172,7 +177,7 @@ void EpisodeRecorder::AddObservation(const core::Env& env, const core::StepResul
       trace_.rgb.insert(trace_.rgb.end(), o.rgb.data.begin(), o.rgb.data.end());
       if (with_depth_) trace_.depth.insert(trace_.depth.end(), o.depth.data.begin(), o.depth.data.end());
     } else {
-      trace_.rgb.clear(), trace_.depth.clear(), options_.frames = false;
+      trace_.rgb.clear(), trace_.depth.clear(), trace_.pixel_cell.clear(), options_.frames = false;
     }
   }
 }
@@ -284,9 +289,8 @@ Trace ReadDemo(const std::string& path, const std::string& demo) {
   const size_t T = t.actions.size();
   if (dims.size() != 2 || dims[1] != 1) throw std::runtime_error(demo + "/actions: shape is not [T, 1]");
   {
-    std::vector<hsize_t> shape;
-    ReadDataset<float>(g.get(), "obs/class_probs", &shape);
-    if (shape.size() != 3 || shape[0] != T || shape[1] == 0 || shape[2] == 0) {
+    const std::vector<hsize_t> shape = Shape(g.get(), "obs/class_probs");
+    if (shape.size() != 3 || shape[0] != T || shape[1] == 0 || shape[2] == 0 || shape[1] > 40000 || shape[2] > 64) {
       throw std::runtime_error(demo + "/obs/class_probs: shape is not [T, n, k]");
     }
     t.n = static_cast<int>(shape[1]);
@@ -314,8 +318,7 @@ Trace ReadDemo(const std::string& path, const std::string& demo) {
   t.tool_cell = rows("tool_cell", int32_t{}, 1);
   t.action_mask = rows("action_mask", uint8_t{}, n + 1);
   if (Exists(g.get(), "obs/rgb")) {
-    std::vector<hsize_t> shape;
-    ReadDataset<uint8_t>(g.get(), "obs/rgb", &shape);
+    const std::vector<hsize_t> shape = Shape(g.get(), "obs/rgb");
     if (shape.size() != 4 || shape[0] != T || shape[3] != 3 || shape[1] == 0 || shape[2] == 0 || shape[1] > 8192 || shape[2] > 8192) {
       throw std::runtime_error(demo + "/obs/rgb: shape is not [T, H, W, 3]");
     }
@@ -324,6 +327,13 @@ Trace ReadDemo(const std::string& path, const std::string& demo) {
     const size_t pixels = static_cast<size_t>(t.frame_h) * static_cast<size_t>(t.frame_w);
     t.rgb = rows("rgb", uint8_t{}, pixels * 3);
     if (Exists(g.get(), "obs/depth")) t.depth = rows("depth", float{}, pixels);
+    if (Exists(g.get(), "pixel_cell")) {
+      t.pixel_cell = ReadDataset<int32_t>(g.get(), "pixel_cell");
+      if (t.pixel_cell.size() != pixels) throw std::runtime_error(demo + "/pixel_cell: not [H, W]");
+      for (int32_t c : t.pixel_cell) {
+        if (c < -1 || c >= t.n) throw std::runtime_error(demo + "/pixel_cell: a cell " + std::to_string(c) + " outside [-1, n)");
+      }
+    }
   }
   std::vector<uint64_t> states = ReadDataset<uint64_t>(g.get(), "states");
   std::vector<uint64_t> next_states = ReadDataset<uint64_t>(g.get(), "next_states");

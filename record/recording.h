@@ -14,7 +14,7 @@
 ///   truncated [T] u8 · states, next_states [T] u64 (the env's StateHash before and after;
 ///   0 where it has none) · obs/<key> and next_obs/<key> [T, ...]: class_probs [n, k] f32,
 ///   observed [n] u8, tool_cell i32, action_mask [n + 1] u8, and with frames rgb [H, W, 3] u8
-///   (and depth [H, W] f32 where the observation has it) · info/<key> [T, ...]: acted_cell i32, cell_transitions [k, k] i32,
+///   and depth [H, W] f32 (the demo's `pixel_cell` [H, W] int32: the cell each pixel shows) · info/<key> [T, ...]: acted_cell i32, cell_transitions [k, k] i32,
 ///   changed_fraction, travel_m, action_seconds f64, and where the env has ground truth
 ///   dirt_fraction f64, dirt_per_cell [n] f32 (privileged: for evaluation only).
 ///
@@ -34,9 +34,8 @@ namespace cleanarena::record {
 
 /// What a recorder keeps beyond the MDP's arrays.
 struct RecordOptions {
-  /// The camera frames of observations that carry them (CleaningEnv's: 0.9 MB a step at
-  /// 640×480, held in memory until the episode ends), and their depth where the observation
-  /// carries it too (CleaningEnv's does not: the depth stays with the robot's frame).
+  /// The camera frames and depth of observations that carry them (CleaningEnv's: 2.1 MB a step
+  /// at 640×480, held in memory until the episode ends), and the pixels' cells (Env::PixelCells).
   bool frames = false;
 };
 
@@ -57,6 +56,7 @@ struct Trace {
   int frame_h = 0, frame_w = 0;
   std::vector<uint8_t> rgb;        // (T+1)·H·W·3 when frames were recorded
   std::vector<float> depth;        // (T+1)·H·W
+  std::vector<int32_t> pixel_cell; // H·W: Env::PixelCells at reset, with the frames (empty: none)
   // T steps
   std::vector<int32_t> actions;
   std::vector<double> rewards;

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "env/core/spec.h"
@@ -49,6 +50,10 @@ class Env {
   /// cannot (a real robot). Same build, same CPU features, same seed and actions ⇒ the same
   /// fingerprints: what verified replay checks.
   virtual std::optional<uint64_t> StateHash() const { return std::nullopt; }
+  /// [H·W] row-major over observation.rgb's pixels: the cell each shows (-1: none), as the env's
+  /// perception maps them this episode (valid after Reset); empty without a camera. For pictures
+  /// (videos draw the grid where perception put it).
+  virtual std::span<const int32_t> PixelCells() const { return {}; }
 
  protected:
   explicit Env(Spec spec);
