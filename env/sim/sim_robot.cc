@@ -168,10 +168,16 @@ robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
   const size_t mask = kGaussianTable - 1;
   size_t at = noise_rng_.NextU64() & mask;
   const size_t stride = (noise_rng_.NextU64() & mask) | 1;  // odd: visits every entry
+  // v · gain per value from a table of the 256 (the same float as computing it per pixel), and
+  // lround as floor(x + 0.5) by truncation of the clamped sum: exact for the x a pixel can take
+  // (|x| < 2^22, where x + 0.5f is exact), with no libm call per value — the loop was a fifth of
+  // a CleaningEnv step (perf)
+  float scaled[256];
+  for (int v = 0; v < 256; ++v) scaled[v] = static_cast<float>(v * gain);
   for (uint8_t& v : frame.rgb.data) {
-    const float x = static_cast<float>(v * gain) + sigma * gaussian_[at];
+    const float x = scaled[v] + sigma * gaussian_[at];
     at = (at + stride) & mask;
-    v = static_cast<uint8_t>(std::clamp(std::lround(x), 0l, 255l));
+    v = static_cast<uint8_t>(std::min(std::max(x + 0.5f, 0.0f), 255.0f));
   }
   const float depth_sigma = static_cast<float>(cam.depth_noise_m());
   for (float& d : frame.depth.data) {
