@@ -68,12 +68,30 @@ std::unique_ptr<core::Env> MakeEnv(const core::Scenario& scenario, const std::st
   throw std::invalid_argument("--fidelity = " + fidelity + ": must be physics or grid");
 }
 
+namespace {
+// A string from a file, printable: bytes outside printable ASCII as \xHH (a corrupted record's
+// names and values, a JSON error quoting them).
+std::string Printable(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) {
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    }
+  }
+  return out;
+}
+}  // namespace
+
 int RunReplayCommand(const ReplayOptions& opt) {
   record::Recording rec;
   try {
     rec = record::OpenRecording(opt.file);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "replay: %s\n", e.what());
+    std::fprintf(stderr, "replay: %s\n", Printable(e.what()).c_str());
     return 2;
   }
   std::vector<std::string> demos = rec.demos;
@@ -99,18 +117,18 @@ int RunReplayCommand(const ReplayOptions& opt) {
       core::Scenario scenario = core::ParseScenario(kw.at("scenario_textproto").get<std::string>(), opt.file + ":" + demo);
       env = MakeEnv(scenario, kw.at("fidelity").get<std::string>(), kw.at("mode").get<std::string>());
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "replay: %s: %s\n", demo.c_str(), e.what());
+      std::fprintf(stderr, "replay: %s: %s\n", demo.c_str(), Printable(e.what()).c_str());
       return 2;
     }
     const record::ReplayResult r = record::Replay(*env, trace);
-    std::printf("%s (%s, %s, seed %llu): ", demo.c_str(), trace.scenario.c_str(), trace.agent.c_str(),
+    std::printf("%s (%s, %s, seed %llu): ", demo.c_str(), Printable(trace.scenario).c_str(), Printable(trace.agent).c_str(),
                 static_cast<unsigned long long>(trace.seed));
     if (r.equal) {
       std::printf("bit-equal, %zu steps%s; steps replayed in %.1f ms, recorded in %.1f ms (agent included)\n", r.steps,
                   r.states_compared ? ", states compared" : " (no state fingerprints)", 1e3 * r.step_seconds, 1e3 * trace.wall_s);
     } else {
       ++differ;
-      std::printf("differs at step %d in %s: %s\n", r.step, r.field.c_str(), r.detail.c_str());
+      std::printf("differs at step %d in %s: %s\n", r.step, r.field.c_str(), Printable(r.detail).c_str());
     }
   }
   std::fflush(stdout);

@@ -131,3 +131,25 @@ def test_a_session_recorded_by_the_server(tmp_path):
         assert e.value.code() == grpc.StatusCode.FAILED_PRECONDITION and "--record-dir" in e.value.details()
     finally:
         plain.stop()
+
+
+def test_replay_of_a_corrupted_file_fails_cleanly(recorded, tmp_path):
+    """Bytes of an episode file changed at random: replay answers 0 (bytes it does not read), 1
+    (a difference) or 2 (a clear error), never a crash or a hang, and prints only ASCII (a
+    corrupted name or value is escaped)."""
+    import random
+    _, rec = recorded
+    data = next((rec / "episodes").glob("*.hdf5")).read_bytes()
+    rng = random.Random(7)
+    seen = set()
+    for trial in range(40):
+        b = bytearray(data)
+        for _ in range(4):
+            b[rng.randrange(len(b))] = rng.randrange(256)
+        path = tmp_path / f"mutated_{trial}.hdf5"
+        path.write_bytes(bytes(b))
+        r = subprocess.run([str(BINARY), "replay", str(path)], capture_output=True, timeout=60)
+        assert r.returncode in (0, 1, 2), (trial, r.returncode, r.stderr[-300:])
+        (r.stdout + r.stderr).decode("ascii")
+        seen.add(r.returncode)
+    assert 2 in seen, "some corruption is caught by the reader"
