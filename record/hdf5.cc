@@ -205,27 +205,38 @@ void WriteAttribute(hid_t object, const std::string& name, const std::string& va
   if (H5Awrite(attr.get(), type.get(), &p) < 0) Fail("cannot write attribute " + name);
 }
 
-void WriteAttribute(hid_t object, const std::string& name, int64_t value) {
+
+
+
+// A scalar number attribute of `type`, and one read back as `type` from a stored one of
+// `stored_class` (integer or float).
+static void WriteScalar(hid_t object, const std::string& name, hid_t type, const void* value) {
   Handle space(H5Screate(H5S_SCALAR), H5Sclose, name + ": dataspace");
-  Handle attr(H5Acreate2(object, name.c_str(), H5T_NATIVE_INT64, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+  Handle attr(H5Acreate2(object, name.c_str(), type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
               "cannot create attribute " + name);
-  if (H5Awrite(attr.get(), H5T_NATIVE_INT64, &value) < 0) Fail("cannot write attribute " + name);
+  if (H5Awrite(attr.get(), type, value) < 0) Fail("cannot write attribute " + name);
 }
 
-void WriteAttribute(hid_t object, const std::string& name, double value) {
-  Handle space(H5Screate(H5S_SCALAR), H5Sclose, name + ": dataspace");
-  Handle attr(H5Acreate2(object, name.c_str(), H5T_NATIVE_DOUBLE, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
-              "cannot create attribute " + name);
-  if (H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, &value) < 0) Fail("cannot write attribute " + name);
-}
-
-double ReadDoubleAttribute(hid_t object, const std::string& name) {
+static void ReadScalar(hid_t object, const std::string& name, H5T_class_t stored_class, hid_t type, void* value) {
   if (H5Aexists(object, name.c_str()) <= 0) Fail("no attribute " + name);
   Handle attr(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, "cannot open attribute " + name);
   Handle stored(H5Aget_type(attr.get()), H5Tclose, name + ": type");
-  if (H5Tget_class(stored.get()) != H5T_FLOAT) Fail(name + ": not a number");
-  double value = 0;
-  if (H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &value) < 0) Fail("cannot read attribute " + name);
+  if (H5Tget_class(stored.get()) != stored_class) Fail(name + (stored_class == H5T_INTEGER ? ": not an integer" : ": not a number"));
+  if (H5Aread(attr.get(), type, value) < 0) Fail("cannot read attribute " + name);
+}
+
+void WriteAttribute(hid_t object, const std::string& name, int64_t value) { WriteScalar(object, name, H5T_NATIVE_INT64, &value); }
+void WriteAttribute(hid_t object, const std::string& name, double value) { WriteScalar(object, name, H5T_NATIVE_DOUBLE, &value); }
+
+int64_t ReadIntAttribute(hid_t object, const std::string& name) {
+  int64_t value = 0;
+  ReadScalar(object, name, H5T_INTEGER, H5T_NATIVE_INT64, &value);
+  return value;
+}
+
+double ReadDoubleAttribute(hid_t object, const std::string& name) {
+  double value = 0.0;
+  ReadScalar(object, name, H5T_FLOAT, H5T_NATIVE_DOUBLE, &value);
   return value;
 }
 
@@ -244,15 +255,6 @@ std::string ReadStringAttribute(hid_t object, const std::string& name) {
   return value;
 }
 
-int64_t ReadIntAttribute(hid_t object, const std::string& name) {
-  if (H5Aexists(object, name.c_str()) <= 0) Fail("no attribute " + name);
-  Handle attr(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, "cannot open attribute " + name);
-  Handle stored(H5Aget_type(attr.get()), H5Tclose, name + ": type");
-  if (H5Tget_class(stored.get()) != H5T_INTEGER) Fail(name + ": not an integer");
-  int64_t value = 0;
-  if (H5Aread(attr.get(), H5T_NATIVE_INT64, &value) < 0) Fail("cannot read attribute " + name);
-  return value;
-}
 
 #define CLEANARENA_HDF5_TYPES(T)                                                                           \
   template void WriteDataset<T>(hid_t, const std::string&, const std::vector<hsize_t>&, const std::vector<T>&, bool); \

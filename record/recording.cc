@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -118,6 +119,38 @@ void WriteDemo(hid_t data, const std::string& name, const Trace& t) {
   }
 }
 
+// Writes a recording file of `count` demos, demo_0 ... (add(data group, name, i) writes demo i
+// and returns its steps and seed), the file's env_args and its filter keys (valid: seeds ≡ 9
+// mod 10), under a temporary name, then renamed over `path`.
+void WriteFile(const std::string& path, const std::string& env_args, size_t count,
+               const std::function<std::pair<int64_t, uint64_t>(hid_t, const std::string&, size_t)>& add) {
+  const std::string temp = TempPath(path);
+  try {
+    {
+      Handle file = CreateFile(temp);
+      Handle data = CreateGroup(file.get(), "data");
+      int64_t total = 0;
+      std::vector<std::string> train, valid;
+      for (size_t i = 0; i < count; ++i) {
+        const std::string name = "demo_" + std::to_string(i);
+        const auto [steps, seed] = add(data.get(), name, i);
+        total += steps;
+        (seed % 10 == 9 ? valid : train).push_back(name);
+      }
+      WriteAttribute(data.get(), "total", total);
+      WriteAttribute(data.get(), "env_args", env_args);
+      Handle mask = CreateGroup(file.get(), "mask");
+      WriteStrings(mask.get(), "train", train);
+      WriteStrings(mask.get(), "valid", valid);
+    }
+    Publish(temp, path);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(temp, ec);
+    throw;
+  }
+}
+
 std::string SafeName(const std::string& s) {
   std::string out;
   for (char c : s) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.') ? c : '_';
@@ -221,31 +254,10 @@ void EpisodeRecorder::OnEnd(const agents::EpisodeRecord& record) {
 }
 
 void WriteRecording(const std::string& path, const std::string& env_args, const std::vector<const Trace*>& traces) {
-  const std::string temp = TempPath(path);
-  try {
-    {
-      Handle file = CreateFile(temp);
-      Handle data = CreateGroup(file.get(), "data");
-      int64_t total = 0;
-      std::vector<std::string> train, valid;
-      for (size_t i = 0; i < traces.size(); ++i) {
-        const std::string name = "demo_" + std::to_string(i);
-        WriteDemo(data.get(), name, *traces[i]);
-        total += static_cast<int64_t>(traces[i]->steps());
-        (traces[i]->seed % 10 == 9 ? valid : train).push_back(name);
-      }
-      WriteAttribute(data.get(), "total", total);
-      WriteAttribute(data.get(), "env_args", env_args);
-      Handle mask = CreateGroup(file.get(), "mask");
-      WriteStrings(mask.get(), "train", train);
-      WriteStrings(mask.get(), "valid", valid);
-    }
-    Publish(temp, path);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(temp, ec);
-    throw;
-  }
+  WriteFile(path, env_args, traces.size(), [&](hid_t data, const std::string& name, size_t i) {
+    WriteDemo(data, name, *traces[i]);
+    return std::pair<int64_t, uint64_t>(static_cast<int64_t>(traces[i]->steps()), traces[i]->seed);
+  });
 }
 
 std::string EpisodePath(const std::string& dir, const std::string& scenario, const std::string& agent, uint64_t seed) {
@@ -402,35 +414,14 @@ int AssembleDataset(const std::string& dir) {
   std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) {
     return std::tie(a.scenario, a.agent, a.seed) < std::tie(b.scenario, b.agent, b.seed);
   });
-  const std::string path = dir + "/dataset.hdf5", temp = TempPath(path);
-  try {
-    {
-      Handle out = CreateFile(temp);
-      Handle data = CreateGroup(out.get(), "data");
-      int64_t total = 0;
-      std::vector<std::string> train, valid;
-      for (size_t i = 0; i < keys.size(); ++i) {
-        const std::string name = "demo_" + std::to_string(i);
-        Handle src = OpenFileReadOnly(keys[i].file);
-        if (H5Ocopy(src.get(), "data/demo_0", data.get(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT) < 0) {
-          throw std::runtime_error("hdf5: cannot copy data/demo_0 of " + keys[i].file);
-        }
-        Handle g = OpenGroup(data.get(), name);
-        total += ReadIntAttribute(g.get(), "num_samples");
-        (keys[i].seed % 10 == 9 ? valid : train).push_back(name);
-      }
-      WriteAttribute(data.get(), "total", total);
-      WriteAttribute(data.get(), "env_args", env_args);
-      Handle mask = CreateGroup(out.get(), "mask");
-      WriteStrings(mask.get(), "train", train);
-      WriteStrings(mask.get(), "valid", valid);
+  WriteFile(dir + "/dataset.hdf5", env_args, keys.size(), [&](hid_t data, const std::string& name, size_t i) {
+    Handle src = OpenFileReadOnly(keys[i].file);
+    if (H5Ocopy(src.get(), "data/demo_0", data, name.c_str(), H5P_DEFAULT, H5P_DEFAULT) < 0) {
+      throw std::runtime_error("hdf5: cannot copy data/demo_0 of " + keys[i].file);
     }
-    Publish(temp, path);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(temp, ec);
-    throw;
-  }
+    Handle g = OpenGroup(data, name);
+    return std::pair<int64_t, uint64_t>(ReadIntAttribute(g.get(), "num_samples"), keys[i].seed);
+  });
   return static_cast<int>(keys.size());
 }
 
