@@ -225,7 +225,6 @@ struct Session {
     recorders[i] = std::make_unique<record::EpisodeRecorder>(
         record::EpisodePath(record_dir, env.spec().scenario, "env" + std::to_string(i), seed), env_args);
     recorders[i]->OnReset(env, seed, first);
-    seeds_recorded[i] = seed;
   }
   // After env i's Step: recorded, and the episode's file written when it ended.
   void RecordStep(size_t i, int action, const core::StepResult& r) {
@@ -243,7 +242,6 @@ struct Session {
     }
     recorders[i].reset();
   }
-  std::vector<uint64_t> seeds_recorded;
 
   ~Session() {
     if (record_dir.empty()) return;
@@ -655,7 +653,6 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
       session->env_args = record::EnvArgsJson(recorded_scenario.name(), text,
                                               req->fidelity() == v1::GRID ? "grid" : req->fidelity() == v1::ROBOT ? "robot" : "physics", mode);
       session->recorders.resize(static_cast<size_t>(n_envs));
-      session->seeds_recorded.assign(static_cast<size_t>(n_envs), 0);
       session->record_dir = dir;
     }
     impl_->sessions[id] = session;
