@@ -9,6 +9,7 @@
 set -euo pipefail
 bin=${1:?usage: serve_signals_test.sh path/to/cleanarena [tries]}
 tries=${2:-24}
+bin_path=$(readlink -f "$bin")
 failed=0
 for ((i = 0; i < tries; ++i)); do
   sig=TERM
@@ -17,9 +18,13 @@ for ((i = 0; i < tries; ++i)); do
   "$bin" serve --address 127.0.0.1:0 >/dev/null 2>&1 &
   pid=$!
   past_loader=0
-  for ((w = 0; w < 5000; ++w)); do  # SIGTERM is bit 15 of SigBlk (0x4000)
+  for ((w = 0; w < 5000; ++w)); do  # SIGINT and SIGTERM are bits 2 and 15 of SigBlk (0x4002)
+    # the process must be ours: the forked shell before its exec shows its own mask (bash blocks
+    # SIGTERM around a fork) while it has SIGINT ignored (a background job's), and a SIGINT sent
+    # then is discarded — the try hung, not the server
+    [[ "$(readlink "/proc/$pid/exe" 2>/dev/null)" == "$bin_path" ]] || continue
     read -r blk threads < <(awk '/^SigBlk:/ {b = $2} /^Threads:/ {t = $2} END {print b, t}' "/proc/$pid/status" 2>/dev/null) || true
-    if [[ -n "${blk:-}" ]] && { (((16#$blk & 0x4000) != 0)) || ((threads > 1)); }; then
+    if [[ -n "${blk:-}" ]] && { (((16#$blk & 0x4002) == 0x4002)) || ((threads > 1)); }; then
       past_loader=1
       break
     fi
