@@ -24,6 +24,8 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
   record.seed = seed;
   const core::StepResult& first = env.Reset(seed);
   record.truth_available = first.info.privileged.available;
+  bool true_counts = !first.info.privileged.true_transitions.empty();
+  record.true_transition_counts.assign(first.info.privileged.true_transitions.size(), 0);
   record.dirt_fraction.push_back(first.info.privileged.dirt_fraction);
   if (sink) sink->OnReset(env, seed, first);
   agent.Reset(env.spec(), first, AgentSeed(seed));
@@ -35,6 +37,11 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
     record.actions.push_back(action.index);
     record.truth_available = record.truth_available && result.info.privileged.available;
     record.dirt_fraction.push_back(result.info.privileged.dirt_fraction);
+    const std::vector<int32_t>& moved = result.info.privileged.true_transitions;
+    true_counts = true_counts && moved.size() == record.true_transition_counts.size();
+    if (true_counts) {
+      for (size_t i = 0; i < moved.size(); ++i) record.true_transition_counts[i] += moved[i];
+    }
     record.fault = result.info.fault;
     record.total_reward += result.reward;
     record.travel_m += result.info.travel_m;
@@ -43,6 +50,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
     record.truncated = result.truncated;
   }
   record.final_dirt_fraction = record.dirt_fraction.back();
+  if (!true_counts || !record.truth_available) record.true_transition_counts.clear();
   if (!record.truth_available) {  // zeros would read as a clean table
     record.dirt_fraction.clear();
     record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();

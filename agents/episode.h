@@ -39,6 +39,10 @@ struct EpisodeRecord {
   int max_actions = 0;
   /// The agent's learned P(j | i), row-major k x k, when it learns one (else empty).
   std::vector<double> learned_transition;
+  /// The simulator's true P(j | i) as counts, row-major k x k in the observation's class order:
+  /// GroundTruth::true_transitions summed over the episode's steps (empty where any step had
+  /// none: a real robot, a remote env). What learned_transition is judged against.
+  std::vector<int64_t> true_transition_counts;
   /// The dominant observed class of each cell at the end, and the classes' colours [k][3]
   /// (sRGB, [0, 1]; empty when the env has none): the executed path over the table (Fig. 4b).
   std::vector<int> final_dominant_class;

@@ -61,8 +61,8 @@ std::string Matrix(const std::vector<double>& p, int k) {
     s << "<tr>";
     for (int j = 0; j < k; ++j) {
       const double v = p[static_cast<size_t>(i * k + j)];
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.3f", v);
+      char buf[32] = "&ndash;";  // NaN: a row no clean met
+      if (std::isfinite(v)) std::snprintf(buf, sizeof buf, "%.3f", v);
       const int shade = static_cast<int>(255 - 160 * std::clamp(v, 0.0, 1.0));
       s << "<td style=\"background:rgb(" << shade << "," << shade << ",255)\">" << buf << "</td>";
     }
@@ -124,18 +124,33 @@ std::string WriteHtmlReport(const std::string& out, const nlohmann::json& summar
     // the learned matrices beside the true one
     const auto found = scenarios.find(scenario);
     const int k = found != scenarios.end() ? found->second.mdp().num_classes() : 0;
-    std::string matrices;
+    std::string matrices, measured;
     for (const auto& [_, agent] : order) {
-      const auto& m = agents[agent]["mean_learned_transition"];
+      const auto& a = agents[agent];
+      const auto& m = a["mean_learned_transition"];
       if (!m.is_array() || static_cast<int>(m.size()) != k * k || k == 0) continue;
-      matrices += "<td class=\"name\"><b>" + Escape(agent) + "</b> (learned, mean)" + Matrix(m.get<std::vector<double>>(), k) + "</td>";
+      matrices += "<td class=\"name\"><b>" + Escape(agent) + "</b> (learned, mean)" + Matrix(m.get<std::vector<double>>(), k);
+      if (a.contains("transition_error") && a["transition_error"].is_object()) {
+        const auto& e = a["transition_error"];
+        matrices += "mean |learned &minus; true| " + Number(e["mean"], "%.3f") + " [" + Number(e["ci95"][0], "%.3f") + ", " +
+                    Number(e["ci95"][1], "%.3f") + "]";
+      }
+      matrices += "</td>";
+      // the true matrix as measured over this agent's cleans (the first agent's is shown)
+      if (measured.empty() && a.contains("true_transition") && a["true_transition"].size() == m.size()) {
+        std::vector<double> t;
+        for (const auto& x : a["true_transition"]) t.push_back(x.is_number() ? x.get<double>() : std::nan(""));
+        measured = Matrix(t, k) + "measured from the simulator's labels over " + Escape(agent) + "'s cleans";
+      }
     }
     if (!matrices.empty()) {
       std::string truth = "<td class=\"name\"><b>true</b> (the simulator's)<br>";
-      if (fidelity == "grid" && found != scenarios.end()) {
-        truth += Matrix(core::TrueTransition(found->second), k);
+      if (!measured.empty()) {
+        truth += measured;
+      } else if (fidelity == "grid" && found != scenarios.end()) {
+        truth += Matrix(core::TrueTransition(found->second), k) + "configured (grid_fidelity.true_transition)";
       } else {
-        truth += "not measured for this fidelity";
+        truth += "not measured (no ground truth)";
       }
       h << "<h3>P(j | i): learned and true</h3><table><tr>" << truth << "</td>" << matrices << "</tr></table>\n";
     }

@@ -26,6 +26,7 @@ nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
           {"cols", r.cols},
           {"max_actions", r.max_actions},
           {"learned_transition", r.learned_transition},
+          {"true_transition_counts", r.true_transition_counts},
           {"final_dominant_class", r.final_dominant_class},
           {"class_colors", r.class_colors}};
 }
@@ -70,6 +71,10 @@ std::string CheckEpisodeJson(const nlohmann::json& e) {
     return "final_dirt_fraction: must be a number (null only without ground truth)";
   }
   if (!is("learned_transition", [&](const nlohmann::json& v) { return all(v, number); })) return "learned_transition: must be numbers";
+  // optional: episodes written before it existed have none
+  if (e.contains("true_transition_counts") && !all(e["true_transition_counts"], unsigned_int)) {
+    return "true_transition_counts: must be integers >= 0";
+  }
   if (!is("final_dominant_class", [&](const nlohmann::json& v) { return all(v, integer); })) return "final_dominant_class: must be integers";
   if (!is("class_colors", [&](const nlohmann::json& v) { return all(v, number); })) return "class_colors: must be numbers";
   return "";

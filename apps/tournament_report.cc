@@ -218,6 +218,43 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       for (double& x : matrix) x /= learned;
       s["mean_learned_transition"] = matrix;
     }
+    // the simulator's true matrix, pooled over the episodes that measured it, and each learned
+    // matrix's error against its own episode's (mean |learned - true| over the rows cleaning met)
+    std::vector<double> pooled;
+    std::vector<double> error;
+    for (const auto* e : eps) {
+      if (!e->contains("true_transition_counts")) continue;
+      const auto& counts = (*e)["true_transition_counts"];
+      const size_t kk = counts.size();
+      const size_t k = static_cast<size_t>(std::lround(std::sqrt(static_cast<double>(kk))));
+      if (kk == 0 || k * k != kk) continue;
+      if (pooled.empty()) pooled.assign(kk, 0.0);
+      if (pooled.size() != kk) continue;
+      std::vector<double> c(kk);
+      for (size_t i = 0; i < kk; ++i) pooled[i] += c[i] = counts[i].get<double>();
+      const auto& m = (*e)["learned_transition"];
+      if (m.size() != kk) continue;
+      double sum = 0.0;
+      int entries = 0;
+      for (size_t i = 0; i < k; ++i) {
+        double row = 0.0;
+        for (size_t j = 0; j < k; ++j) row += c[i * k + j];
+        if (!(row > 0.0)) continue;
+        for (size_t j = 0; j < k; ++j) sum += std::abs(m[i * k + j].get<double>() - c[i * k + j] / row), ++entries;
+      }
+      if (entries > 0) error.push_back(sum / entries);
+    }
+    if (!pooled.empty()) {
+      const size_t k = static_cast<size_t>(std::lround(std::sqrt(static_cast<double>(pooled.size()))));
+      nlohmann::json rows = nlohmann::json::array();
+      for (size_t i = 0; i < k; ++i) {
+        double row = 0.0;
+        for (size_t j = 0; j < k; ++j) row += pooled[i * k + j];
+        for (size_t j = 0; j < k; ++j) rows.push_back(row > 0.0 ? nlohmann::json(pooled[i * k + j] / row) : nlohmann::json(nullptr));
+      }
+      s["true_transition"] = rows;  // null: a row no clean met
+    }
+    if (!error.empty()) s["transition_error"] = EstimateJson(error, 7);
     out[scenario][agent] = s;
   }
   return out;

@@ -30,6 +30,12 @@ struct CleaningEnv::Impl {
   std::vector<uint8_t> last_seen;  // per pixel: its label when its cell was last observed
   std::vector<uint8_t> pending;    // per cell: cleaned while hidden, transitions still owed
   std::vector<uint8_t> dirt_class; // per perceived class: matches a dirt colour (privileged)
+  // privileged, for the true transition counts: per true class, the perceived class it is seen
+  // as (empty unless the two match one to one); per pixel, its true label when its cell was
+  // last observed
+  std::vector<int> perceived_of_true;
+  std::vector<uint8_t> true_seen;
+  std::vector<uint8_t> before_labels;  // last_seen as it was before this step's Publish
   std::vector<int32_t> scratch;
 
   Impl(const core::Scenario& s, std::unique_ptr<robot::Robot> r, ObservationMode m)
@@ -102,8 +108,9 @@ struct CleaningEnv::Impl {
   }
 
   // Evaluation-only truth, where the robot has it; otherwise marked unavailable (never zeros
-  // that would read as "clean").
-  void FillTruth(core::StepResult& result) {
+  // that would read as "clean"). `delivered`: the cells whose clean outcomes this step's
+  // cell_transitions counted.
+  void FillTruth(core::StepResult& result, const std::vector<int>& delivered = {}) {
     core::GroundTruth& truth = result.info.privileged;
     const robot::GroundTruthSource* source = robot.ground_truth();
     robot::EvalTruth g;
@@ -113,8 +120,10 @@ struct CleaningEnv::Impl {
       truth.table_clean = false;
       truth.dirt_per_cell.clear();
       truth.dirt_classes.clear();
+      truth.true_transitions.clear();
       return;
     }
+    CountTrueTransitions(g.labels, result.observation.observed, delivered, truth.true_transitions);
     truth.available = true;
     truth.dirt_fraction = g.dirt_fraction;
     truth.table_clean = g.table_clean;
@@ -130,6 +139,31 @@ struct CleaningEnv::Impl {
       f = std::min(1.0f, f + static_cast<float>(d.area_m2 / cell_area));
     }
     truth.dirt_classes = dirt_class;
+  }
+
+  // The true classes' moves over the pixels cell_transitions counted (both perceived labels
+  // valid), from the labels of when each cell was last seen to the frame's now; then the
+  // observed cells' labels become their last seen. Empty without labels or a one-to-one match.
+  void CountTrueTransitions(const std::vector<uint8_t>* labels, const std::vector<uint8_t>& observed,
+                            const std::vector<int>& delivered, std::vector<int32_t>& counts) {
+    if (labels == nullptr || labels->size() != last_seen.size() || perceived_of_true.empty()) {
+      counts.clear();
+      return;
+    }
+    const auto cls = [&](uint8_t label) { return label >= 1 && label <= k ? perceived_of_true[label - 1u] : -1; };
+    counts.assign(static_cast<size_t>(k * k), 0);
+    for (int c : delivered) {
+      for (int32_t i : estimator->cell_pixels()[static_cast<size_t>(c)]) {
+        const size_t p = static_cast<size_t>(i);
+        if (before_labels[p] == perception::kNoLabel || now.labels[p] == perception::kNoLabel) continue;
+        const int a = cls(true_seen[p]), b = cls((*labels)[p]);
+        if (a >= 0 && b >= 0) ++counts[static_cast<size_t>(a * k + b)];
+      }
+    }
+    for (size_t cell = 0; cell < observed.size(); ++cell) {
+      if (!observed[cell]) continue;
+      for (int32_t i : estimator->cell_pixels()[cell]) true_seen[static_cast<size_t>(i)] = (*labels)[static_cast<size_t>(i)];
+    }
   }
 
   // A robot failure ends the episode: truncated, info.fault naming it, the tool where the
@@ -238,6 +272,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
 
   // which perceived classes look like dirt (privileged, for evaluation): nearest true class
   e.dirt_class.assign(static_cast<size_t>(e.k), 0);
+  std::vector<int> true_of_perceived(static_cast<size_t>(e.k), -1);
   for (int j = 0; j < e.k; ++j) {
     double best = std::numeric_limits<double>::infinity();
     for (int t = 0; t < e.scenario.classes_size(); ++t) {
@@ -249,13 +284,24 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
       if (d < best) {
         best = d;
         e.dirt_class[static_cast<size_t>(j)] = e.scenario.classes(t).dirt();
+        true_of_perceived[static_cast<size_t>(j)] = t;
       }
     }
+  }
+  e.perceived_of_true.assign(static_cast<size_t>(e.k), -1);
+  for (int j = 0; j < e.k; ++j) {
+    int& slot = e.perceived_of_true[static_cast<size_t>(true_of_perceived[static_cast<size_t>(j)])];
+    slot = slot < 0 ? j : -2;  // -2: two perceived classes look like one true class
+  }
+  if (std::any_of(e.perceived_of_true.begin(), e.perceived_of_true.end(), [](int j) { return j < 0; })) {
+    e.perceived_of_true.clear();
   }
 
   const size_t n = static_cast<size_t>(e.grid.num_cells()), k = static_cast<size_t>(e.k);
   result.observation.tool_cell = e.scenario.mdp().start_cell();
   e.last_seen.assign(e.now.labels.size(), perception::kNoLabel);
+  e.before_labels = e.last_seen;
+  e.true_seen.assign(e.now.labels.size(), 0);
   e.pending.assign(n, 0);
   // a cell hidden in the very first view has no distribution yet: uniform until it is seen
   for (size_t c = 0; c < n; ++c) {
@@ -310,8 +356,10 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
   info.changed_fraction = 0.0;
   perception::CellObservation before;
   before.labels = e.last_seen;
+  std::vector<int> delivered;
   for (int c = 0; c < e.grid.num_cells(); ++c) {
     if (!e.pending[static_cast<size_t>(c)] || !e.now.observed[static_cast<size_t>(c)]) continue;
+    delivered.push_back(c);
     e.estimator->CountTransitions(before, e.now, c, e.k, e.scratch);
     int total = 0, same = 0;
     for (size_t i = 0; i < k; ++i) {
@@ -324,8 +372,9 @@ void CleaningEnv::DoStep(int cell, core::StepResult& result) {
     if (c == cell && total > 0) info.changed_fraction = 1.0 - static_cast<double>(same) / total;
     e.pending[static_cast<size_t>(c)] = 0;
   }
+  e.before_labels.swap(before.labels);
   e.Publish(result);
-  e.FillTruth(result);
+  e.FillTruth(result, delivered);
   result.reward = model::Reward(info.changed_fraction, info.travel_m, spec().reward_alpha);
   result.terminated = e.scenario.mdp().terminate_when_clean() && info.privileged.table_clean;
 }

@@ -281,8 +281,13 @@ void GridEnv::StepK(int cell, StepResult& result) {
 
   // true transitions, group by group; the previous observed class stays attached
   uint16_t* joint = &joint_[static_cast<size_t>(cell * K * K)];
+  int32_t* truth = info.privileged.true_transitions.data();  // the true classes' moves (privileged)
+  std::fill(truth, truth + K * K, 0);
   for (int t = 0; t < K; ++t) {
-    if (immutable_[static_cast<size_t>(t)]) continue;
+    if (immutable_[static_cast<size_t>(t)]) {
+      for (int o = 0; o < K; ++o) truth[t * K + t] += joint[t * K + o];
+      continue;
+    }
     for (int o = 0; o < K; ++o) {
       int left = joint[t * K + o];
       if (left == 0) continue;
@@ -292,6 +297,7 @@ void GridEnv::StepK(int cell, StepResult& result) {
                           ? left
                           : samplers_[static_cast<size_t>(stage.sampler)].Sample(rng_, left);
         joint[stage.to * K + o] = static_cast<uint16_t>(joint[stage.to * K + o] + x);
+        truth[t * K + stage.to] += x;
         left -= x;
         if (left == 0) break;
       }

@@ -35,6 +35,7 @@ const StepResult& Env::Reset(uint64_t seed) {
   info.privileged.dirt_per_cell.assign(n, 0.0f);
   info.privileged.dirt_classes.assign(k, 0);
   info.privileged.table_clean = false;
+  info.privileged.true_transitions.assign(k * k, 0);
   DoReset(seed, result_);
   CLEANARENA_CHECK(result_.info.action_mask.size() == n + 1);
   CLEANARENA_CHECK(result_.info.cell_transitions.size() == k * k);
@@ -69,6 +70,7 @@ const StepResult& Env::Step(const Action& action) {
     result_.terminated = true;
     info.acted_cell = -1;
     std::fill(info.cell_transitions.begin(), info.cell_transitions.end(), 0);
+    std::fill(info.privileged.true_transitions.begin(), info.privileged.true_transitions.end(), 0);
     info.changed_fraction = 0.0;
     info.travel_m = 0.0;
     info.action_seconds = 0.0;

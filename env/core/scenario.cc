@@ -69,6 +69,7 @@ void CheckMaterial(Checker& c, const std::string& field, const v1::Material& m) 
   c.Range(field + ".rolling_friction", m.rolling_friction(), 0.0, 1.0);
   c.Range(field + ".spinning_friction", m.spinning_friction(), 0.0, 1.0);
   c.Range(field + ".restitution", m.restitution(), 0.0, 1.0);
+  c.Range(field + ".adhesion_n", m.adhesion_n(), 0.0, 1.0);
 }
 
 // A point (T, metres) on the table top.

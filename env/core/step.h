@@ -55,6 +55,14 @@ struct GroundTruth {
   std::vector<uint8_t> dirt_classes;
   /// No dirt left on the table.
   bool table_clean = false;
+  /// [k][k] row-major: the pixels whose clean outcomes this step delivered (those counted in
+  /// info.cell_transitions), by *true* class before the clean and after it — the simulator's
+  /// own labels, not the camera's — in the observation's class order, so that summed over an
+  /// episode and normalised by rows it is the true P(j | i) the learned matrix estimates
+  /// (docs/mdp.md#ground-truth-privileged). All zero on steps that delivered no outcome. Empty
+  /// where the env cannot tell: a real robot, a remote env, perceived classes that do not
+  /// match the scenario's one to one.
+  std::vector<int32_t> true_transitions;
 };
 
 struct Info {

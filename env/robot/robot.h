@@ -35,6 +35,10 @@ struct EvalTruth {
   std::vector<Body> on_table;
   double dirt_fraction = 0.0;  // dirt not removed (on the table or fallen) / dirt at reset, [0, 1]
   bool table_clean = false;    // no debris on the table
+  /// The true surface class of each pixel of the last captured frame, as 1 + the scenario's
+  /// class index (0: background, 255: the arm), row-major at the camera's size; null where the
+  /// robot has no such image (hardware). Valid until the robot's next Capture.
+  const std::vector<uint8_t>* labels = nullptr;
 };
 
 /// The optional interface behind which a robot offers EvalTruth (docs/architecture.md#the-seams).

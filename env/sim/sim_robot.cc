@@ -149,6 +149,7 @@ robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {
     const auto& kind = world_.scenario().debris_kinds(d.kind);
     truth.on_table.push_back({d.X_BD.translation(), kind.size_x_m() * kind.size_y_m() * M_PI / 4});
   }
+  truth.labels = render_.labels.data.empty() ? nullptr : &render_.labels.data;
   return {};
 }
 

@@ -9,6 +9,7 @@
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -104,7 +105,7 @@ struct SimWorld::Impl {
   std::vector<std::unique_ptr<btCollisionShape>> kind_shapes;  // per debris kind
   std::vector<btVector3> kind_inertia;
   struct Body {
-    std::unique_ptr<btRigidBody> body;
+    std::unique_ptr<btRigidBody> body;  // its user index: its place in `debris`
     int kind = 0;
     DebrisStatus status = DebrisStatus::kOnTable;
     btTransform last;
@@ -126,6 +127,10 @@ struct SimWorld::Impl {
   int64_t arm_table_contacts = 0;
   double max_limit_violation = 0.0;
   double bullet_wall_s = 0.0;
+  std::vector<double> kind_adhesion_n;  // per debris kind: the body's adhesion plus the table's
+  bool adhesive = false;                // any of them > 0
+  std::vector<double> kind_friction;    // per debris kind: the pair's friction with the table
+  std::vector<uint8_t> touching;        // per debris body: touching the table (FindTouching)
 
   explicit Impl(const core::Scenario& s);
   ~Impl() { Teardown(); }
@@ -136,6 +141,7 @@ struct SimWorld::Impl {
   Eigen::Isometry3d ToolPoseB() const;
   void Tick(bool vacuum_on);
   void ApplyVacuum();
+  void FindTouching();
   void UpdateDebrisStatus();
   void SleepSlowDebris();
   ArmModel::IkResult SolveB(const Eigen::Vector3d& p_B, const Eigen::Vector3d& z_B,
@@ -271,6 +277,15 @@ void SimWorld::Impl::Build(uint64_t seed) {
     kind_shapes.push_back(std::move(shape));
     kind_inertia.push_back(inertia);
   }
+  kind_adhesion_n.clear();
+  for (const auto& kind : scenario.debris_kinds()) {
+    kind_adhesion_n.push_back(kind.material().adhesion_n() + scenario.table().material().adhesion_n());
+  }
+  adhesive = std::any_of(kind_adhesion_n.begin(), kind_adhesion_n.end(), [](double f) { return f > 0.0; });
+  kind_friction.clear();
+  for (const auto& kind : scenario.debris_kinds()) {
+    kind_friction.push_back(kind.material().friction() * scenario.table().material().friction());  // Bullet's combination
+  }
 
   core::Rng rng(core::DeriveSeed(seed, kDebrisStream));
   for (const core::DebrisPlacement& p : core::PlaceDebris(scenario, rng)) {
@@ -290,6 +305,7 @@ void SimWorld::Impl::Build(uint64_t seed) {
     const double size = std::min({kind.size_x_m(), kind.size_y_m(), kind.size_z_m()});
     b.body->setCcdMotionThreshold(btScalar(size / 2));
     b.body->setCcdSweptSphereRadius(btScalar(size / 3));
+    b.body->setUserIndex(static_cast<int>(debris.size()));
     world->addRigidBody(b.body.get(), kGroupDebris, kGroupTable | kGroupDebris | kGroupArm);
     b.last = b.body->getWorldTransform();
     debris.push_back(std::move(b));
@@ -447,7 +463,10 @@ void SimWorld::Impl::ApplyVacuum() {
   const Eigen::Vector3d z = X_BTool.linear().col(2);  // out of the mouth
   const double r2 = v.mouth_radius_m() * v.mouth_radius_m();
   const double range = std::max(v.suction_range_m(), v.mouth_radius_m() * 1.01);
-  for (Body& b : debris) {
+  if (adhesive) FindTouching();
+  const Eigen::Vector3d up = X_BT.linear().col(2);
+  for (size_t index = 0; index < debris.size(); ++index) {
+    Body& b = debris[index];
     if (b.status != DebrisStatus::kOnTable) continue;
     const Eigen::Vector3d p = Eig(b.body->getWorldTransform().getOrigin());
     const double d = (c - p).norm();
@@ -477,6 +496,19 @@ void SimWorld::Impl::ApplyVacuum() {
                        std::max(0.0, 1.0 - reach) * gap_falloff;
       force = -radial / rho * f;
     }
+    // adhesion, on a body touching the table: the airflow has to overcome it before the body
+    // moves — it takes up to adhesion of the lift off the surface, and adds friction·adhesion to
+    // what holds the body against the drag along it (a reaction like static friction's: it
+    // never pushes the body into the table)
+    const double adhesion = adhesive && touching[index] ? kind_adhesion_n[static_cast<size_t>(b.kind)] : 0.0;
+    if (adhesion > 0.0) {
+      const double lift = force.dot(up);
+      const Eigen::Vector3d along = force - lift * up;
+      const double grip = kind_friction[static_cast<size_t>(b.kind)] * adhesion;
+      const double drag = along.norm();
+      force = std::max(0.0, lift - adhesion) * up + (drag > grip ? Eigen::Vector3d((1.0 - grip / drag) * along) : Eigen::Vector3d::Zero());
+      if (lift <= adhesion && drag <= grip) continue;  // held: nothing moves it, let it sleep
+    }
     b.body->activate(true);
     b.body->applyCentralForce(Bt(force));
   }
@@ -503,6 +535,27 @@ void SimWorld::Impl::SleepSlowDebris() {
       b.body->setLinearVelocity(btVector3(0, 0, 0));
       b.body->setAngularVelocity(btVector3(0, 0, 0));
       b.body->forceActivationState(ISLAND_SLEEPING);
+    }
+  }
+}
+
+void SimWorld::Impl::FindTouching() {
+  // from the contacts of the last step: the bodies touching the table (a contact point within
+  // kAdhesionRange: adhesion is short-ranged)
+  constexpr double kAdhesionRange = 0.0005;  // m
+  touching.assign(debris.size(), 0);
+  const int manifolds = dispatcher->getNumManifolds();
+  for (int i = 0; i < manifolds; ++i) {
+    const btPersistentManifold* m = dispatcher->getManifoldByIndexInternal(i);
+    const btCollisionObject* other = m->getBody0() == table.get() ? m->getBody1()
+                                     : m->getBody1() == table.get() ? m->getBody0()
+                                                                    : nullptr;
+    const btRigidBody* body = other ? btRigidBody::upcast(other) : nullptr;
+    if (body == nullptr || body == table.get()) continue;
+    const int index = body->getUserIndex();
+    if (index < 0 || static_cast<size_t>(index) >= debris.size() || debris[static_cast<size_t>(index)].body.get() != body) continue;
+    for (int c = 0; c < m->getNumContacts(); ++c) {
+      if (m->getContactPoint(c).getDistance() <= kAdhesionRange) touching[static_cast<size_t>(index)] = 1;
     }
   }
 }

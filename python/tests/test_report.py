@@ -46,6 +46,9 @@ def test_the_page_stands_alone(report):
     for src in re.findall(r"""<video[^>]* src="([^"]+)""", html):
         assert (report / src).exists(), src
     assert html.count("data:image/png;base64,") >= 1
+    # the learned matrix beside the simulator's true one, measured from its labels (physics)
+    assert "measured from the simulator's labels" in html
+    assert "mean |learned &minus; true|" in html
 
 
 def test_every_image_and_video_resolves_in_chromium(report):

@@ -16,6 +16,7 @@
 #include "apps/report.h"
 #include "agents/transition_learner.h"
 #include "env/cleaning_env.h"
+#include "env/core/scenario.h"
 #include "env/grid_env.h"
 #include "env/sim/sim_env.h"
 
@@ -84,6 +85,18 @@ TEST(TournamentTest, GridSummaryHasEveryField) {
     }
     EXPECT_EQ(summary["scenarios"][scenario]["transition-learner"]["mean_learned_transition"].size(), 9u);
     EXPECT_TRUE(summary["scenarios"][scenario]["oracle"]["privileged"].get<bool>());
+    // the simulator's true matrix beside the learned one, and the learner's error against it:
+    // the immutable rows exact, the dirt row GridEnv's draw of the configured one
+    const auto& learner = summary["scenarios"][scenario]["transition-learner"];
+    ASSERT_EQ(learner["true_transition"].size(), 9u);
+    EXPECT_EQ(learner["true_transition"][0], 1.0);
+    EXPECT_EQ(learner["true_transition"][4], 1.0);
+    const core::Scenario s = core::LoadScenario(scenario);
+    for (int j = 0; j < 3; ++j) {
+      EXPECT_NEAR(learner["true_transition"][6 + j].get<double>(), s.grid_fidelity().true_transition(2).p(j), 0.1);
+    }
+    EXPECT_GT(learner["transition_error"]["mean"].get<double>(), 0.0);
+    EXPECT_LT(learner["transition_error"]["mean"].get<double>(), 0.1);
   }
   fs::remove_all(out);
 }
@@ -200,6 +213,11 @@ TEST(TournamentTest, EpisodeRecordsAreCheckedFieldByField) {
   bad["dirt_fraction"] = nlohmann::json::array();
   EXPECT_EQ(report::CheckEpisodeJson(bad), "dirt_fraction: must be numbers, at least one where there is ground truth");
   EXPECT_EQ(report::CheckEpisodeJson(nlohmann::json::array()), "the line is not an object");
+  bad = roundtrip(r);
+  bad.erase("true_transition_counts");  // written before it existed: still an episode
+  EXPECT_EQ(report::CheckEpisodeJson(bad), "");
+  bad["true_transition_counts"] = {1, -2};
+  EXPECT_EQ(report::CheckEpisodeJson(bad), "true_transition_counts: must be integers >= 0");
 }
 
 // A line this version cannot read as its own episode (edited: a field of another type, an

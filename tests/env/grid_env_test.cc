@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -158,6 +159,52 @@ TEST(GridEnvTest, CleaningMovesDirtByTheTrueTransition) {
   const double sigma = std::sqrt(0.12 * 0.88 / static_cast<double>(dirt_before));
   EXPECT_NEAR(stay, 0.12, 5 * sigma);
   EXPECT_EQ(immutable_changed, 0);
+}
+
+// The privileged true transitions: every pixel of the cleaned cell, by true class before and
+// after (the immutable classes on the diagonal, the rest as GridEnv drew them), zero on STOP;
+// pooled, their rows are the configured matrix within binomial error.
+TEST(GridEnvTest, TrueTransitionsCountEveryPixelOfTheCleanedCell) {
+  const Scenario s = core::LoadScenario("paper-env-1");
+  const int k = s.mdp().num_classes(), m = s.grid_fidelity().pixels_per_cell();
+  GridEnv env(s);
+  std::vector<int64_t> pooled(static_cast<size_t>(k * k), 0);
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    const StepResult& first = env.Reset(seed);
+    ASSERT_EQ(first.info.privileged.true_transitions, std::vector<int32_t>(static_cast<size_t>(k * k), 0));
+    const auto& d = first.info.privileged.dirt_per_cell;
+    std::vector<int> cells(d.size());
+    for (size_t c = 0; c < d.size(); ++c) cells[c] = static_cast<int>(c);
+    std::sort(cells.begin(), cells.end(), [&](int a, int b) { return d[static_cast<size_t>(a)] > d[static_cast<size_t>(b)]; });
+    for (int i = 0; i < 8; ++i) {  // the dirtiest cells, twice each
+      const int cell = cells[static_cast<size_t>(i / 2)];
+      std::vector<int> before(static_cast<size_t>(k)), after(static_cast<size_t>(k));
+      for (int j = 0; j < k; ++j) before[static_cast<size_t>(j)] = env.TruePixels(cell, j);
+      const std::vector<int32_t> t = env.Step({cell}).info.privileged.true_transitions;
+      for (int j = 0; j < k; ++j) after[static_cast<size_t>(j)] = env.TruePixels(cell, j);
+      ASSERT_EQ(t.size(), static_cast<size_t>(k * k));
+      for (int a = 0; a < k; ++a) {
+        int row = 0, col = 0;
+        for (int b = 0; b < k; ++b) row += t[static_cast<size_t>(a * k + b)], col += t[static_cast<size_t>(b * k + a)];
+        EXPECT_EQ(row, before[static_cast<size_t>(a)]) << "class " << a;  // every pixel, by its class before
+        EXPECT_EQ(col, after[static_cast<size_t>(a)]) << "class " << a;   // and after
+      }
+      for (int b = 0; b < k; ++b) {  // table and green are immutable
+        if (b != 0) EXPECT_EQ(t[static_cast<size_t>(b)], 0);
+        if (b != 1) EXPECT_EQ(t[static_cast<size_t>(k + b)], 0);
+      }
+      for (size_t x = 0; x < t.size(); ++x) pooled[x] += t[x];
+    }
+    EXPECT_EQ(env.Step({env.spec().stop_action()}).info.privileged.true_transitions,
+              std::vector<int32_t>(static_cast<size_t>(k * k), 0));
+  }
+  const int64_t dirt = pooled[6] + pooled[7] + pooled[8];
+  ASSERT_GT(dirt, 20 * m / 10);
+  for (int b = 0; b < k; ++b) {
+    const double p = s.grid_fidelity().true_transition(2).p(b);
+    EXPECT_NEAR(static_cast<double>(pooled[static_cast<size_t>(6 + b)]) / static_cast<double>(dirt), p,
+                5 * std::sqrt(p * (1 - p) / static_cast<double>(dirt)) + 1e-9);
+  }
 }
 
 TEST(GridEnvTest, NoNoiseAndNothingCleanableMeansOnlyTravelCosts) {

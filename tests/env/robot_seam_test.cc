@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -129,6 +130,7 @@ TEST(RobotSeamTest, WithoutGroundTruthPrivilegedSaysUnavailableAndTheOracleRefus
   const core::StepResult& first = rig.env->Reset(0);
   EXPECT_FALSE(first.info.privileged.available);
   EXPECT_TRUE(first.info.privileged.dirt_per_cell.empty()) << "not zeros that read as clean";
+  EXPECT_TRUE(first.info.privileged.true_transitions.empty());
   agents::Oracle oracle;
   try {
     oracle.Reset(rig.env->spec(), first, 0);
@@ -142,6 +144,45 @@ TEST(RobotSeamTest, WithoutGroundTruthPrivilegedSaysUnavailableAndTheOracleRefus
   EXPECT_FALSE(r.info.privileged.available);
   rig.robot->hide_truth = false;
   EXPECT_TRUE(rig.env->Step({5}).info.privileged.available);
+}
+
+// The true transitions (privileged) count the pixels the camera's transitions counted, by the
+// simulator's labels before and after: as many in all, each step; cleaning beans moves the
+// dirt row's pixels mostly off dirt (paper-env-1's beans are all lifted); the other rows stay
+// on their diagonal; and the true matrix is in the observation's class order.
+TEST(RobotSeamTest, TrueTransitionsCountThePixelsTheCameraCounted) {
+  Rig rig;
+  const core::StepResult& first = rig.env->Reset(2);
+  const int k = rig.env->spec().num_classes;
+  ASSERT_EQ(first.info.privileged.true_transitions, std::vector<int32_t>(static_cast<size_t>(k * k), 0));
+  const std::vector<float> dirt = first.info.privileged.dirt_per_cell;
+  const std::vector<uint8_t> dirt_classes = first.info.privileged.dirt_classes;
+  std::vector<int> cells(dirt.size());
+  for (size_t c = 0; c < cells.size(); ++c) cells[c] = static_cast<int>(c);
+  std::sort(cells.begin(), cells.end(), [&](int a, int b) { return dirt[static_cast<size_t>(a)] > dirt[static_cast<size_t>(b)]; });
+  std::vector<int64_t> pooled(static_cast<size_t>(k * k), 0);
+  for (int i = 0; i < 4; ++i) {
+    const core::StepResult& r = rig.env->Step({cells[static_cast<size_t>(i)]});
+    const auto& t = r.info.privileged.true_transitions;
+    ASSERT_EQ(t.size(), static_cast<size_t>(k * k));
+    int64_t seen = 0, truly = 0;
+    for (size_t x = 0; x < t.size(); ++x) seen += r.info.cell_transitions[x], truly += t[x], pooled[x] += t[x];
+    EXPECT_GT(seen, 100);
+    EXPECT_EQ(truly, seen) << "step " << i;
+  }
+  int64_t dirt_row = 0, dirt_stays = 0, table_row = 0, table_stays = 0;  // table: the rows not dirt
+  for (int a = 0; a < k; ++a) {
+    for (int b = 0; b < k; ++b) {
+      const int64_t x = pooled[static_cast<size_t>(a * k + b)];
+      if (dirt_classes[static_cast<size_t>(a)]) dirt_row += x, dirt_stays += a == b ? x : 0;
+      if (!dirt_classes[static_cast<size_t>(a)]) table_row += x, table_stays += a == b ? x : 0;
+    }
+  }
+  EXPECT_GT(dirt_row, 50);
+  EXPECT_LT(dirt_stays, dirt_row / 10);
+  EXPECT_GT(table_stays, table_row * 95 / 100);
+  EXPECT_EQ(rig.env->Step({rig.env->spec().stop_action()}).info.privileged.true_transitions,
+            std::vector<int32_t>(static_cast<size_t>(k * k), 0));
 }
 
 }  // namespace

@@ -34,6 +34,10 @@ TEST(ScenarioTest, ShippedScenariosLoadAndValidate) {
   EXPECT_EQ(paper.mdp().num_classes(), 3);
   EXPECT_GT(LoadScenario("paper-env-2").table().material().friction(),
             paper.table().material().friction());
+  // the blanket's pile holds beans; paper-env-1's table and beans hold nothing
+  EXPECT_GT(LoadScenario("paper-env-2").table().material().adhesion_n(), 0.0);
+  EXPECT_EQ(paper.table().material().adhesion_n(), 0.0);
+  EXPECT_EQ(paper.debris_kinds(0).material().adhesion_n(), 0.0);
 }
 
 TEST(ScenarioTest, UnknownScenarioListsTheKnownOnes) {
@@ -119,6 +123,9 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"friction", [](Scenario& s) {
                   s.mutable_table()->mutable_material()->set_friction(-0.5);
                 }, "table.material.friction = -0.5: must be in [0, 10]"},
+        BadCase{"adhesion", [](Scenario& s) {
+                  s.mutable_debris_kinds(0)->mutable_material()->set_adhesion_n(2.5);
+                }, "debris_kinds[0].material.adhesion_n = 2.5: must be in [0, 1]"},
         BadCase{"stain size", [](Scenario& s) { s.mutable_stains(2)->set_size_y_m(0); },
                 "stains[2].size_y_m = 0: must be in (0, 3]"},
         BadCase{"stain off table", [](Scenario& s) { s.mutable_stains(0)->set_center_x_m(0.5); },

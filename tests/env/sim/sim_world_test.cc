@@ -166,6 +166,69 @@ TEST(SimWorldTest, HeavierDebrisLeavesMoreBehind) {
   RecordProperty("left_heavy", std::to_string(left_heavy));
 }
 
+// Adhesion (material.adhesion_n): the airflow has to overcome it before a bean moves, so the
+// same layout and path leave more beans behind the stronger it is.
+TEST(SimWorldTest, AdhesionLeavesMoreBehindTheStrongerItIs) {
+  const core::Scenario none = core::LoadScenario("paper-env-1");
+  auto with = [&](double adhesion_n) {
+    core::Scenario s = none;
+    s.mutable_debris_kinds(0)->mutable_material()->set_adhesion_n(adhesion_n);
+    return s;
+  };
+  const auto [left_none, left_some] = LeftAfterTheSamePath(none, with(0.005), 6);
+  const auto [left_some_again, left_strong] = LeftAfterTheSamePath(with(0.005), with(0.0075), 6);
+  EXPECT_EQ(left_some, left_some_again);  // the same world, the same path: the same outcome
+  EXPECT_LE(left_none, left_some);
+  EXPECT_GT(left_strong, left_some);
+  EXPECT_GE(left_strong, left_none + 10);
+  RecordProperty("left_0_mN", std::to_string(left_none));
+  RecordProperty("left_5_mN", std::to_string(left_some));
+  RecordProperty("left_7.5_mN", std::to_string(left_strong));
+}
+
+// A pair's adhesion is the body's plus the table's: the table's pile holding with 6 mN is the
+// same world as beans holding with 6 mN, bit for bit.
+TEST(SimWorldTest, TheTablesAdhesionAddsToTheBodys) {
+  core::Scenario sticky_beans = core::LoadScenario("paper-env-1"), sticky_table = sticky_beans;
+  sticky_beans.mutable_debris_kinds(0)->mutable_material()->set_adhesion_n(0.006);
+  sticky_table.mutable_table()->mutable_material()->set_adhesion_n(0.006);
+  SimWorld a(sticky_beans), b(sticky_table);
+  for (uint64_t seed : {0u, 1u}) {
+    a.Reset(seed);
+    b.Reset(seed);
+    const int cell = DirtiestCell(a.GroundTruth());
+    ASSERT_TRUE(a.Execute(Clean(a, cell)).ok());
+    ASSERT_TRUE(b.Execute(Clean(b, cell)).ok());
+    EXPECT_EQ(a.StateHash(), b.StateHash()) << "seed " << seed;
+  }
+}
+
+// Adhesion is a reaction to the airflow, never a push into the table: light, flat paper bits
+// held with the largest adhesion allowed (1 N, 25 000 times their weight) settle and rest on
+// the table like the others, none through it (a body below the table top counts as fallen),
+// and the vacuum takes only what does not touch the table (a bit lying on another).
+TEST(SimWorldTest, AdhesionNeverPushesABodyThroughTheTable) {
+  const core::Scenario loose = core::LoadScenario("mixed-debris");
+  core::Scenario stuck = loose;
+  for (auto& kind : *stuck.mutable_debris_kinds()) kind.mutable_material()->set_adhesion_n(1.0);
+  SimWorld a(loose), b(stuck);
+  a.Reset(0);
+  b.Reset(0);
+  ASSERT_EQ(b.GroundTruth().on_table_per_kind, (std::vector<int>{20, 25}));
+  b.StepIdle(1.0);
+  EXPECT_EQ(b.GroundTruth().on_table_per_kind, (std::vector<int>{20, 25}));
+  const int cell = DirtiestCell(a.GroundTruth());
+  for (SimWorld* w : {&a, &b}) ASSERT_TRUE(w->Execute(Clean(*w, cell)).ok());
+  const SimGroundTruth ga = a.GroundTruth(), gb = b.GroundTruth();
+  EXPECT_EQ(gb.fallen_per_kind, (std::vector<int>{0, 0}));
+  const int taken_loose = ga.captured_per_kind[0] + ga.captured_per_kind[1];
+  const int taken_stuck = gb.captured_per_kind[0] + gb.captured_per_kind[1];
+  EXPECT_GT(taken_loose, 3);
+  EXPECT_LT(taken_stuck, taken_loose);
+  RecordProperty("taken_loose", std::to_string(taken_loose));
+  RecordProperty("taken_stuck", std::to_string(taken_stuck));
+}
+
 TEST(SimWorldTest, SeveralDebrisKindsAreCountedApart) {
   SimWorld w(core::LoadScenario("mixed-debris"));
   w.Reset(0);
