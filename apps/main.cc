@@ -181,10 +181,31 @@ struct ScenariosCommand {
   uint64_t seed_base = 1;
   std::string base = core::kDefaultScenario;
   std::string out = "generated-scenarios";
+  std::string family;             // with --generate or --seed: draw from this family
+  std::string split = "test";     // the family's split --generate draws the first N of
+  std::vector<uint64_t> seeds;    // the family's seeds to write
 };
 
 int RunScenarios(const ScenariosCommand& cmd) {
   const std::vector<std::string>& check = cmd.check;
+  if (!cmd.family.empty()) {
+    const core::Family family = core::LoadFamily(cmd.family);
+    std::vector<uint64_t> seeds = cmd.seeds;
+    if (cmd.generate > 0) {
+      const core::SeedRange range = core::SplitSeeds(family, core::ParseSplit(cmd.split));
+      for (uint64_t i = 0; i < std::min<uint64_t>(static_cast<uint64_t>(cmd.generate), range.count); ++i) seeds.push_back(range.first + i);
+    }
+    if (seeds.empty()) throw std::invalid_argument("--family: give --generate N (the first N seeds of --split) or --seed S");
+    for (const uint64_t seed : seeds) {
+      const core::Scenario s = core::GenerateFromFamily(family, seed);
+      std::string text;
+      google::protobuf::TextFormat::PrintToString(s, &text);
+      const std::string path = cmd.out + "/" + s.name() + ".textproto";
+      core::WriteFileAtomically(path, "# " + s.description() + "\n" + text);
+      std::printf("%s\n", path.c_str());
+    }
+    return 0;
+  }
   if (cmd.generate > 0) {
     const core::Scenario base = core::LoadScenario(cmd.base);
     for (int i = 0; i < cmd.generate; ++i) {
@@ -202,6 +223,12 @@ int RunScenarios(const ScenariosCommand& cmd) {
     for (const std::string& name : core::ListScenarios()) {
       const core::Scenario s = core::LoadScenario(name);
       std::printf("  %-16s %s\n", name.c_str(), s.description().c_str());
+    }
+    std::printf("families in %s:\n", core::FamilyDir().c_str());
+    for (const std::string& name : core::ListFamilies()) {
+      const core::Family f = core::LoadFamily(name);
+      std::printf("  %-16s %s (on %s; train seeds 0-%u, test seeds %u-%u)\n", name.c_str(), f.description().c_str(),
+                  f.base().c_str(), f.train_seeds() - 1, f.train_seeds(), f.train_seeds() + f.test_seeds() - 1);
     }
     return 0;
   }
@@ -287,12 +314,19 @@ int main(int argc, char** argv) {
   tour.plot_script = CLEANARENA_PLOT_SCRIPT;
   CLI::App* tour_cmd = app.add_subcommand(
       "tournament", "Agents x scenarios x paired seeds; writes episodes.jsonl, summary.json and plots (resumable)");
-  tour_cmd->add_option("--scenarios", tour.scenarios, "Scenario names or files")->delimiter(',')->capture_default_str();
+  CLI::Option* tour_scenarios = tour_cmd->add_option("--scenarios", tour.scenarios, "Scenario names or files")->delimiter(',')->capture_default_str();
   tour_cmd->add_option("--agents", tour.agents, "Agents: " + [] {
     std::string s;
     for (const auto& a : agents::KnownAgents()) s += (s.empty() ? "" : ", ") + a;
     return s;
   }())->delimiter(',')->capture_default_str();
+  tour_cmd->add_option("--family", tour.family,
+                       "Run on a scenario family's split instead of --scenarios (name or file; `cleanarena scenarios` lists them)")
+      ->excludes(tour_scenarios);
+  tour_cmd->add_option("--split", tour.split, "With --family: the split whose first --family-scenarios seeds are run")
+      ->check(CLI::IsMember({"train", "test"}))->capture_default_str();
+  tour_cmd->add_option("--family-scenarios", tour.family_scenarios, "With --family: how many of the split's scenarios")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
   tour_cmd->add_option("--seeds", tour.seeds, "Seeds per scenario and agent")->check(CLI::Range(1, 100000))->capture_default_str();
   tour_cmd->add_option("--seed-base", tour.seed_base, "Seeds are B, B+1, ...")->capture_default_str();
   tour_cmd->add_option("--fidelity", tour.fidelity, "physics (Bullet + EGL + perception) or grid (no physics)")
@@ -414,6 +448,11 @@ int main(int argc, char** argv) {
   scen_cmd->add_option("--seed-base", scenarios.seed_base, "Generated tables' seeds are B, B+1, ...")->capture_default_str();
   scen_cmd->add_option("--base", scenarios.base, "Scenario the generated tables keep the geometry of")->capture_default_str();
   scen_cmd->add_option("--out", scenarios.out, "Directory for the generated tables")->capture_default_str();
+  scen_cmd->add_option("--family", scenarios.family, "Draw from this scenario family (name or file): --generate N writes the first N "
+                                                     "seeds of --split, --seed S the scenarios of those seeds");
+  scen_cmd->add_option("--split", scenarios.split, "The family's split --generate draws from")
+      ->check(CLI::IsMember({"train", "test"}))->capture_default_str();
+  scen_cmd->add_option("--seed", scenarios.seeds, "A family's scenario seeds to write")->delimiter(',');
 
   try {
     app.parse(argc, argv);

@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <stdexcept>
 
@@ -26,6 +27,7 @@
 #include "env/cleaning_env.h"
 #include "env/sim/sim_env.h"
 #include "env/core/atomic_file.h"
+#include "env/core/scenario_family.h"
 #include "env/grid_env.h"
 #include "record/recording.h"
 #include "record/replay.h"
@@ -260,6 +262,58 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
   return out;
 }
 
+nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
+  // the oracle's actions to <= 5 % per (scenario, seed): the reference each episode is paired with
+  std::map<std::pair<std::string, uint64_t>, double> oracle;
+  for (const auto& e : episodes) {
+    if (e["agent"] != "oracle" || (e.contains("truth_available") && !e["truth_available"].get<bool>())) continue;
+    bool hit = false;
+    oracle[{e["scenario"].get<std::string>(), e["seed"].get<uint64_t>()}] = ActionsTo5Pct(e, &hit);
+  }
+  std::map<std::string, std::vector<const nlohmann::json*>> by_agent;
+  for (const auto& e : episodes) by_agent[e["agent"].get<std::string>()].push_back(&e);
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [agent, eps] : by_agent) {
+    std::vector<double> to5, ratio;
+    std::set<std::string> scenarios;
+    int correct = 0, early = 0, never = 0, stuck = 0, with_truth = 0;
+    bool privileged = false;
+    for (const auto* e : eps) {
+      scenarios.insert((*e)["scenario"].get<std::string>());
+      privileged = privileged || (*e)["privileged"].get<bool>();
+      const auto& actions = (*e)["actions"];
+      int run = 0, longest = 0;
+      for (size_t i = 0; i < actions.size(); ++i) {
+        run = i > 0 && actions[i] == actions[i - 1] ? run + 1 : 1;
+        longest = std::max(longest, run);
+      }
+      stuck += longest >= 5;
+      never += (*e)["truncated"].get<bool>();
+      if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;
+      ++with_truth;
+      bool hit = false;
+      const int t5 = ActionsTo5Pct(*e, &hit);
+      to5.push_back(t5);
+      const auto ref = oracle.find({(*e)["scenario"].get<std::string>(), (*e)["seed"].get<uint64_t>()});
+      if (ref != oracle.end() && ref->second > 0) ratio.push_back(t5 / ref->second);
+      if ((*e)["stopped"].get<bool>()) {
+        const double left = (*e)["final_dirt_fraction"].get<double>();
+        early += left > 0.05;
+        correct += hit && left <= 0.05 && static_cast<int>(actions.size()) - t5 <= 5;
+      }
+    }
+    const auto share = [&](int count) { return with_truth > 0 ? nlohmann::json(static_cast<double>(count) / with_truth) : nlohmann::json(); };
+    out[agent] = {{"episodes", eps.size()},
+                  {"scenarios", scenarios.size()},
+                  {"privileged", privileged},
+                  {"actions_to_5pct", EstimateJson(to5, 11)},
+                  {"ratio_to_oracle", EstimateJson(ratio, 12)},
+                  {"stopped_within_5_of_clean_share", share(correct)},
+                  {"failures", {{"stopped_with_dirt_left", early}, {"never_stopped", never}, {"stuck_recleaning", stuck}}}};
+  }
+  return out;
+}
+
 int RunTournamentCommand(const TournamentOptions& opt) {
   namespace fs = std::filesystem;
   if (opt.seeds < 1) throw std::invalid_argument("--seeds = " + std::to_string(opt.seeds) + ": must be >= 1");
@@ -270,8 +324,23 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     throw std::invalid_argument("--observation-noise: applies to --fidelity grid only (the physics camera's noise is "
                                 "what the renderer and perception make of the scene)");
   }
-  for (const auto& given : opt.scenarios) {
-    core::Scenario s = core::LoadScenario(given);
+  // a family's split: its scenarios, drawn (each named <family>-<seed>)
+  std::vector<core::Scenario> given_scenarios;
+  std::optional<core::Family> family;
+  if (!opt.family.empty()) {
+    family = core::LoadFamily(opt.family);
+    const core::SeedRange range = core::SplitSeeds(*family, core::ParseSplit(opt.split));
+    if (opt.family_scenarios < 1 || static_cast<uint64_t>(opt.family_scenarios) > range.count) {
+      throw std::invalid_argument("--family-scenarios = " + std::to_string(opt.family_scenarios) + ": must be in [1, " +
+                                  std::to_string(range.count) + "] (the " + opt.split + " split of " + family->name() + ")");
+    }
+    for (int i = 0; i < opt.family_scenarios; ++i) given_scenarios.push_back(core::GenerateFromFamily(*family, range.first + static_cast<uint64_t>(i)));
+  } else {
+    for (const auto& given : opt.scenarios) given_scenarios.push_back(core::LoadScenario(given));
+  }
+  for (size_t g = 0; g < given_scenarios.size(); ++g) {
+    const std::string given = family ? given_scenarios[g].name() : opt.scenarios[g];
+    core::Scenario s = given_scenarios[g];
     if (opt.max_actions > 0) s.mutable_mdp()->set_max_actions(opt.max_actions);
     if (opt.observation_noise) s.mutable_grid_fidelity()->set_observation_noise(*opt.observation_noise);
     core::ValidateScenario(s);
@@ -287,6 +356,7 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // recorded with every episode: a resumed run reuses only episodes run with the same options
   const nlohmann::json options_json = {{"alpha", opt.agent_alpha ? nlohmann::json(*opt.agent_alpha) : nlohmann::json()}};
   nlohmann::json run_json = {{"mode", opt.mode}, {"max_actions", opt.max_actions}};
+  if (family) run_json["family"] = family->name();
   if (opt.observation_noise) run_json["observation_noise"] = *opt.observation_noise;
   fs::create_directories(opt.out);
   const std::string episodes_path = opt.out + "/episodes.jsonl";
@@ -407,13 +477,41 @@ int RunTournamentCommand(const TournamentOptions& opt) {
       }
     }
   }
-  const nlohmann::json summary = {{"fidelity", opt.fidelity}, {"mode", opt.mode}, {"scenarios", Summarize(episodes)}};
+  nlohmann::json summary = {{"fidelity", opt.fidelity}, {"mode", opt.mode}, {"scenarios", Summarize(episodes)}};
+  if (family) {
+    summary["family"] = {{"name", family->name()}, {"split", opt.split}, {"scenarios", opt.family_scenarios},
+                         {"agents", SummarizeFamily(episodes)}};
+  }
   core::WriteFileAtomically(opt.out + "/summary.json", summary.dump(2) + "\n");
 
-  // the table on the terminal
-  std::printf("%-14s %-28s %4s %18s %14s %12s %10s %12s\n", "scenario", "agent", "eps", "actions to 5%", "final dirt",
-              "travel", "sim [s]", "stop clean");
+  // the table on the terminal: per scenario, or for a family per agent over its scenarios
+  if (family) {
+    std::printf("family %s, %s split, %d scenarios x %d seeds\n", family->name().c_str(), opt.split.c_str(), opt.family_scenarios, opt.seeds);
+    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
+                "never", "stuck");
+    for (const auto& [agent, s] : summary["family"]["agents"].items()) {
+      char to5[40] = "n/a", ratio[40] = "n/a", ok[16] = "n/a";
+      if (!s["actions_to_5pct"].is_null()) {
+        std::snprintf(to5, sizeof to5, "%8.1f [%4.0f,%4.0f]", s["actions_to_5pct"]["mean"].get<double>(),
+                      s["actions_to_5pct"]["ci95"][0].get<double>(), s["actions_to_5pct"]["ci95"][1].get<double>());
+        std::snprintf(ok, sizeof ok, "%.0f%%", 100 * s["stopped_within_5_of_clean_share"].get<double>());
+      }
+      if (!s["ratio_to_oracle"].is_null()) {
+        std::snprintf(ratio, sizeof ratio, "%5.2f [%4.2f,%4.2f]", s["ratio_to_oracle"]["mean"].get<double>(),
+                      s["ratio_to_oracle"]["ci95"][0].get<double>(), s["ratio_to_oracle"]["ci95"][1].get<double>());
+      }
+      const auto& f = s["failures"];
+      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
+                  s["episodes"].get<int>(), to5, ratio, ok, f["stopped_with_dirt_left"].get<int>(), f["never_stopped"].get<int>(),
+                  f["stuck_recleaning"].get<int>());
+    }
+  }
+  if (!family) {
+    std::printf("%-14s %-28s %4s %18s %14s %12s %10s %12s\n", "scenario", "agent", "eps", "actions to 5%", "final dirt",
+                "travel", "sim [s]", "stop clean");
+  }
   for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
+    if (family) break;
     for (const auto& [agent, s] : agents_json.items()) {
       // what needs ground truth is "n/a" where the env had none (a real robot)
       char to5[40] = "n/a", dirt[24] = "n/a", clean[24] = "n/a";
@@ -428,10 +526,13 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                   dirt, s["travel_cells"]["mean"].get<double>(), s["sim_seconds"]["mean"].get<double>(), clean);
     }
   }
+  std::set<std::string> settings_shown;  // a family's scenarios share their agents' settings: each line once
   for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
     for (const auto& [agent, s] : agents_json.items()) {
       for (const auto& setting : s["agent_settings"]) {
-        std::printf("settings: %s %s: %s\n", scenario.c_str(), agent.c_str(), setting.get<std::string>().c_str());
+        const std::string where = family ? family->name() : scenario;
+        const std::string line = "settings: " + where + " " + agent + ": " + setting.get<std::string>();
+        if (settings_shown.insert(line).second) std::printf("%s\n", line.c_str());
       }
     }
   }

@@ -13,6 +13,9 @@ namespace cleanarena::apps {
 
 struct TournamentOptions {
   std::vector<std::string> scenarios = {core::kDefaultScenario};
+  std::string family;                // "" or a scenario family: its split's scenarios replace `scenarios`
+  std::string split = "test";        // with family: train or test
+  int family_scenarios = 10;         // with family: the first this many seeds of the split
   std::vector<std::string> agents = {"transition-learner", "boustrophedon", "random", "lookahead", "oracle"};
   int seeds = 10;
   uint64_t seed_base = 0;
@@ -49,6 +52,11 @@ struct ReplayOptions {
 /// equal, 1 when one differs, 2 for a file or episode that cannot be read.
 int RunReplayCommand(const ReplayOptions& opt);
 
+/// summary.json's per-agent statistics over a family's episodes (all of `episodes`): actions to
+/// <= 5 %, their ratio to the oracle's on the same scenario and seed, the correct-stop share and
+/// the failures — stopped with more than 5 % left, never stopped (truncated), stuck re-cleaning
+/// (the same cell 5 or more times in a row).
+nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes);
 /// summary.json's per-scenario, per-agent statistics from episodes.jsonl lines.
 nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes);
 

@@ -26,6 +26,7 @@
 #include "env/core/log.h"
 #include "env/core/rng.h"
 #include "env/core/scenario.h"
+#include "env/core/scenario_family.h"
 #include "env/grid_env.h"
 #include "record/recording.h"
 #include "server/probs_encoding.h"
@@ -575,6 +576,25 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
                       core::FieldError("scenario.arm.urdf", "\"" + scenario.arm().urdf() + "\"",
                                        "must be one of the server's robot files: " + list));
       }
+    } else if (req->has_family_scenario()) {
+      // a shipped family only (never a path): the client names no file
+      const std::string& family = req->family_scenario().family();
+      const std::vector<std::string> families = core::ListFamilies();
+      if (std::find(families.begin(), families.end(), family) == families.end()) {
+        std::string list;
+        for (const std::string& f : families) list += (list.empty() ? "" : ", ") + f;
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      core::FieldError("family_scenario.family", "\"" + family + "\"", "must be a shipped family: " + list));
+      }
+      const core::Family f = core::LoadFamily(family);
+      const uint64_t seeds = uint64_t{f.train_seeds()} + f.test_seeds();
+      if (req->family_scenario().seed() >= seeds) {
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      core::FieldError("family_scenario.seed", req->family_scenario().seed(),
+                                       "must be in [0, " + std::to_string(seeds) + ") (train [0, " + std::to_string(f.train_seeds()) +
+                                           "), test [" + std::to_string(f.train_seeds()) + ", " + std::to_string(seeds) + "))"));
+      }
+      scenario = core::GenerateFromFamily(f, req->family_scenario().seed());
     } else {
       const std::string& name = req->scenario_name().empty() ? std::string(core::kDefaultScenario) : req->scenario_name();
       if (name.find('/') != std::string::npos || name.ends_with(".textproto")) {

@@ -57,6 +57,17 @@ cleanarena_cli_test(scenarios_check_good 0 "paper-env-1: ok \\(paper-env-1, 15 x
 # generated tables: written where asked, named by their seed
 cleanarena_cli_test(scenarios_generate 0 "cli_generated/paper-env-1-gen-5.textproto"
   scenarios --generate 2 --seed-base 4 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_generated)
+# families: listed beside the scenarios with their splits; a family's scenarios written by seed
+cleanarena_cli_test(scenarios_lists_families 0 "paper-tables +Paper-like.*train seeds 0-799, test seeds 800-999"
+  scenarios)
+cleanarena_cli_test(scenarios_family_seed 0 "cli_family/paper-tables-801.textproto"
+  scenarios --family paper-tables --seed 800,801 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_family)
+cleanarena_cli_test(scenarios_family_split 0 "cli_family/paper-tables-1.textproto"
+  scenarios --family paper-tables --split train --generate 2 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_family)
+cleanarena_cli_test(scenarios_family_bad_seed 2 "seed = 1000: must be in \\[0, 1000\\)"
+  scenarios --family paper-tables --seed 1000 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_family)
+cleanarena_cli_test(tournament_family_too_many 2 "--family-scenarios = 201: must be in \\[1, 200\\] \\(the test split of paper-tables\\)"
+  tournament --family paper-tables --family-scenarios 201 --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
 cleanarena_cli_test(tournament_noise_needs_grid 2 "--observation-noise: applies to --fidelity grid only"
   tournament --observation-noise 0.05 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
 # the three dirtiest cells (the default): most of their beans are removed, and the dirt falls

@@ -344,16 +344,21 @@ class CollectErrors : public google::protobuf::io::ErrorCollector {
 
 }  // namespace
 
+void ParseTextProto(const std::string& text, const std::string& origin, const std::string& what,
+                    google::protobuf::Message& out) {
+  google::protobuf::TextFormat::Parser parser;
+  CollectErrors errors(origin);
+  parser.RecordErrorsTo(&errors);
+  if (!parser.ParseFromString(text, &out)) {
+    throw std::invalid_argument("cannot parse " + what + " " + origin + ":\n" + errors.str());
+  }
+}
+
 // Parses text format; an unnamed scenario takes default_name (when non-empty); validates.
 static Scenario Parse(const std::string& text, const std::string& origin,
                       const std::string& default_name) {
   Scenario scenario;
-  google::protobuf::TextFormat::Parser parser;
-  CollectErrors errors(origin);
-  parser.RecordErrorsTo(&errors);
-  if (!parser.ParseFromString(text, &scenario)) {
-    throw std::invalid_argument("cannot parse scenario " + origin + ":\n" + errors.str());
-  }
+  ParseTextProto(text, origin, "scenario", scenario);
   if (!scenario.has_name() && !default_name.empty()) scenario.set_name(default_name);
   ValidateScenario(scenario);
   return scenario;

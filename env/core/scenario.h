@@ -38,6 +38,11 @@ void ValidateScenario(const Scenario& scenario);
 /// path). Syntax errors are reported as origin:line:column.
 Scenario ParseScenario(const std::string& text, const std::string& origin);
 
+/// Parses text-format protobuf into `out`; throws std::invalid_argument "cannot parse WHAT
+/// ORIGIN:" with every syntax error as origin:line:column (no validation).
+void ParseTextProto(const std::string& text, const std::string& origin, const std::string& what,
+                    google::protobuf::Message& out);
+
 /// Loads a scenario by name (looked up in ScenarioDir()) or by path (anything with a '/' or
 /// ending in ".textproto"). An unnamed scenario takes the file's stem as its name.
 Scenario LoadScenario(const std::string& name_or_path);

@@ -206,6 +206,10 @@ class _Session:
                                       send_images=send_images, probs_encoding=probs_encoding, record=bool(record))
         if isinstance(scenario, str):
             req.scenario_name = scenario
+        elif isinstance(scenario, tuple):
+            if len(scenario) != 2 or not isinstance(scenario[0], str) or not isinstance(scenario[1], int) or scenario[1] < 0:
+                raise ValueError(f"scenario = {scenario!r}: a family's scenario is (family name, seed >= 0)")
+            req.family_scenario.family, req.family_scenario.seed = scenario
         else:
             req.scenario.CopyFrom(scenario)
         resp = self.call("CreateSession", req)
@@ -368,7 +372,10 @@ def make(scenario="paper-env-1", address="127.0.0.1:50051", fidelity="physics", 
     probs_encoding: how class_probs travels — "float32" (4 bytes a value), "float16" (2) or
     "uint8" (1: q / 255, each cell's row summing to exactly 1); observations are float32 either way.
 
-    scenario: a shipped scenario's name or a cleanarena.v1.Scenario message. render_mode
+    scenario: a shipped scenario's name, a cleanarena.v1.Scenario message, or (family, seed) for
+    scenario `seed` of a shipped scenario family, drawn on the server (docs/scenarios.md#families:
+    seeds [0, train_seeds) are the train split, the rest up to train_seeds + test_seeds the test
+    split; `cleanarena scenarios` lists the families). render_mode
     "rgb_array" (physics only) has the server send camera frames for render(). TLS: pass the
     server's CA as root_certificates (PEM bytes), server_name when its certificate names
     another host, and certificate_chain and private_key (PEM bytes) for a server that requires

@@ -98,6 +98,32 @@ def test_bad_requests_get_their_status(server):
         env.step(1)  # the session survived
 
 
+def test_a_familys_scenario_is_drawn_on_the_server(server):
+    # (family, seed): the scenario of that seed, the same one every time; the grid is the
+    # drawn table's (as many whole cells as fit), and a seed outside both splits is refused
+    # naming the field
+    def first_steps(scenario):
+        with cleanarena.make(scenario, address=server, fidelity="grid") as env:
+            obs, _ = env.reset(seed=2)
+            return env.spec_proto.rows, env.spec_proto.cols, obs["class_probs"].copy(), [env.step(a)[1] for a in (3, 4, 5)]
+    rows, cols, probs, rewards = first_steps(("paper-tables", 801))
+    again = first_steps(("paper-tables", 801))
+    assert (rows, cols) == again[:2] and np.array_equal(probs, again[2]) and rewards == again[3]
+    assert 14 <= rows <= 18 and 9 <= cols <= 12
+    other = first_steps(("paper-tables", 802))
+    assert (other[0], other[1]) != (rows, cols) or not np.array_equal(other[2], probs)
+    with pytest.raises(grpc.RpcError) as e:
+        cleanarena.make(("paper-tables", 1000), address=server, fidelity="grid")
+    assert e.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "family_scenario.seed = 1000: must be in [0, 1000)" in e.value.details()
+    with pytest.raises(grpc.RpcError) as e:
+        cleanarena.make(("../scenarios/paper-env-1", 1), address=server, fidelity="grid")
+    assert e.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "must be a shipped family: paper-tables" in e.value.details()
+    with pytest.raises(ValueError):
+        cleanarena.make(("paper-tables", -1), address=server, fidelity="grid")
+
+
 def test_vector_session(server):
     with cleanarena.make("paper-env-1", address=server, fidelity="grid", num_envs=4, autoreset="next_step") as venv:
         obs, infos = venv.reset(seed=0)

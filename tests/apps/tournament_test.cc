@@ -101,6 +101,56 @@ TEST(TournamentTest, GridSummaryHasEveryField) {
   fs::remove_all(out);
 }
 
+// A family's test split: its scenarios drawn by seed and run like named ones (episodes under
+// "<family>-<seed>"), summarised per agent over the family — actions to 5 %, the ratio to the
+// oracle on the same scenario and seed (1 for the oracle itself), correct stops and failures
+// that add up with what the episodes show.
+TEST(TournamentTest, AFamilysSplitIsSummarizedPerAgent) {
+  const std::string out = (fs::temp_directory_path() / "cleanarena_tournament_family").string();
+  fs::remove_all(out);
+  TournamentOptions opt;
+  opt.family = "paper-tables";
+  opt.split = "test";
+  opt.family_scenarios = 4;
+  opt.agents = {"transition-learner", "random", "oracle"};
+  opt.seeds = 2;
+  opt.fidelity = "grid";
+  opt.max_actions = 80;
+  opt.out = out;
+  testing::internal::CaptureStdout();
+  RunTournamentCommand(opt);
+  const std::string printed = testing::internal::GetCapturedStdout();
+  EXPECT_NE(printed.find("family paper-tables, test split, 4 scenarios x 2 seeds"), std::string::npos) << printed;
+  const auto lines = Lines(out + "/episodes.jsonl");
+  ASSERT_EQ(lines.size(), 4u * 3u * 2u);
+  std::set<std::string> scenarios;
+  int random_truncated = 0;
+  for (const nlohmann::json& e : lines) {
+    scenarios.insert(e["scenario"].get<std::string>());
+    if (e["agent"] == "random") random_truncated += e["truncated"].get<bool>();
+  }
+  EXPECT_EQ(scenarios, (std::set<std::string>{"paper-tables-800", "paper-tables-801", "paper-tables-802", "paper-tables-803"}));
+  std::ifstream in(out + "/summary.json");
+  const nlohmann::json summary = nlohmann::json::parse(in);
+  const auto& family = summary["family"];
+  EXPECT_EQ(family["name"], "paper-tables");
+  EXPECT_EQ(family["split"], "test");
+  const auto& oracle = family["agents"]["oracle"];
+  EXPECT_EQ(oracle["episodes"], 8);
+  EXPECT_EQ(oracle["scenarios"], 4);
+  EXPECT_DOUBLE_EQ(oracle["ratio_to_oracle"]["mean"].get<double>(), 1.0);
+  EXPECT_EQ(oracle["stopped_within_5_of_clean_share"].get<double>(), 1.0);
+  const auto& learner = family["agents"]["transition-learner"];
+  EXPECT_GT(learner["ratio_to_oracle"]["mean"].get<double>(), 1.0);
+  EXPECT_EQ(family["agents"]["random"]["failures"]["never_stopped"].get<int>(), random_truncated);
+  for (const char* f : {"stopped_with_dirt_left", "never_stopped", "stuck_recleaning"}) {
+    EXPECT_TRUE(learner["failures"][f].is_number_integer()) << f;
+  }
+  // and per scenario as always
+  EXPECT_EQ(summary["scenarios"].size(), 4u);
+  fs::remove_all(out);
+}
+
 TEST(TournamentTest, ResumesAfterAKillWithoutLosingOrDoublingEpisodes) {
   const std::string out = (fs::temp_directory_path() / "cleanarena_tournament_resume").string();
   fs::remove_all(out);
