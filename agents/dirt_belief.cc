@@ -62,6 +62,39 @@ double PoissonNoiseRate(const std::vector<float>& values, double pixels, double 
   return 0.5 * (lo + hi);
 }
 
+// A cell's own cleans against what the model expects of them: its seen outcomes' drop in the
+// reading z, max(0, z_before − z_after), over the drop the model expects, (1 − stay^c) of what
+// z_before shows above the noise's mean `offset` — shrunk to 1 by one expected outcome's worth
+// (the first one's, and never less than three sd of a difference of two readings, so that
+// noise alone cannot move a cell of a few pixels of dirt) on each side: a Beta-like posterior
+// mean that one unlucky clean moves to 1/2 at most, and k cleans that change nothing to about
+// 1/(1 + k). In [0, 1]; 1 for a cell
+// never cleaned, or whose outcomes are not seen yet. Noise moves single drops both ways; dirt
+// that stays where every clean leaves it (a bean stuck where the nozzle's path never passes
+// close, a stain the classifier takes for dirt) drives it down, and the cell stops promising
+// a change its cleans do not make.
+struct Efficacy {
+  double mean = 1.0;
+  double sd = 0.0;
+};
+Efficacy CellEfficacy(const ReadingModel& model, const std::vector<DirtBelief::CellReading>& h, double offset, double stay,
+                      double noise_sd) {
+  double seen = 0.0, expected = 0.0, prior = -1.0;
+  for (size_t r = 0; r + 1 < h.size(); ++r) {
+    if (h[r].cleans_after == 0) continue;
+    const double before = model.Reading(h[r].probs), after = model.Reading(h[r + 1].probs);
+    const double drop = (1.0 - std::pow(stay, h[r].cleans_after)) * std::max(0.0, before - offset);
+    if (prior < 0.0) prior = std::max(drop, 3.0 * std::sqrt(2.0) * noise_sd);  // a drop noise cannot fake
+    seen += std::max(0.0, before - after);
+    expected += drop;
+  }
+  if (!(prior > 0.0)) return {};
+  // a Beta's mean and sd, in units of the prior's outcome: (prior + expected) / prior trials
+  const double mean = std::clamp((prior + seen) / (prior + expected), 0.0, 1.0);
+  const double trials = (prior + expected) / prior;
+  return {mean, std::sqrt(mean * (1.0 - mean) / (trials + 1.0))};
+}
+
 }  // namespace
 
 double ReadingModel::Reading(std::span<const float> probs) const {
@@ -72,6 +105,11 @@ double ReadingModel::Reading(std::span<const float> probs) const {
 
 double DirtBelief::Expectation::Upper(double z) const {
   double upper = total + z * std::sqrt(variance);
+  // a cell's efficacy at its bound: cleans that changed little are as likely bad luck as dirt
+  // that stays, until there are enough of them
+  for (size_t c = 0; c < efficacy.size() && c < unscaled.size(); ++c) {
+    if (efficacy_sd[c] > 0.0) upper += unscaled[c] * (std::min(1.0, efficacy[c] + z * efficacy_sd[c]) - efficacy[c]);
+  }
   if (stay > 0.0 && stay_sd > 0.0) {
     const double factor = 1.0 + z * stay_sd / stay;
     double power = 1.0;
@@ -116,7 +154,7 @@ void DirtBelief::Observe(int acted, const core::Observation& obs) {
   for (size_t c = 0; c < history_.size(); ++c) {
     if (!obs.observed[c]) continue;  // hidden: its reading is the last one seen
     const float* row = &obs.class_probs[c * k];
-    std::vector<Reading>& h = history_[c];
+    std::vector<CellReading>& h = history_[c];
     if (h.back().cleans_after > 0) {
       h.push_back({std::vector<float>(row, row + k), 0});  // the outcome of the cleans
     } else {
@@ -131,6 +169,9 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   Expectation out;
   out.now.assign(n, 0.0);
   out.var.assign(n, 0.0);
+  out.efficacy.assign(n, 1.0);
+  out.efficacy_sd.assign(n, 0.0);
+  out.unscaled.assign(n, 0.0);
   const double u_max = model.MaxRemovable();
   if (!(u_max > 0.0) || !(model.pixels > 0.0) || n == 0) return out;
   CLEANARENA_CHECK(model.removal.size() == k);
@@ -333,7 +374,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     // backwards through the cleans (the cells cleaned since, re-read, tell the prior most),
     // without the come-back mixing (it is the prior being fitted); cleans not seen yet add
     // nothing
-    const std::vector<Reading>& h = history_[c];
+    const std::vector<CellReading>& h = history_[c];
     std::fill(back.begin(), back.end(), 1.0);
     for (size_t r = h.size(); r-- > 0;) {
       if (r + 1 < h.size()) {  // the cleans between reading r and r + 1
@@ -385,7 +426,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     const std::vector<double>& prior = priors_[group_[c]];
     std::vector<double> belief = prior;
     double at_reset = -1.0;
-    for (const Reading& r : history_[c]) {
+    for (const CellReading& r : history_[c]) {
       const bool front = &r == &history_[c].front();
       if (!front) likelihood(r.probs, l);
       const std::vector<double>& lr = front ? first[c] : l;  // the prior's fit computed the first
@@ -407,6 +448,12 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     }
     double e = 0.0, e2 = 0.0;
     for (size_t i = 0; i < B; ++i) e += belief[i] * u[i], e2 += belief[i] * u[i] * u[i];
+    // what this cell's own cleans did: dirt its cleans leave in place is not dirt a clean removes
+    const Efficacy efficacy = CellEfficacy(model, history_[c], offset, stay, out.sd);
+    out.efficacy[c] = efficacy.mean;
+    out.efficacy_sd[c] = efficacy.sd;
+    out.unscaled[c] = e;
+    e *= efficacy.mean, e2 *= efficacy.mean * efficacy.mean;
     out.now[c] = e;
     out.total += e;
     out.var[c] = std::max(0.0, e2 - e * e);
@@ -430,7 +477,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   }
   for (size_t c = 0; c < n; ++c) {
     size_t cleans = 0;
-    for (const Reading& r : history_[c]) cleans += static_cast<size_t>(r.cleans_after);
+    for (const CellReading& r : history_[c]) cleans += static_cast<size_t>(r.cleans_after);
     if (cleans == 0) continue;
     if (out.by_cleans.size() <= cleans) out.by_cleans.resize(cleans + 1, 0.0);
     out.by_cleans[cleans] += out.now[c];

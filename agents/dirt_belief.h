@@ -83,8 +83,14 @@ class DirtBelief {
   void Observe(int acted, const core::Observation& obs);
 
   struct Expectation {
-    std::vector<double> now;  // [n] E[u] per cell
-    std::vector<double> var;  // [n] Var[u] per cell (given the priors)
+    std::vector<double> now;  // [n] E[u] per cell: the posterior's mean times the cell's efficacy
+    std::vector<double> var;  // [n] Var[u] per cell (given the priors), likewise
+    /// [n] in [0, 1]: how much of what the model expects this cell's own seen cleans removed
+    /// (1: as expected, or never cleaned; k cleans that changed nothing: about 1/(1 + k)). Dirt
+    /// a cell's cleans leave where it is is not dirt a clean removes.
+    std::vector<double> efficacy;
+    std::vector<double> efficacy_sd;  // [n] its sd (a Beta's, over the cell's seen outcomes)
+    std::vector<double> unscaled;     // [n] E[u] before the efficacy
     double total = 0.0;       // Σ now
     double variance = 0.0;    // Var[Σ u]: Σ over cells of Var[u] (independent given the
                               // priors) plus prior_variance
@@ -95,8 +101,9 @@ class DirtBelief {
 
     /// The one-sided upper bound of Σ u at the normal quantile z ≥ 0: total + z·sd of the sum
     /// given the rates, plus what the cleaned cells would hold more were the rate a clean
-    /// leaves z sd higher, Σ_c by_cleans[c]·((1 + z·stay_sd/stay)^c − 1) — the two bounds added,
-    /// not in quadrature: at least as wide as the joint one.
+    /// leaves z sd higher, Σ_c by_cleans[c]·((1 + z·stay_sd/stay)^c − 1), plus what each cell
+    /// would hold more with its efficacy z sd higher — the bounds added, not in quadrature: at
+    /// least as wide as the joint one.
     double Upper(double z) const;
     double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
     std::vector<double> floor;  // [k] f_j, from the first readings
@@ -108,14 +115,18 @@ class DirtBelief {
 
   /// Cleans per cell whose outcome has not been seen yet.
   const std::vector<int>& pending() const { return pending_; }
+  /// Whether the camera has seen the outcome of a clean of `cell`.
+  bool OutcomeSeen(int cell) const { return history_.at(static_cast<size_t>(cell)).size() > 1; }
 
- private:
-  struct Reading {
+  /// One reading of a cell, and the cleans since it.
+  struct CellReading {
     std::vector<float> probs;  // k
     int cleans_after = 0;      // cleans since this reading
   };
+
+ private:
   int k_ = 0;
-  std::vector<std::vector<Reading>> history_;  // [n]: the cell's readings in order
+  std::vector<std::vector<CellReading>> history_;  // [n]: the cell's readings in order
   std::vector<int> pending_;                   // [n]
   // the priors' groups: cells whose first reading stands out of the noise, their neighbours,
   // the rest

@@ -50,10 +50,12 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
     record.truncated = result.truncated;
   }
   record.final_dirt_fraction = record.dirt_fraction.back();
+  record.final_unreachable_fraction = env.last().info.privileged.unreachable_fraction;
   if (!true_counts || !record.truth_available) record.true_transition_counts.clear();
   if (!record.truth_available) {  // zeros would read as a clean table
     record.dirt_fraction.clear();
     record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();
+    record.final_unreachable_fraction = std::numeric_limits<double>::quiet_NaN();
   }
   record.cell_size_m = env.spec().grid.cell_size_m();
   record.rows = env.spec().grid.rows();

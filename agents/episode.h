@@ -31,6 +31,8 @@ struct EpisodeRecord {
   bool stopped = false;      // ended by STOP (terminated)
   bool truncated = false;    // ended by max_actions
   double final_dirt_fraction = 0.0;
+  /// Of it, what no clean could reach at the end (GroundTruth::unreachable_fraction).
+  double final_unreachable_fraction = 0.0;
   /// info.fault of the last step: "" unless the robot failed and ended the episode.
   std::string fault;
   double cell_size_m = 0.0;

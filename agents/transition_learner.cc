@@ -254,9 +254,12 @@ std::vector<uint8_t> TransitionLearner::Useful(const core::StepResult& latest, c
 
 int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice, const std::vector<double>& gain) const {
   // eq. 6 alone re-cleans the tool's own clean cell for ever once no trip pays for its travel
-  // (a few beans far away): while the stop rule says dirt is left, go for the cell of most
-  // expected removable dirt instead
-  if (!Informed()) return choice;
+  // (a few beans far away; or, before the belief is informed, the start cell — a few of its
+  // pixels read as a class the prior still calls removable — while the dirt lies a trip away,
+  // and its repeats teach the counts that dirt stays): while the stop rule says dirt is left,
+  // go for the cell of most expected removable dirt instead. Before the belief is informed,
+  // eq. 6's choice stands unless it repeats a clean whose outcome was seen.
+  if (!Informed() && !belief_.OutcomeSeen(choice)) return choice;
   const std::vector<uint8_t> useful = Useful(latest, gain);
   if (useful[static_cast<size_t>(choice)]) return choice;
   int best = -1;

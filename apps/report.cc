@@ -20,6 +20,7 @@ nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
           {"truncated", r.truncated},
           {"truth_available", r.truth_available},
           {"final_dirt_fraction", r.truth_available ? nlohmann::json(r.final_dirt_fraction) : nlohmann::json(nullptr)},
+          {"final_unreachable_fraction", r.truth_available ? nlohmann::json(r.final_unreachable_fraction) : nlohmann::json(nullptr)},
           {"fault", r.fault},
           {"cell_size_m", r.cell_size_m},
           {"rows", r.rows},
@@ -71,7 +72,10 @@ std::string CheckEpisodeJson(const nlohmann::json& e) {
     return "final_dirt_fraction: must be a number (null only without ground truth)";
   }
   if (!is("learned_transition", [&](const nlohmann::json& v) { return all(v, number); })) return "learned_transition: must be numbers";
-  // optional: episodes written before it existed have none
+  // optional: episodes written before they existed have none
+  if (e.contains("final_unreachable_fraction") && !(number(e["final_unreachable_fraction"]) || (e["final_unreachable_fraction"].is_null() && !truth))) {
+    return "final_unreachable_fraction: must be a number (null only without ground truth)";
+  }
   if (e.contains("true_transition_counts") && !all(e["true_transition_counts"], unsigned_int)) {
     return "true_transition_counts: must be integers >= 0";
   }

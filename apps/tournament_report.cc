@@ -143,7 +143,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
   nlohmann::json out = nlohmann::json::object();
   for (const auto& [key, eps] : groups) {
     const auto& [scenario, agent] = key;
-    std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay;
+    std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay, unreachable;
     int reached = 0, stopped = 0, stopped_clean = 0, stopped_promptly = 0, with_truth = 0;
     bool privileged = false;
     std::set<std::string> settings;
@@ -165,6 +165,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       to5.push_back(t5);
       reached += hit;
       final_dirt.push_back((*e)["final_dirt_fraction"].get<double>());
+      if (e->contains("final_unreachable_fraction")) unreachable.push_back((*e)["final_unreachable_fraction"].get<double>());
       if (stopped_here) {
         const double d = (*e)["final_dirt_fraction"].get<double>();
         stop_dirt.push_back(d);
@@ -201,6 +202,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
                         {"travel_cells", EstimateJson(travel, 3)},
                         {"sim_seconds", EstimateJson(seconds, 4)},
                         {"stop_dirt_fraction", EstimateJson(stop_dirt, 5)},
+                        {"unreachable_fraction", EstimateJson(unreachable, 8)},
                         {"stopped_share", stopped / n},
                         {"stopped_clean_share", share(stopped_clean)},
                         {"stopped_within_5_of_clean_share", share(stopped_promptly)},
@@ -276,7 +278,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [agent, eps] : by_agent) {
     std::vector<double> to5, ratio;
     std::set<std::string> scenarios;
-    int correct = 0, early = 0, never = 0, stuck = 0, with_truth = 0;
+    int correct = 0, early = 0, early_unreachable = 0, never = 0, stuck = 0, with_truth = 0;
     bool privileged = false;
     for (const auto* e : eps) {
       scenarios.insert((*e)["scenario"].get<std::string>());
@@ -298,7 +300,10 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
       if (ref != oracle.end() && ref->second > 0) ratio.push_back(t5 / ref->second);
       if ((*e)["stopped"].get<bool>()) {
         const double left = (*e)["final_dirt_fraction"].get<double>();
-        early += left > 0.05;
+        // dirt no clean could reach (fallen, off the grid) is not the agent's to remove
+        const double out_of_reach = e->contains("final_unreachable_fraction") ? (*e)["final_unreachable_fraction"].get<double>() : 0.0;
+        early += left - out_of_reach > 0.05;
+        early_unreachable += left > 0.05 && left - out_of_reach <= 0.05;
         correct += hit && left <= 0.05 && static_cast<int>(actions.size()) - t5 <= 5;
       }
     }
@@ -309,7 +314,11 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
                   {"actions_to_5pct", EstimateJson(to5, 11)},
                   {"ratio_to_oracle", EstimateJson(ratio, 12)},
                   {"stopped_within_5_of_clean_share", share(correct)},
-                  {"failures", {{"stopped_with_dirt_left", early}, {"never_stopped", never}, {"stuck_recleaning", stuck}}}};
+                  {"failures",
+                   {{"stopped_with_dirt_left", early},
+                    {"stopped_with_only_unreachable_dirt_left", early_unreachable},
+                    {"never_stopped", never},
+                    {"stuck_recleaning", stuck}}}};
   }
   return out;
 }
@@ -487,8 +496,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // the table on the terminal: per scenario, or for a family per agent over its scenarios
   if (family) {
     std::printf("family %s, %s split, %d scenarios x %d seeds\n", family->name().c_str(), opt.split.c_str(), opt.family_scenarios, opt.seeds);
-    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
-                "never", "stuck");
+    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
+                "unreach", "never", "stuck");
     for (const auto& [agent, s] : summary["family"]["agents"].items()) {
       char to5[40] = "n/a", ratio[40] = "n/a", ok[16] = "n/a";
       if (!s["actions_to_5pct"].is_null()) {
@@ -501,9 +510,9 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                       s["ratio_to_oracle"]["ci95"][0].get<double>(), s["ratio_to_oracle"]["ci95"][1].get<double>());
       }
       const auto& f = s["failures"];
-      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
-                  s["episodes"].get<int>(), to5, ratio, ok, f["stopped_with_dirt_left"].get<int>(), f["never_stopped"].get<int>(),
-                  f["stuck_recleaning"].get<int>());
+      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
+                  s["episodes"].get<int>(), to5, ratio, ok, f["stopped_with_dirt_left"].get<int>(),
+                  f["stopped_with_only_unreachable_dirt_left"].get<int>(), f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>());
     }
   }
   if (!family) {

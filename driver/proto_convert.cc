@@ -142,11 +142,16 @@ void ToProto(const robot::EvalTruth& t, v1::EvalTruthReply* out) {
   }
   out->set_dirt_fraction(t.dirt_fraction);
   out->set_table_clean(t.table_clean);
+  out->set_fallen_fraction(t.fallen_fraction);
 }
 
 std::string FromProto(const v1::EvalTruthReply& m, robot::EvalTruth& t) {
   if (!(m.dirt_fraction() >= 0.0 && m.dirt_fraction() <= 1.0)) {
     return "eval truth dirt_fraction = " + std::to_string(m.dirt_fraction()) + ": must be in [0, 1]";
+  }
+  if (!(m.fallen_fraction() >= 0.0 && m.fallen_fraction() <= m.dirt_fraction())) {
+    return "eval truth fallen_fraction = " + std::to_string(m.fallen_fraction()) + ": must be in [0, dirt_fraction = " +
+           std::to_string(m.dirt_fraction()) + "]";
   }
   t.on_table.clear();
   for (int i = 0; i < m.on_table_size(); ++i) {
@@ -160,6 +165,7 @@ std::string FromProto(const v1::EvalTruthReply& m, robot::EvalTruth& t) {
   }
   t.dirt_fraction = m.dirt_fraction();
   t.table_clean = m.table_clean();
+  t.fallen_fraction = m.fallen_fraction();
   return "";
 }
 

@@ -118,6 +118,7 @@ struct CleaningEnv::Impl {
       truth.available = false;
       truth.dirt_fraction = 0.0;
       truth.table_clean = false;
+      truth.unreachable_fraction = 0.0;
       truth.dirt_per_cell.clear();
       truth.dirt_classes.clear();
       truth.true_transitions.clear();
@@ -131,14 +132,20 @@ struct CleaningEnv::Impl {
     truth.dirt_per_cell.assign(static_cast<size_t>(grid.num_cells()), 0.0f);
     const Eigen::Isometry3d X_TB = estimator->table().X_BT.inverse();
     const double cell_area = grid.cell_size_m() * grid.cell_size_m();
+    size_t off_grid = 0;
     for (const robot::EvalTruth::Body& d : g.on_table) {
       const Eigen::Vector3d p = X_TB * d.p_B;
       const int cell = grid.CellAt({p.x(), p.y()});
+      off_grid += cell < 0;
       if (cell < 0) continue;
       float& f = truth.dirt_per_cell[static_cast<size_t>(cell)];
       f = std::min(1.0f, f + static_cast<float>(d.area_m2 / cell_area));
     }
     truth.dirt_classes = dirt_class;
+    // the bodies on the table are dirt_fraction - fallen_fraction of those at reset
+    const double on_table = std::max(0.0, g.dirt_fraction - g.fallen_fraction);
+    truth.unreachable_fraction = std::min(
+        g.dirt_fraction, g.fallen_fraction + (g.on_table.empty() ? 0.0 : on_table * static_cast<double>(off_grid) / g.on_table.size()));
   }
 
   // The true classes' moves over the pixels cell_transitions counted (both perceived labels

@@ -35,6 +35,7 @@ const StepResult& Env::Reset(uint64_t seed) {
   info.privileged.dirt_per_cell.assign(n, 0.0f);
   info.privileged.dirt_classes.assign(k, 0);
   info.privileged.table_clean = false;
+  info.privileged.unreachable_fraction = 0.0;
   info.privileged.true_transitions.assign(k * k, 0);
   DoReset(seed, result_);
   CLEANARENA_CHECK(result_.info.action_mask.size() == n + 1);

@@ -344,7 +344,8 @@ Scenario GenerateFromFamily(const Family& f, uint64_t seed) {
       const double bodies = Draw(rng, f.cluster_bodies(), 15.0) / (scale * scale);
       d->set_count(std::clamp(static_cast<int>(std::lround(bodies)), 1, 10000));
       d->set_spread_m(Draw(rng, f.cluster_spread_m(), 0.01));
-      const double mx = std::max(0.0, half_x - 2.0 * d->spread_m()), my = std::max(0.0, half_y - 2.0 * d->spread_m());
+      // the centre three spreads inside the grid: the dirt lies where a clean can reach it
+      const double mx = std::max(0.0, half_x - 3.0 * d->spread_m()), my = std::max(0.0, half_y - 3.0 * d->spread_m());
       d->set_center_x_m(rng.Uniform(-mx, mx));
       d->set_center_y_m(rng.Uniform(-my, my));
     }

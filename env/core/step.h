@@ -53,6 +53,9 @@ struct GroundTruth {
   /// [k]: 1 where true class j is dirt. For perceived classes (physics fidelity): the
   /// classes matched to dirt colours. Empty where unavailable, as dirt_per_cell.
   std::vector<uint8_t> dirt_classes;
+  /// Of dirt_fraction, what no clean can reach: fallen off the table, or on it outside the grid,
+  /// / dirt at reset, [0, dirt_fraction]. 0 in GridEnv (its dirt is on its cells).
+  double unreachable_fraction = 0.0;
   /// No dirt left on the table.
   bool table_clean = false;
   /// [k][k] row-major: the pixels whose clean outcomes this step delivered (those counted in

@@ -34,6 +34,7 @@ struct EvalTruth {
   };
   std::vector<Body> on_table;
   double dirt_fraction = 0.0;  // dirt not removed (on the table or fallen) / dirt at reset, [0, 1]
+  double fallen_fraction = 0.0;  // of it, fallen off the table / dirt at reset, [0, dirt_fraction]
   bool table_clean = false;    // no debris on the table
   /// The true surface class of each pixel of the last captured frame, as 1 + the scenario's
   /// class index (0: background, 255: the arm), row-major at the camera's size; null where the

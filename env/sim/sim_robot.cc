@@ -142,6 +142,9 @@ std::optional<uint64_t> SimRobot::StateHash() const {
 robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {
   const SimGroundTruth g = world_.GroundTruth();
   truth.dirt_fraction = g.dirt_fraction;
+  int fallen = 0;
+  for (int f : g.fallen_per_kind) fallen += f;
+  truth.fallen_fraction = g.initial > 0 ? std::min(g.dirt_fraction, static_cast<double>(fallen) / g.initial) : 0.0;
   truth.table_clean = std::all_of(g.on_table_per_kind.begin(), g.on_table_per_kind.end(), [](int n) { return n == 0; });
   truth.on_table.clear();
   for (const DebrisState& d : world_.Debris()) {

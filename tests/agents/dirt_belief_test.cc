@@ -288,5 +288,45 @@ TEST(DirtBeliefTest, RemnantsAreSummedByTheirNumberOfCleans) {
   EXPECT_GT(e.Upper(1.64), e.total + 1.64 * std::sqrt(e.variance));
 }
 
+// A cell's own cleans: one whose reading never drops (a bean stuck where the nozzle's path
+// never passes close, a stain taken for dirt) loses what it promises about as 1/(1 + k) after
+// k cleans, and the upper bound still counts the efficacy at its bound; a cell whose cleans do
+// what the model expects keeps all of it; a cell never cleaned, or cleaned with its outcome
+// not seen yet, is not judged.
+TEST(DirtBeliefTest, ACellWhoseCleansChangeNothingStopsPromisingChange) {
+  Readings r(0.0f);
+  r.Set(22, 0.3f);  // stuck: reads 0.3 after every clean
+  r.Set(77, 0.3f);  // cleaned as the model expects: 0.3 -> 0.03
+  r.Set(44, 0.3f);  // never cleaned
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const ReadingModel model = Removes(0.9);
+  const auto fresh = belief.Update(model);
+  EXPECT_EQ(fresh.efficacy[22], 1.0);
+  EXPECT_EQ(fresh.efficacy_sd[22], 0.0);
+  r.Set(77, 0.03f);
+  belief.Observe(77, r.Observation());
+  std::vector<double> efficacy;
+  for (int k = 1; k <= 6; ++k) {
+    belief.Observe(22, r.Observation());
+    efficacy.push_back(belief.Update(model).efficacy[22]);
+  }
+  for (size_t k = 0; k < efficacy.size(); ++k) {
+    EXPECT_NEAR(efficacy[k], 1.0 / (2.0 + static_cast<double>(k)), 0.02) << k + 1 << " cleans";  // 1 prior + k outcomes
+  }
+  const auto e = belief.Update(model);
+  EXPECT_NEAR(e.efficacy[77], 1.0, 0.05);
+  EXPECT_EQ(e.efficacy[44], 1.0);
+  EXPECT_NEAR(e.now[22], e.unscaled[22] * e.efficacy[22], 1e-15);
+  EXPECT_LT(e.now[22], 0.2 * e.now[44]) << "a stuck cell promises a fifth of a fresh one";
+  EXPECT_GT(e.efficacy_sd[22], 0.0);
+  DirtBelief::Expectation at_mean = e;
+  at_mean.efficacy_sd.assign(at_mean.efficacy_sd.size(), 0.0);
+  EXPECT_NEAR(e.Upper(1.64) - at_mean.Upper(1.64), e.unscaled[22] * 1.64 * e.efficacy_sd[22] + e.unscaled[77] * (std::min(1.0, e.efficacy[77] + 1.64 * e.efficacy_sd[77]) - e.efficacy[77]), 1e-12);
+  // a clean whose outcome is still pending is not a clean that failed
+  belief.Observe(44, r.Observation(std::vector<uint8_t>(kN, 0)));
+  EXPECT_EQ(belief.Update(model).efficacy[44], 1.0);
+}
+
 }  // namespace
 }  // namespace cleanarena::agents

@@ -57,6 +57,24 @@ TEST(TransitionLearnerTest, PrefersTheCellWhoseClassItHasSeenChange) {
   EXPECT_LT(learner.model().ChangeProbability(1), 0.05);
 }
 
+// Before the belief is informed (fewer than min_actions outcomes seen), eq. 6 alone re-cleans
+// the start cell while a few of its pixels read as a class nothing has shown to change and the
+// dirt lies a trip away — and each repeat teaches the counts that the class stays. A clean
+// whose outcome was seen is not repeated while another cell promises more.
+TEST(TransitionLearnerTest, BeforeItIsInformedItDoesNotRepeatACleanItHasSeen) {
+  Table t;
+  t.Set(0, {0.97f, 0.0f, 0.03f});  // the start cell: 3 % of class 2 (a shadow, a misread border)
+  t.Set(80, {0.0f, 0.0f, 1.0f});   // all class 2, 8 rows away
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  EXPECT_EQ(learner.Act(t.state).index, 0) << "no outcome seen yet: every cell alike, the nearest first";
+  core::StepResult r = t.state;
+  r.info.acted_cell = 0;
+  r.info.cell_transitions = {97, 0, 0, 0, 0, 0, 0, 0, 3};  // nothing changed
+  learner.Observe(r);
+  EXPECT_EQ(learner.Act(r).index, 80);
+}
+
 // The removal rate's variance, by the delta method over the seen outcomes: class 2 went
 // 100 -> 20 and 50 -> 10 pixels (no noise floor on a bare table): ρ = (150 − 30 + 2)/(150 + 3)
 // with the prior's pseudo-observation, and each outcome's residual (removed − ρ·before).
