@@ -238,6 +238,7 @@ int RunScenarios(const ScenariosCommand& cmd) {
       const core::Scenario s = core::LoadScenario(item);
       std::printf("%s: ok (%s, %d x %d cells, k = %d)\n", item.c_str(), s.name().c_str(),
                   s.grid().rows(), s.grid().cols(), s.mdp().num_classes());
+      for (const std::string& w : core::ScenarioWarnings(s)) std::printf("%s: warning: %s\n", item.c_str(), w.c_str());
     } catch (const std::invalid_argument& e) {
       std::fprintf(stderr, "%s\n", e.what());
       ++bad;

@@ -353,6 +353,7 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     if (opt.max_actions > 0) s.mutable_mdp()->set_max_actions(opt.max_actions);
     if (opt.observation_noise) s.mutable_grid_fidelity()->set_observation_noise(*opt.observation_noise);
     core::ValidateScenario(s);
+    for (const std::string& w : core::ScenarioWarnings(s)) std::fprintf(stderr, "scenario %s: warning: %s\n", s.name().c_str(), w.c_str());
     if (!scenarios.emplace(s.name(), s).second) {
       throw std::invalid_argument("--scenarios: two scenarios are named \"" + s.name() + "\" (" + given +
                                   " is one): give each a distinct name");

@@ -376,6 +376,27 @@ void ValidateScenario(const Scenario& scenario) {
   throw std::invalid_argument(message);
 }
 
+std::vector<std::string> ScenarioWarnings(const Scenario& s) {
+  std::vector<std::string> warnings;
+  const double grid_x = s.grid().cols() * s.grid().cell_size_m(), grid_y = s.grid().rows() * s.grid().cell_size_m();
+  const double table_x = s.table().size_x_m(), table_y = s.table().size_y_m();
+  for (int i = 0; i < s.debris_size(); ++i) {
+    const auto& d = s.debris(i);
+    const double on_table = PlacementAcceptance(d.center_x_m(), d.center_y_m(), d.spread_m(), table_x, table_y);
+    if (!(on_table > 0.0)) continue;
+    // the bodies are redrawn until they land on the table: of those, the share off the grid
+    const double off_grid = 1.0 - std::min(1.0, PlacementAcceptance(d.center_x_m(), d.center_y_m(), d.spread_m(), grid_x, grid_y) / on_table);
+    if (off_grid < 0.01) continue;
+    std::ostringstream w;
+    w.precision(2);
+    w << "debris[" << i << "]: about " << std::fixed << 100.0 * off_grid << " % of its " << d.count()
+      << " bodies land on the table outside the grid, where no clean reaches them (the grid, " << grid_x << " x " << grid_y
+      << " m, leaves " << (table_x * table_y - grid_x * grid_y) << " m^2 of the table's " << table_x * table_y << " uncovered)";
+    warnings.push_back(w.str());
+  }
+  return warnings;
+}
+
 Scenario ParseScenario(const std::string& text, const std::string& origin) {
   return Parse(text, origin, "");
 }

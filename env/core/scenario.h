@@ -30,6 +30,11 @@ inline constexpr int kMaxStains = 256;
 /// table frame) lands on the table (size_x_m × size_y_m around its centre).
 double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m);
 
+/// What a valid scenario may still get wrong, one line each: debris clusters whose bodies can
+/// land on the table outside the grid (no clean reaches them; each with its expected share of
+/// its bodies, and the table's area the grid leaves uncovered). Empty when there is none.
+std::vector<std::string> ScenarioWarnings(const Scenario& scenario);
+
 /// Throws std::invalid_argument listing every invalid field ("grid.rows = -3: must be in
 /// [1, 200]", one per line), prefixed with the scenario's name.
 void ValidateScenario(const Scenario& scenario);

@@ -192,6 +192,12 @@ TEST(ProtoConvertTest, EvalTruthWithANonFiniteOrOutOfRangeNumberIsRefusedNamingI
   b->mutable_p_b()->set_y(0.0);
   m.set_dirt_fraction(1.5);
   EXPECT_NE(FromProto(m, t).find("dirt_fraction = 1.5"), std::string::npos);
+  m.set_dirt_fraction(0.25);
+  m.set_fallen_fraction(0.1);
+  ASSERT_EQ(FromProto(m, t), "");
+  EXPECT_EQ(t.fallen_fraction, 0.1);
+  m.set_fallen_fraction(0.3);  // more fallen than is left
+  EXPECT_NE(FromProto(m, t).find("fallen_fraction = 0.3"), std::string::npos) << FromProto(m, t);
 }
 
 // 10^4 random and adversarial paths: none passes the safety layer, each with a reason; and

@@ -146,6 +146,28 @@ TEST(RobotSeamTest, WithoutGroundTruthPrivilegedSaysUnavailableAndTheOracleRefus
   EXPECT_TRUE(rig.env->Step({5}).info.privileged.available);
 }
 
+// Dirt no clean can reach (privileged): a cluster on the table's margin, outside the grid, is
+// unreachable from the start — most of its share of the debris, never more than what is left.
+TEST(RobotSeamTest, DirtOffTheGridIsUnreachable) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  auto* margin = s.add_debris();  // the grid spans x in +-0.135 m, the table +-0.165 m
+  margin->set_kind("coffee bean");
+  margin->set_count(10);
+  margin->set_center_x_m(0.15);
+  margin->set_center_y_m(0.0);
+  margin->set_spread_m(0.002);
+  env::CleaningEnv env(s, std::make_unique<FaultyRobot>(s));
+  const core::GroundTruth& truth = env.Reset(1).info.privileged;
+  int bodies = 0;
+  for (const auto& d : s.debris()) bodies += d.count();
+  // most of the cluster (settling pushes a few beans of a heap that tight inward)
+  EXPECT_GE(truth.unreachable_fraction, 5.0 / bodies);
+  EXPECT_LE(truth.unreachable_fraction, 10.0 / bodies + 1e-12);
+  EXPECT_LE(truth.unreachable_fraction, truth.dirt_fraction);
+  Rig plain;
+  EXPECT_EQ(plain.env->Reset(1).info.privileged.unreachable_fraction, 0.0) << "paper-env-1's dirt all lies on the grid";
+}
+
 // The true transitions (privileged) count the pixels the camera's transitions counted, by the
 // simulator's labels before and after: as many in all, each step; cleaning beans moves the
 // dirt row's pixels mostly off dirt (paper-env-1's beans are all lifted); the other rows stay

@@ -40,6 +40,27 @@ TEST(ScenarioTest, ShippedScenariosLoadAndValidate) {
   EXPECT_EQ(paper.debris_kinds(0).material().adhesion_n(), 0.0);
 }
 
+// Dirt the grid does not cover is flagged: a cluster on the table's margin (the grid spans
+// x in +-0.135 m of paper-env-1's +-0.165 m table) lands mostly where no clean reaches it.
+TEST(ScenarioTest, DebrisThatCanLieOutsideTheGridIsFlagged) {
+  for (const std::string& name : ListScenarios()) EXPECT_EQ(ScenarioWarnings(LoadScenario(name)), std::vector<std::string>{}) << name;
+  Scenario s = LoadScenario("paper-env-1");
+  auto* margin = s.add_debris();
+  margin->set_kind("coffee bean");
+  margin->set_count(10);
+  margin->set_center_x_m(0.15);
+  margin->set_spread_m(0.005);
+  const std::vector<std::string> w = ScenarioWarnings(s);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_THAT(w[0], HasSubstr("debris[3]: about "));
+  EXPECT_THAT(w[0], HasSubstr("of its 10 bodies land on the table outside the grid"));
+  EXPECT_THAT(w[0], HasSubstr("leaves 0.05 m^2 of the table's 0.17 uncovered"));
+  // the share: of the draws that land on the table, those beyond the grid's edge at 0.135 m
+  const double share = std::stod(w[0].substr(w[0].find("about ") + 6));
+  EXPECT_GT(share, 90.0);
+  EXPECT_LT(share, 100.0);
+}
+
 TEST(ScenarioTest, UnknownScenarioListsTheKnownOnes) {
   try {
     LoadScenario("no-such-scenario");
