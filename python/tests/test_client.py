@@ -278,6 +278,7 @@ def test_tournament_spreads_sessions_over_two_servers(tmp_path):
                 episodes = [json.loads(line) for line in f]
             for e in episodes:
                 e.pop("class_colors", None)  # for pictures: a remote env has none
+                e.pop("true_transition_counts", None)  # privileged per-pixel truth: EnvService carries none
             return sorted(episodes, key=lambda e: (e["agent"], e["seed"]))
         remote = tournament(tmp_path / "remote", "--remote", f"{a_address},{b_address}")
         local = tournament(tmp_path / "local")

@@ -203,7 +203,7 @@ TEST(ScenarioFamilyTest, ABadFamilyIsRefusedNamingEachField) {
   f.mutable_stain_lightness()->set_min(50), f.mutable_stain_lightness()->set_max(50);
   f.mutable_dirt_lightness()->set_min(50), f.mutable_dirt_lightness()->set_max(50);
   f.mutable_chroma()->set_min(0), f.mutable_chroma()->set_max(0);
-  EXPECT_NE(refused(f).find("cannot draw 3 colours min_color_distance = 30 apart"), std::string::npos) << refused(f);
+  EXPECT_NE(refused(f).find("cannot draw 3 colours min_color_distance = 40 apart"), std::string::npos) << refused(f);
   std::string text;
   google::protobuf::TextFormat::PrintToString(good, &text);
   EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(ParseFamily(text, "test"), good));
