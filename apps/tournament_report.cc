@@ -238,15 +238,15 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       for (size_t i = 0; i < kk; ++i) pooled[i] += c[i] = counts[i].get<double>();
       const auto& m = (*e)["learned_transition"];
       if (m.size() != kk) continue;
-      double sum = 0.0;
+      double deviation = 0.0;
       int entries = 0;
       for (size_t i = 0; i < k; ++i) {
         double row = 0.0;
         for (size_t j = 0; j < k; ++j) row += c[i * k + j];
         if (!(row > 0.0)) continue;
-        for (size_t j = 0; j < k; ++j) sum += std::abs(m[i * k + j].get<double>() - c[i * k + j] / row), ++entries;
+        for (size_t j = 0; j < k; ++j) deviation += std::abs(m[i * k + j].get<double>() - c[i * k + j] / row), ++entries;
       }
-      if (entries > 0) error.push_back(sum / entries);
+      if (entries > 0) error.push_back(deviation / entries);
     }
     if (!pooled.empty()) {
       const size_t k = static_cast<size_t>(std::lround(std::sqrt(static_cast<double>(pooled.size()))));

@@ -9,7 +9,7 @@ cleanarena_add_benchmark(bench_render SOURCES render_bench.cc
   DEPS cleanarena_sim cleanarena_perception cleanarena_render ${OpenCV_LIBS})
 target_include_directories(bench_render SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 cleanarena_add_benchmark(bench_cleaning_env SOURCES cleaning_env_bench.cc
-  DEPS cleanarena_sim_env cleanarena_sim cleanarena_perception)
+  DEPS cleanarena_sim_env cleanarena_sim cleanarena_perception cleanarena_agents)
 # the floor of the serving benchmarks: a bare gRPC echo service
 add_custom_command(
   OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.pb.cc ${CMAKE_CURRENT_BINARY_DIR}/benchmarks/echo.grpc.pb.cc

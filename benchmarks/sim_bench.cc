@@ -112,8 +112,12 @@ void PhysicsStepFloor(benchmark::State& state, int debris) {
 
 // One clean action per iteration on a fresh episode, at its dirtiest cell; manual time is
 // either the whole action (ours) or Bullet's stepping inside it (floor).
-void CleanCell(benchmark::State& state, bool floor) {
-  sim::SimWorld w(WithDebris(200, /*sleep=*/true));
+// `adhesion_n` > 0: the same with the beans held by it (docs/scenarios.md): what finding the
+// bodies that touch the table, every tick the vacuum is on, costs.
+void CleanCell(benchmark::State& state, bool floor, double adhesion_n = 0.0) {
+  core::Scenario s = WithDebris(200, /*sleep=*/true);
+  s.mutable_debris_kinds(0)->mutable_material()->set_adhesion_n(adhesion_n);
+  sim::SimWorld w(s);
   const robot::CleaningMotion motion = robot::MakeCleaningMotion(w.scenario());
   uint64_t seed = 0;
   double sim_seconds = 0;
@@ -148,6 +152,10 @@ int main(int argc, char** argv) {
       ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(16)->Name("clean_cell_200/ours");
   benchmark::RegisterBenchmark("clean_cell_200/floor", [](benchmark::State& s) { CleanCell(s, true); })
       ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(16)->Name("clean_cell_200/floor");
+  benchmark::RegisterBenchmark("clean_cell_200_adhesive/ours", [](benchmark::State& s) { CleanCell(s, false, 0.005); })
+      ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(16)->Name("clean_cell_200_adhesive/ours");
+  benchmark::RegisterBenchmark("clean_cell_200_adhesive/floor", [](benchmark::State& s) { CleanCell(s, true, 0.005); })
+      ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(16)->Name("clean_cell_200_adhesive/floor");
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

@@ -190,8 +190,12 @@ TEST(GridEnvTest, TrueTransitionsCountEveryPixelOfTheCleanedCell) {
         EXPECT_EQ(col, after[static_cast<size_t>(a)]) << "class " << a;   // and after
       }
       for (int b = 0; b < k; ++b) {  // table and green are immutable
-        if (b != 0) EXPECT_EQ(t[static_cast<size_t>(b)], 0);
-        if (b != 1) EXPECT_EQ(t[static_cast<size_t>(k + b)], 0);
+        if (b != 0) {
+          EXPECT_EQ(t[static_cast<size_t>(b)], 0);
+        }
+        if (b != 1) {
+          EXPECT_EQ(t[static_cast<size_t>(k + b)], 0);
+        }
       }
       for (size_t x = 0; x < t.size(); ++x) pooled[x] += t[x];
     }

@@ -229,6 +229,29 @@ TEST(SimWorldTest, AdhesionNeverPushesABodyThroughTheTable) {
   RecordProperty("taken_stuck", std::to_string(taken_stuck));
 }
 
+// mixed-debris: flat paper bits, held by their adhesion, are harder to lift than beans — after
+// the dirtiest cells are cleaned once each, a larger share of the paper bits than of the beans
+// is still on the table (pushed aside or left where the nozzle passed too far to lift it).
+TEST(SimWorldTest, PaperBitsAreHarderToLiftThanBeans) {
+  SimWorld w(core::LoadScenario("mixed-debris"));
+  const robot::CleaningMotion motion = robot::MakeCleaningMotion(w.scenario());
+  int left[2] = {0, 0}, there[2] = {0, 0};
+  for (uint64_t seed = 0; seed < 6; ++seed) {
+    w.Reset(seed);
+    const SimGroundTruth g0 = w.GroundTruth();
+    std::vector<int> cells(g0.on_table_per_cell.size());
+    for (size_t c = 0; c < cells.size(); ++c) cells[c] = static_cast<int>(c);
+    std::sort(cells.begin(), cells.end(), [&](int a, int b) { return g0.on_table_per_cell[a] > g0.on_table_per_cell[b]; });
+    for (int i = 0; i < 16; ++i) ASSERT_TRUE(w.Execute(robot::CleanCellPath(w.X_BT(), w.grid(), cells[i], motion)).ok());
+    const SimGroundTruth g1 = w.GroundTruth();
+    for (int k = 0; k < 2; ++k) left[k] += g1.on_table_per_kind[k], there[k] += g0.on_table_per_kind[k];
+  }
+  const double beans = static_cast<double>(left[0]) / there[0], paper = static_cast<double>(left[1]) / there[1];
+  EXPECT_GT(paper, beans + 0.01) << "left: beans " << beans << ", paper bits " << paper;
+  RecordProperty("beans_left", std::to_string(beans));
+  RecordProperty("paper_left", std::to_string(paper));
+}
+
 TEST(SimWorldTest, SeveralDebrisKindsAreCountedApart) {
   SimWorld w(core::LoadScenario("mixed-debris"));
   w.Reset(0);
