@@ -68,11 +68,10 @@ double PoissonNoiseRate(const std::vector<float>& values, double pixels, double 
 // (the first one's, and never less than three sd of a difference of two readings, so that
 // noise alone cannot move a cell of a few pixels of dirt) on each side: a Beta-like posterior
 // mean that one unlucky clean moves to 1/2 at most, and k cleans that change nothing to about
-// 1/(1 + k). In [0, 1]; 1 for a cell
-// never cleaned, or whose outcomes are not seen yet. Noise moves single drops both ways; dirt
-// that stays where every clean leaves it (a bean stuck where the nozzle's path never passes
-// close, a stain the classifier takes for dirt) drives it down, and the cell stops promising
-// a change its cleans do not make.
+// 1/(1 + k), with its sd. In [0, 1]; 1 (sd 0) for a cell never cleaned, or whose outcomes are
+// not seen yet. Noise moves single drops both ways; dirt that stays where every clean leaves it
+// (a bean stuck where the nozzle's path never passes close, a stain the classifier takes for
+// dirt) drives it down, and the cell stops promising a change its cleans do not make.
 struct Efficacy {
   double mean = 1.0;
   double sd = 0.0;

@@ -94,6 +94,8 @@ void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, const s
   // would read as a clean table)
   out.info.privileged.dirt_per_cell.clear();
   out.info.privileged.dirt_classes.clear();
+  out.info.privileged.true_transitions.clear();
+  out.info.privileged.unreachable_fraction = 0.0;  // not sent either
   out.info.action_mask[n] = 1;
 }
 
