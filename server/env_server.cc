@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <deque>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -196,6 +197,54 @@ bool ConstantTimeEqual(std::string_view a, std::string_view b) {
   return diff == 0;
 }
 
+// Assembles closed sessions' datasets (record::AssembleDataset) on a thread of its own, in the
+// order they closed: a CloseSession, a reaper pass or a cancelled request never waits for a
+// session's episodes to be merged. Its destructor assembles what is still queued, then joins.
+class DatasetAssembler {
+ public:
+  DatasetAssembler() : thread_([this] { Run(); }) {}
+  ~DatasetAssembler() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    thread_.join();
+  }
+  DatasetAssembler(const DatasetAssembler&) = delete;
+  DatasetAssembler& operator=(const DatasetAssembler&) = delete;
+  void Enqueue(std::string dir) {
+    {
+      std::lock_guard lock(mutex_);
+      queue_.push_back(std::move(dir));
+    }
+    wake_.notify_one();
+  }
+
+ private:
+  void Run() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      wake_.wait(lock, [&] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopping, and nothing left
+      const std::string dir = std::move(queue_.front());
+      queue_.pop_front();
+      lock.unlock();
+      try {
+        record::AssembleDataset(dir);
+      } catch (const std::exception& e) {
+        core::Log(core::LogLevel::kWarning, std::string("recording: ") + e.what());
+      }
+      lock.lock();
+    }
+  }
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::string> queue_;
+  bool stop_ = false;
+  std::thread thread_;  // last: started once the rest is built
+};
+
 struct Session {
   std::string owner;                   // the creator's authenticated identity ("" : none): only it may use the session
   std::shared_ptr<void> admission;     // its reservation of the server's budget: released last
@@ -218,6 +267,7 @@ struct Session {
   // recorder of its episode in progress (null between episodes)
   std::string record_dir, env_args;
   std::vector<std::unique_ptr<record::EpisodeRecorder>> recorders;
+  std::shared_ptr<DatasetAssembler> assembler;  // assembles record_dir's dataset once the session goes
 
   // After env i's Reset(seed): a new episode's recorder (an unfinished one is dropped).
   void RecordReset(size_t i, uint64_t seed, const core::StepResult& first) {
@@ -245,12 +295,7 @@ struct Session {
   }
 
   ~Session() {
-    if (record_dir.empty()) return;
-    try {
-      record::AssembleDataset(record_dir);
-    } catch (const std::exception& e) {
-      core::Log(core::LogLevel::kWarning, std::string("recording: ") + e.what());
-    }
+    if (!record_dir.empty() && assembler) assembler->Enqueue(record_dir);
   }
 };
 
@@ -262,6 +307,8 @@ struct EnvServiceImpl::Impl {
         admission(options.memory_budget_bytes > 0 ? options.memory_budget_bytes : DefaultMemoryBudget(), options.max_step_cpu_s) {}
 
   EnvServerOptions options;
+  // before `sessions`: destroyed after them, it assembles the datasets their destructors queue
+  std::shared_ptr<DatasetAssembler> assembler;
   std::atomic<bool> robot_leased{false};  // a ROBOT session holds the robot (outlives the sessions)
   Admission admission;
   mutable std::mutex mutex;
@@ -674,6 +721,8 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
                                               req->fidelity() == v1::GRID ? "grid" : req->fidelity() == v1::ROBOT ? "robot" : "physics", mode);
       session->recorders.resize(static_cast<size_t>(n_envs));
       session->record_dir = dir;
+      if (!impl_->assembler) impl_->assembler = std::make_shared<DatasetAssembler>();  // under impl_->mutex
+      session->assembler = impl_->assembler;
     }
     impl_->sessions[id] = session;
   }
