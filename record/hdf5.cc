@@ -194,15 +194,20 @@ std::vector<std::string> ReadStrings(hid_t parent, const std::string& name) {
   return out;
 }
 
+// String attributes are fixed-length (the string's own size, null-padded): a variable-length
+// one lives in the file's global heap, and libhdf5 1.10.8 loops for ever reading a crafted heap
+// (found by fuzz/recording_fuzzer), so ReadStringAttribute reads fixed-length ones only.
 void WriteAttribute(hid_t object, const std::string& name, const std::string& value) {
   Handle type(H5Tcopy(H5T_C_S1), H5Tclose, name + ": type");
-  H5Tset_size(type.get(), H5T_VARIABLE);
+  H5Tset_size(type.get(), std::max<size_t>(1, value.size()));
+  H5Tset_strpad(type.get(), H5T_STR_NULLPAD);
   H5Tset_cset(type.get(), H5T_CSET_UTF8);
   Handle space(H5Screate(H5S_SCALAR), H5Sclose, name + ": dataspace");
   Handle attr(H5Acreate2(object, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
               "cannot create attribute " + name);
-  const char* p = value.c_str();
-  if (H5Awrite(attr.get(), type.get(), &p) < 0) Fail("cannot write attribute " + name);
+  std::string padded = value;
+  padded.resize(std::max<size_t>(1, value.size()), '\0');
+  if (H5Awrite(attr.get(), type.get(), padded.data()) < 0) Fail("cannot write attribute " + name);
 }
 
 
@@ -244,14 +249,20 @@ std::string ReadStringAttribute(hid_t object, const std::string& name) {
   if (H5Aexists(object, name.c_str()) <= 0) Fail("no attribute " + name);
   Handle attr(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, "cannot open attribute " + name);
   Handle stored(H5Aget_type(attr.get()), H5Tclose, name + ": type");
-  if (H5Tget_class(stored.get()) != H5T_STRING || H5Tis_variable_str(stored.get()) <= 0) Fail(name + ": not a string");
+  if (H5Tget_class(stored.get()) != H5T_STRING) Fail(name + ": not a string");
+  if (H5Tis_variable_str(stored.get()) != 0) Fail(name + ": a variable-length string (this reader takes fixed-length ones only)");
+  Handle space(H5Aget_space(attr.get()), H5Sclose, name + ": dataspace");
+  if (H5Sget_simple_extent_type(space.get()) != H5S_SCALAR) Fail(name + ": not a single string");
+  const size_t size = H5Tget_size(stored.get());
+  constexpr size_t kMaxAttributeBytes = size_t{16} << 20;
+  if (size == 0 || size > kMaxAttributeBytes) Fail(name + ": a string of " + std::to_string(size) + " bytes (at most 16 MiB)");
   Handle type(H5Tcopy(H5T_C_S1), H5Tclose, name + ": type");
-  H5Tset_size(type.get(), H5T_VARIABLE);
+  H5Tset_size(type.get(), size);
+  H5Tset_strpad(type.get(), H5T_STR_NULLPAD);
   H5Tset_cset(type.get(), H5Tget_cset(stored.get()));
-  char* p = nullptr;
-  if (H5Aread(attr.get(), type.get(), &p) < 0 || !p) Fail("cannot read attribute " + name);
-  std::string value(p);
-  H5free_memory(p);
+  std::string value(size, '\0');
+  if (H5Aread(attr.get(), type.get(), value.data()) < 0) Fail("cannot read attribute " + name);
+  value.resize(strnlen(value.data(), size));
   return value;
 }
 
