@@ -186,6 +186,15 @@ struct ScenariosCommand {
   std::vector<uint64_t> seeds;    // the family's seeds to write
 };
 
+// A generated scenario as DIR/<name>.textproto (its description as the first line); prints the path.
+void WriteScenarioFile(const std::string& dir, const core::Scenario& s) {
+  std::string text;
+  google::protobuf::TextFormat::PrintToString(s, &text);
+  const std::string path = dir + "/" + s.name() + ".textproto";
+  core::WriteFileAtomically(path, "# " + s.description() + "\n" + text);
+  std::printf("%s\n", path.c_str());
+}
+
 int RunScenarios(const ScenariosCommand& cmd) {
   const std::vector<std::string>& check = cmd.check;
   if (!cmd.family.empty()) {
@@ -196,26 +205,12 @@ int RunScenarios(const ScenariosCommand& cmd) {
       for (uint64_t i = 0; i < std::min<uint64_t>(static_cast<uint64_t>(cmd.generate), range.count); ++i) seeds.push_back(range.first + i);
     }
     if (seeds.empty()) throw std::invalid_argument("--family: give --generate N (the first N seeds of --split) or --seed S");
-    for (const uint64_t seed : seeds) {
-      const core::Scenario s = core::GenerateFromFamily(family, seed);
-      std::string text;
-      google::protobuf::TextFormat::PrintToString(s, &text);
-      const std::string path = cmd.out + "/" + s.name() + ".textproto";
-      core::WriteFileAtomically(path, "# " + s.description() + "\n" + text);
-      std::printf("%s\n", path.c_str());
-    }
+    for (const uint64_t seed : seeds) WriteScenarioFile(cmd.out, core::GenerateFromFamily(family, seed));
     return 0;
   }
   if (cmd.generate > 0) {
     const core::Scenario base = core::LoadScenario(cmd.base);
-    for (int i = 0; i < cmd.generate; ++i) {
-      const core::Scenario s = core::GenerateTable(base, cmd.seed_base + static_cast<uint64_t>(i));
-      std::string text;
-      google::protobuf::TextFormat::PrintToString(s, &text);
-      const std::string path = cmd.out + "/" + s.name() + ".textproto";
-      core::WriteFileAtomically(path, "# " + s.description() + "\n" + text);
-      std::printf("%s\n", path.c_str());
-    }
+    for (int i = 0; i < cmd.generate; ++i) WriteScenarioFile(cmd.out, core::GenerateTable(base, cmd.seed_base + static_cast<uint64_t>(i)));
     return 0;
   }
   if (check.empty()) {

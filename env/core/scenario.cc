@@ -406,31 +406,37 @@ std::string ScenarioDir() {
   return CLEANARENA_SOURCE_SCENARIO_DIR;
 }
 
-Scenario LoadScenario(const std::string& name_or_path) {
-  const bool is_path = name_or_path.find('/') != std::string::npos ||
-                       name_or_path.ends_with(".textproto");
-  const fs::path path =
-      is_path ? fs::path(name_or_path) : fs::path(ScenarioDir()) / (name_or_path + ".textproto");
+std::string FindTextproto(const std::string& name_or_path, const std::string& dir, const std::string& what,
+                          const std::string& whats, const std::string& listed) {
+  const bool is_path = name_or_path.find('/') != std::string::npos || name_or_path.ends_with(".textproto");
+  const fs::path path = is_path ? fs::path(name_or_path) : fs::path(dir) / (name_or_path + ".textproto");
   if (!fs::is_regular_file(path)) {
     std::string known;
-    for (const std::string& name : ListScenarios()) known += (known.empty() ? "" : ", ") + name;
+    for (const std::string& name : ListTextprotos(dir)) known += (known.empty() ? "" : ", ") + name;
     // a name's error does not show the directory: servers pass it to remote clients
-    throw std::invalid_argument("scenario = \"" + name_or_path + "\": no such " +
-                                (is_path ? "file" : "scenario (`cleanarena scenarios` lists them and their directory)") +
-                                "; known scenarios: " + known);
+    throw std::invalid_argument(what + " = \"" + Printable(name_or_path) + "\": no such " + (is_path ? "file" : what + " (" + listed + ")") +
+                                "; known " + whats + ": " + known);
   }
-  return Parse(ReadFile(path.string(), "scenario file"), path.string(), path.stem().string());
+  return path.string();
 }
 
-std::vector<std::string> ListScenarios() {
+std::vector<std::string> ListTextprotos(const std::string& dir) {
   std::vector<std::string> names;
   std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(ScenarioDir(), ec)) {
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
     if (entry.path().extension() == ".textproto") names.push_back(entry.path().stem().string());
   }
   std::sort(names.begin(), names.end());
   return names;
 }
+
+Scenario LoadScenario(const std::string& name_or_path) {
+  const fs::path path = FindTextproto(name_or_path, ScenarioDir(), "scenario", "scenarios",
+                                      "`cleanarena scenarios` lists them and their directory");
+  return Parse(ReadFile(path.string(), "scenario file"), path.string(), path.stem().string());
+}
+
+std::vector<std::string> ListScenarios() { return ListTextprotos(ScenarioDir()); }
 
 std::string DataDir() {
   const char* dir = std::getenv("CLEANARENA_DATA_DIR");

@@ -52,6 +52,15 @@ void ParseTextProto(const std::string& text, const std::string& origin, const st
 /// ending in ".textproto"). An unnamed scenario takes the file's stem as its name.
 Scenario LoadScenario(const std::string& name_or_path);
 
+/// The file a name or path means: a path (anything with a '/' or ending in ".textproto") as
+/// given, a name as DIR/NAME.textproto. Throws std::invalid_argument "WHAT = \"x\": no such
+/// WHAT (LISTED); known WHATS: ..." (a name's error never shows the directory) when it is not
+/// a regular file.
+std::string FindTextproto(const std::string& name_or_path, const std::string& dir, const std::string& what,
+                          const std::string& whats, const std::string& listed);
+/// The stems of DIR's *.textproto files, sorted (none for a directory that cannot be read).
+std::vector<std::string> ListTextprotos(const std::string& dir);
+
 /// Where named scenarios live: $CLEANARENA_SCENARIO_DIR, else the source tree's scenarios/.
 std::string ScenarioDir();
 

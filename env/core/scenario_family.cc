@@ -404,14 +404,7 @@ Family ParseFamily(const std::string& text, const std::string& origin) {
 std::string FamilyDir() { return (fs::path(ScenarioDir()) / "families").string(); }
 
 Family LoadFamily(const std::string& name_or_path) {
-  const bool is_path = name_or_path.find('/') != std::string::npos || name_or_path.ends_with(".textproto");
-  const fs::path path = is_path ? fs::path(name_or_path) : fs::path(FamilyDir()) / (name_or_path + ".textproto");
-  if (!fs::is_regular_file(path)) {
-    std::string known;
-    for (const std::string& name : ListFamilies()) known += (known.empty() ? "" : ", ") + name;
-    throw std::invalid_argument("family = \"" + Printable(name_or_path) + "\": no such " +
-                                (is_path ? "file" : "family (`cleanarena scenarios` lists them)") + "; known families: " + known);
-  }
+  const fs::path path = FindTextproto(name_or_path, FamilyDir(), "family", "families", "`cleanarena scenarios` lists them");
   Family family;
   ParseTextProto(ReadFile(path.string(), "family file"), path.string(), "scenario family", family);
   if (!family.has_name()) family.set_name(path.stem().string());
@@ -419,14 +412,6 @@ Family LoadFamily(const std::string& name_or_path) {
   return family;
 }
 
-std::vector<std::string> ListFamilies() {
-  std::vector<std::string> names;
-  std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(FamilyDir(), ec)) {
-    if (entry.path().extension() == ".textproto") names.push_back(entry.path().stem().string());
-  }
-  std::sort(names.begin(), names.end());
-  return names;
-}
+std::vector<std::string> ListFamilies() { return ListTextprotos(FamilyDir()); }
 
 }  // namespace cleanarena::core

@@ -704,7 +704,9 @@ TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
 TEST_F(EnvServerTest, ASessionWhoseClientGaveUpWhileItWasBuiltIsNotKept) {
   Start();
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
+  // well inside the 4 builds: 300 ms gave an unloaded machine time to finish them, and the
+  // session was kept (a flaky failure)
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(100));
   v1::CreateSessionRequest req;
   req.set_scenario_name("paper-env-1");
   req.set_fidelity(v1::PHYSICS);  // a few hundred ms per env to build
