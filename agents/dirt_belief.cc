@@ -32,17 +32,18 @@ void Normalise(std::vector<double>& w, const std::vector<double>& fallback) {
 }
 
 // Noise counts per cell on the cells without class j: Poisson(λ). The maximum-likelihood λ
-// from the cells that show at most T pixels of j (a Poisson truncated at T), T two sd above
+// from the readings that show at most T pixels of j (a Poisson truncated at T), T two sd above
 // a first guess λ0: the dirty cells, which show more, do not count as noise. `values` are the
-// cells' fractions of j, sorted; `pixels` per cell.
-double PoissonNoiseRate(const std::vector<float>& values, double pixels, double lambda0) {
+// readings' fractions of j with their weights (a cell's readings together count as the
+// readings they are worth: one under a frozen noise), sorted by value; `pixels` per cell.
+double PoissonNoiseRate(const std::vector<std::pair<float, double>>& values, double pixels, double lambda0) {
   const int T = std::max(1, static_cast<int>(std::floor(lambda0 + 2.0 * std::sqrt(lambda0))));
   double cells = 0.0, sum = 0.0;
-  for (float v : values) {
+  for (const auto& [v, w] : values) {
     const double x = std::round(v * pixels);
     if (x > T) break;
-    cells += 1.0;
-    sum += x;
+    cells += w;
+    sum += w * x;
   }
   if (!(sum > 0.0)) return 0.0;
   // the score S/λ − N + N·p(T; λ)/F(T; λ) falls with λ: bisection for its zero
@@ -60,6 +61,16 @@ double PoissonNoiseRate(const std::vector<float>& values, double pixels, double 
     (score(mid) > 0.0 ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
+}
+
+// The weight in the log-likelihood of each earlier reading of a state read `readings` times,
+// when a share `fresh` of the noise is drawn anew between readings (DirtBelief::Expectation::
+// fresh_share): (n_eff − 1)/(n − 1), n_eff = n / (1 + (n − 1)(1 − fresh)); the newest has 1.
+double EarlierWeight(int readings, double fresh) {
+  if (readings <= 1 || !(fresh > 0.0)) return 0.0;
+  const double n = static_cast<double>(readings);
+  const double n_eff = n / (1.0 + (n - 1.0) * (1.0 - fresh));
+  return (n_eff - 1.0) / (n - 1.0);
 }
 
 // A cell's own cleans against what the model expects of them: its seen outcomes' drop in the
@@ -109,15 +120,10 @@ double DirtBelief::Expectation::Upper(double z) const {
   for (size_t c = 0; c < efficacy.size() && c < unscaled.size(); ++c) {
     if (efficacy_sd[c] > 0.0) upper += unscaled[c] * (std::min(1.0, efficacy[c] + z * efficacy_sd[c]) - efficacy[c]);
   }
-  if (stay > 0.0 && stay_sd > 0.0) {
-    const double factor = 1.0 + z * stay_sd / stay;
-    double power = 1.0;
-    for (size_t c = 1; c < by_cleans.size(); ++c) {
-      power *= factor;
-      upper += by_cleans[c] * (power - 1.0);
-    }
-  }
-  return upper;
+  // the remnants' shift at z sd, by the parabola through 0, 1 and 2 sd (a cell cleaned c
+  // times holds about stay^c of what it held: convex in the rate)
+  const double a = 2.0 * rate_shift[0] - 0.5 * rate_shift[1], b = 0.5 * (rate_shift[1] - 2.0 * rate_shift[0]);
+  return upper + std::max(0.0, a * z + b * z * z);
 }
 
 double ReadingModel::MaxRemovable() const {
@@ -134,11 +140,13 @@ void DirtBelief::Reset(std::span<const float> class_probs, int k, int rows, int 
   const size_t n = class_probs.size() / static_cast<size_t>(k);
   history_.assign(n, {});
   pending_.assign(n, 0);
+  reread_sq_.assign(n * static_cast<size_t>(k), 0.0);
+  reread_pairs_.assign(n, 0);
   for (auto& p : priors_) p.clear();
   updates_ = 0;
   for (size_t c = 0; c < n; ++c) {
     const float* row = &class_probs[c * static_cast<size_t>(k)];
-    history_[c].push_back({std::vector<float>(row, row + k), 0});
+    history_[c].push_back({std::vector<float>(row, row + k), 0, {}, 1});
   }
 }
 
@@ -155,9 +163,22 @@ void DirtBelief::Observe(int acted, const core::Observation& obs) {
     const float* row = &obs.class_probs[c * k];
     std::vector<CellReading>& h = history_[c];
     if (h.back().cleans_after > 0) {
-      h.push_back({std::vector<float>(row, row + k), 0});  // the outcome of the cleans
-    } else {
-      h.back().probs.assign(row, row + k);  // no clean since: the newest reading of the same state
+      h.push_back({std::vector<float>(row, row + k), 0, {}, 1});  // the outcome of the cleans
+    } else {  // no clean since: the newest reading of the same state; the last one kept
+      CellReading& r = h.back();
+      for (size_t j = 0; j < k; ++j) {
+        const double d = static_cast<double>(row[j]) - r.probs[j];
+        reread_sq_[c * k + j] += d * d;
+      }
+      ++reread_pairs_[c];
+      auto same = std::find_if(r.earlier.begin(), r.earlier.end(), [&](const auto& e) { return e.first == r.probs; });
+      if (same != r.earlier.end()) {
+        ++same->second;
+      } else {
+        r.earlier.emplace_back(r.probs, 1);
+      }
+      ++r.readings;
+      r.probs.assign(row, row + k);
     }
     pending_[c] = 0;
   }
@@ -208,21 +229,48 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // their share, which makes real slivers read as noise; the mean of the lower half of the
   // readings, as a normal's, overstated it by a fifth at 6 % noise. Classes most cells show
   // (the table) get no floor, and cleaning does not remove them.
+  // (each cell's first state with its readings at their weights, given the share of fresh
+  // noise; first with the newest readings alone, then — once that share is known — with all)
   out.floor.assign(k, 0.0);
-  std::vector<float> values(n);
-  for (size_t j = 0; j < k; ++j) {
-    for (size_t c = 0; c < n; ++c) values[c] = history_[c].front().probs[j];
-    std::sort(values.begin(), values.end());
-    if (values[(n - 1) / 2] >= 0.5f) continue;  // most cells show it
-    // a first guess of λ: from the share showing none while it is a fair count, else the
-    // median (a Poisson's lies about a third above its mean)
-    const double none = static_cast<double>(
-        std::lower_bound(values.begin(), values.end(), static_cast<float>(0.5 / model.pixels)) - values.begin());
-    const double lambda0 = none >= 0.05 * static_cast<double>(n)
-                               ? -std::log(none / static_cast<double>(n))
-                               : std::max(0.5, std::round(values[n / 2] * model.pixels) - 1.0 / 3.0);
-    out.floor[j] = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
-  }
+  std::vector<std::pair<float, double>> values;
+  auto fit_floors = [&](double fresh) {
+    for (size_t j = 0; j < k; ++j) {
+      values.clear();
+      double total = 0.0;
+      for (size_t c = 0; c < n; ++c) {
+        const CellReading& r = history_[c].front();
+        values.emplace_back(r.probs[j], 1.0);
+        const double w = EarlierWeight(r.readings, fresh);
+        if (w > 0.0) {
+          for (const auto& [probs, times] : r.earlier) values.emplace_back(probs[j], w * times);
+        }
+      }
+      std::sort(values.begin(), values.end());
+      for (const auto& v : values) total += v.second;
+      // the weighted lower and upper medians
+      auto median = [&](bool upper) {
+        double below = 0.0;
+        for (const auto& [v, w] : values) {
+          below += w;
+          if (upper ? below > 0.5 * total : below >= 0.5 * total) return v;
+        }
+        return values.back().first;
+      };
+      out.floor[j] = 0.0;
+      if (median(false) >= 0.5f) continue;  // most cells show it
+      // a first guess of λ: from the share showing none while it is a fair count, else the
+      // median (a Poisson's lies about a third above its mean)
+      double none = 0.0;
+      for (const auto& [v, w] : values) {
+        if (v >= static_cast<float>(0.5 / model.pixels)) break;
+        none += w;
+      }
+      const double lambda0 = none >= 0.05 * total ? -std::log(none / total)
+                                                  : std::max(0.5, std::round(median(true) * model.pixels) - 1.0 / 3.0);
+      out.floor[j] = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
+    }
+  };
+  fit_floors(0.0);
   // which cells' first readings stand out of the noise (3 sd, never under half a pixel); and
   // the neighbourhood groups they make (below)
   const double quantum = 0.5 * u_max / model.pixels;
@@ -249,6 +297,25 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       }
     }
   }
+  // how much of the noise a re-reading draws anew: the noise classes' squared count changes
+  // between consecutive readings of the quiet cells, against 2λ_j a pair for independent
+  // Poisson noise (the classes most cells show have no floor and do not count)
+  {
+    double seen = 0.0, independent = 0.0;
+    for (size_t c = 0; c < n; ++c) {
+      if (stands_out[c] || reread_pairs_[c] == 0) continue;
+      for (size_t j = 0; j < k; ++j) {
+        if (!(out.floor[j] > 0.0)) continue;
+        seen += reread_sq_[c * k + j] * model.pixels * model.pixels;
+        independent += 2.0 * out.floor[j] * model.pixels * reread_pairs_[c];
+      }
+    }
+    out.fresh_share = independent > 0.0 ? std::clamp(seen / independent, 0.0, 1.0) : 0.0;
+  }
+  // fresh frames: the floors from every reading (one frame's cells fix λ to a few tenths of a
+  // pixel, which summed over the table's clean cells is more than the stop's margin)
+  if (out.fresh_share > 0.0) fit_floors(out.fresh_share);
+
   // noise: a pixel not of class j reads as j with probability f_j and adds ρ_j / pixels to z.
   // Summed over a cell's pixels that is a sum of rare events: Poisson, not normal — a normal
   // of the same sd has too thin a right tail, and reads the few cells that show 4–6 noise
@@ -325,6 +392,26 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     it->second = l;
   };
 
+  // the likelihood of a state's readings: the newest's times the earlier ones' weighted by the
+  // share of them that is new information (Expectation::fresh_share), in logs, relative to
+  // its largest value
+  std::vector<double> single, state_logs(B);
+  auto state_likelihood = [&](const CellReading& r, std::vector<double>& l) {
+    likelihood(r.probs, l);
+    const double weight = EarlierWeight(r.readings, out.fresh_share);
+    if (r.earlier.empty() || !(weight > 0.0)) return;
+    // (a bin one reading rules out entirely keeps a trace, so that readings that disagree
+    // still rank the bins)
+    constexpr double kTiny = 1e-300;
+    for (size_t i = 0; i < B; ++i) state_logs[i] = std::log(std::max(l[i], kTiny));
+    for (const auto& [probs, times] : r.earlier) {
+      likelihood(probs, single);
+      for (size_t i = 0; i < B; ++i) state_logs[i] += weight * times * std::log(std::max(single[i], kTiny));
+    }
+    const double best = *std::max_element(state_logs.begin(), state_logs.end());
+    for (size_t i = 0; i < B; ++i) l[i] = std::exp(state_logs[i] - best);
+  };
+
   // a clean: u -> (1 - ρ) u, spread binomially over the cell's pixels, from each bin to all
   double stay_num = 0.0, stay_den = 0.0;
   for (size_t j = 0; j < k; ++j) {
@@ -332,27 +419,50 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     stay_den += model.removal[j] * model.removal[j];
   }
   const double stay = stay_den > 0.0 ? stay_num / stay_den : 1.0;
-  std::vector<double> clean(B * B);  // [from][to]
-  for (size_t i = 0; i < B; ++i) {
-    if (whole && i < kWhole) {  // d whole pixels: what stays is Binomial(d, stay), exactly
-      const int dd = static_cast<int>(i);
-      for (int t = 0; t <= dd; ++t) {
-        clean[i * B + static_cast<size_t>(t)] =
-            std::exp(std::lgamma(dd + 1.0) - std::lgamma(t + 1.0) - std::lgamma(dd - t + 1.0) +
-                     t * std::log(std::max(stay, 1e-300)) + (dd - t) * std::log1p(-std::min(stay, 1.0 - 1e-16)));
+  // The removal rates are estimated from a few dozen cleans: an error in them moves the remnant
+  // of every cleaned cell the same way (Upper). The sd of stay = Σρ²(1−ρ)/Σρ² from theirs, by
+  // its gradient in ρ_j, (2ρ_j − 3ρ_j² − 2ρ_j·stay)/Σρ².
+  out.stay = stay;
+  if (!model.removal_variance.empty() && stay_den > 0.0) {
+    CLEANARENA_CHECK(model.removal_variance.size() == k);
+    double stay_variance = 0.0;
+    for (size_t j = 0; j < k; ++j) {
+      const double r = model.removal[j];
+      const double grad = (2.0 * r - 3.0 * r * r - 2.0 * r * stay) / stay_den;
+      stay_variance += grad * grad * std::max(0.0, model.removal_variance[j]);
+    }
+    out.stay_sd = std::sqrt(stay_variance);
+  }
+  auto make_clean = [&](double leaves, std::vector<double>& clean) {
+    clean.assign(B * B, 0.0);  // [from][to]
+    for (size_t i = 0; i < B; ++i) {
+      if (whole && i < kWhole) {  // d whole pixels: what stays is Binomial(d, leaves), exactly
+        const int dd = static_cast<int>(i);
+        for (int t = 0; t <= dd; ++t) {
+          clean[i * B + static_cast<size_t>(t)] =
+              std::exp(std::lgamma(dd + 1.0) - std::lgamma(t + 1.0) - std::lgamma(dd - t + 1.0) +
+                       t * std::log(std::max(leaves, 1e-300)) + (dd - t) * std::log1p(-std::min(leaves, 1.0 - 1e-16)));
+        }
+        continue;
       }
-      continue;
+      const double mean = leaves * u[i];
+      const double binomial = u_max * u[i] * leaves * (1.0 - leaves) / model.pixels;  // its variance
+      double sum = 0.0;
+      for (size_t t = 0; t < B; ++t) {
+        const double v = binomial + half[t] * half[t];
+        const double d = u[t] - mean;
+        clean[i * B + t] = std::exp(-0.5 * d * d / v) * half[t];
+        sum += clean[i * B + t];
+      }
+      for (size_t t = 0; t < B; ++t) clean[i * B + t] = sum > 0.0 ? clean[i * B + t] / sum : (t == 0);
     }
-    const double mean = stay * u[i];
-    const double binomial = u_max * u[i] * stay * (1.0 - stay) / model.pixels;  // its variance
-    double sum = 0.0;
-    for (size_t t = 0; t < B; ++t) {
-      const double v = binomial + half[t] * half[t];
-      const double d = u[t] - mean;
-      clean[i * B + t] = std::exp(-0.5 * d * d / v) * half[t];
-      sum += clean[i * B + t];
-    }
-    for (size_t t = 0; t < B; ++t) clean[i * B + t] = sum > 0.0 ? clean[i * B + t] / sum : (t == 0);
+  };
+  std::vector<double> clean, clean_higher[2];
+  make_clean(stay, clean);
+  // the same at a rate one and two sd higher: how much more each cleaned cell would hold then
+  // (Upper)
+  if (out.stay_sd > 0.0) {
+    for (int s = 0; s < 2; ++s) make_clean(std::min(1.0, stay + (s + 1) * out.stay_sd), clean_higher[s]);
   }
 
   // the priors: EM (the mixture that makes the cells' readings most likely), one per
@@ -368,7 +478,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   std::vector<std::vector<double>> first(n), evidence(n);
   std::vector<double> l, back(B), next(B);
   for (size_t c = 0; c < n; ++c) {
-    likelihood(history_[c].front().probs, first[c]);
+    state_likelihood(history_[c].front(), first[c]);
     // the evidence of all of the cell's readings about its dirt at reset, P(readings | u_0):
     // backwards through the cleans (the cells cleaned since, re-read, tell the prior most),
     // without the come-back mixing (it is the prior being fitted); cleans not seen yet add
@@ -388,7 +498,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
         }
       }
       if (r > 0) {
-        likelihood(h[r].probs, l);
+        state_likelihood(h[r], l);
       }
       const std::vector<double>& lr = r > 0 ? l : first[c];
       double most = 0.0;
@@ -421,32 +531,45 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     }
   }
 
-  for (size_t c = 0; c < n; ++c) {
+  // a cell's posterior now, forwards through its readings and cleans under a clean matrix:
+  // E[u], E[u²], and E[u] after the first reading alone (at_reset)
+  struct Moments {
+    double e = 0.0, e2 = 0.0, at_reset = 0.0;
+  };
+  std::vector<double> belief(B);
+  auto forward = [&](size_t c, const std::vector<double>& clean_matrix) {
     const std::vector<double>& prior = priors_[group_[c]];
-    std::vector<double> belief = prior;
-    double at_reset = -1.0;
+    belief = prior;
+    Moments m;
+    bool first_reading = true;
     for (const CellReading& r : history_[c]) {
       const bool front = &r == &history_[c].front();
-      if (!front) likelihood(r.probs, l);
+      if (!front) state_likelihood(r, l);
       const std::vector<double>& lr = front ? first[c] : l;  // the prior's fit computed the first
       for (size_t i = 0; i < B; ++i) belief[i] *= lr[i];
       Normalise(belief, prior);
-      if (at_reset < 0.0) {  // what the first reading alone says
-        at_reset = 0.0;
-        for (size_t i = 0; i < B; ++i) at_reset += belief[i] * u[i];
+      if (first_reading) {  // what the first reading alone says
+        first_reading = false;
+        for (size_t i = 0; i < B; ++i) m.at_reset += belief[i] * u[i];
       }
       for (int s = 0; s < r.cleans_after; ++s) {
         std::fill(next.begin(), next.end(), 0.0);
         for (size_t i = 0; i < B; ++i) {
           if (belief[i] == 0.0) continue;
-          const double* row = &clean[i * B];
+          const double* row = &clean_matrix[i * B];
           for (size_t t = 0; t < B; ++t) next[t] += belief[i] * row[t];
         }
         for (size_t i = 0; i < B; ++i) belief[i] = (1.0 - kComeBack) * next[i] + kComeBack * prior[i];
       }
     }
-    double e = 0.0, e2 = 0.0;
-    for (size_t i = 0; i < B; ++i) e += belief[i] * u[i], e2 += belief[i] * u[i] * u[i];
+    for (size_t i = 0; i < B; ++i) m.e += belief[i] * u[i], m.e2 += belief[i] * u[i] * u[i];
+    return m;
+  };
+
+  for (size_t c = 0; c < n; ++c) {
+    const Moments m = forward(c, clean);
+    double e = m.e, e2 = m.e2;
+    const double at_reset = m.at_reset;
     // what this cell's own cleans did: dirt its cleans leave in place is not dirt a clean removes
     const Efficacy efficacy = CellEfficacy(model, history_[c], offset, stay, out.sd);
     out.efficacy[c] = efficacy.mean;
@@ -458,22 +581,15 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     out.var[c] = std::max(0.0, e2 - e * e);
     out.variance += out.var[c];
     out.at_reset += at_reset;
+    // the same cell at the rate a clean leaves one sd higher: its remnant is what the model
+    // predicts from before the clean, corrected by what the readings since showed
+    if (!clean_higher[0].empty() && (history_[c].size() > 1 || history_[c].front().cleans_after > 0)) {
+      for (int s = 0; s < 2; ++s) {
+        out.rate_shift[s] += std::max(0.0, forward(c, clean_higher[s]).e * efficacy.mean - e);
+      }
+    }
   }
 
-  // The removal rates are estimated from a few dozen cleans: an error in them moves the remnant
-  // of every cleaned cell the same way (Upper). The sd of stay = Σρ²(1−ρ)/Σρ² from theirs, by
-  // its gradient in ρ_j, (2ρ_j − 3ρ_j² − 2ρ_j·stay)/Σρ².
-  out.stay = stay;
-  if (!model.removal_variance.empty() && stay_den > 0.0) {
-    CLEANARENA_CHECK(model.removal_variance.size() == k);
-    double stay_variance = 0.0;
-    for (size_t j = 0; j < k; ++j) {
-      const double r = model.removal[j];
-      const double grad = (2.0 * r - 3.0 * r * r - 2.0 * r * stay) / stay_den;
-      stay_variance += grad * grad * std::max(0.0, model.removal_variance[j]);
-    }
-    out.stay_sd = std::sqrt(stay_variance);
-  }
   for (size_t c = 0; c < n; ++c) {
     size_t cleans = 0;
     for (const CellReading& r : history_[c]) cleans += static_cast<size_t>(r.cleans_after);

@@ -36,11 +36,12 @@
 ///   - the variance of the total adds the priors' own uncertainty (they are fitted to a few
 ///     dozen cells each) over the cells read once and never cleaned, whose dirt only a prior
 ///     and one reading tell: drawn from the Dirichlet posterior of the priors' weights;
-///   - and, apart, what the cleaned cells hold by their number of cleans (Expectation::by_cleans)
-///     with the rate a clean leaves and its sd (Expectation::stay, stay_sd, from
-///     ReadingModel::removal_variance): a cleaned cell's remnant is mostly the share stay^c of
-///     what it held, under noise that hides a pixel or two, so an error in the rate moves every
-///     remnant the same way, and not linearly — Expectation::Upper puts the rate at its bound.
+///   - and, apart, the rate a clean leaves and its sd (Expectation::stay, stay_sd, from
+///     ReadingModel::removal_variance): an error in the rate moves every cleaned cell's remnant
+///     the same way, so Expectation::Upper adds what the cleaned cells would hold at the rate
+///     one sd higher (rate_shift), each re-computed through its readings: a remnant read once
+///     under noise that hides a pixel or two is mostly the model's stay^c of what it held, one
+///     read many times (a camera re-reading every frame) is mostly what its readings show.
 /// Everything is recomputed from the recorded readings under the current model at each
 /// Update(): the model sharpens as cleans are seen, and the past is re-read with it. The prior's
 /// fit starts from the previous one (EM is slow to converge, and the model changes little
@@ -48,6 +49,7 @@
 
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "env/core/step.h"
@@ -98,16 +100,28 @@ class DirtBelief {
     std::vector<double> by_cleans;  // [c] Σ E[u] over the cells cleaned c times (c ≥ 1; [0] is 0)
     double stay = 0.0;     // the share of a cell's removable dirt a clean leaves, Σρ²(1−ρ)/Σρ²
     double stay_sd = 0.0;  // its sd, from the removal rates' variances (0: known exactly)
+    /// Σ over the cleaned cells of what their E[u] (efficacy included) would be more, were the
+    /// rate a clean leaves one ([0]) and two ([1]) sd higher: each cell's posterior re-run
+    /// through its cleans and readings at stay + s·stay_sd (0 when the rate is known exactly).
+    double rate_shift[2] = {0.0, 0.0};
 
     /// The one-sided upper bound of Σ u at the normal quantile z ≥ 0: total + z·sd of the sum
     /// given the rates, plus what the cleaned cells would hold more were the rate a clean
-    /// leaves z sd higher, Σ_c by_cleans[c]·((1 + z·stay_sd/stay)^c − 1), plus what each cell
-    /// would hold more with its efficacy z sd higher — the bounds added, not in quadrature: at
-    /// least as wide as the joint one.
+    /// leaves z sd higher (the parabola through rate_shift's points), plus what each cell would
+    /// hold more with its efficacy z sd higher — the bounds added, not in quadrature: at least
+    /// as wide as the joint one.
     double Upper(double z) const;
     double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
     std::vector<double> floor;  // [k] f_j, from the first readings
     double sd = 0.0;            // sd of z on a clean cell
+    /// The share in [0, 1] of the noise that is drawn anew between two readings of a cell no
+    /// clean touched: the squared changes of the noise classes' counts on the cells whose first
+    /// reading does not stand out, over what independent Poisson noise of the floors would give
+    /// (2λ_j a pair). 0 when readings repeat (a frozen noise: only the newest counts, as one
+    /// reading); 1 for independent frames. A state read n times then counts as
+    /// n_eff = n / (1 + (n − 1)(1 − share)) readings (equicorrelated noise): the newest with
+    /// weight 1, each earlier one with (n_eff − 1) / (n − 1), in the log-likelihood.
+    double fresh_share = 0.0;
   };
   /// The expected removable dirt per cell under `model` (all zero when the model removes
   /// nothing: u_max = 0 or no pixels); refits the prior.
@@ -118,15 +132,26 @@ class DirtBelief {
   /// Whether the camera has seen the outcome of a clean of `cell`.
   bool OutcomeSeen(int cell) const { return history_.at(static_cast<size_t>(cell)).size() > 1; }
 
-  /// One reading of a cell, and the cleans since it.
+  /// One state of a cell between cleans: its newest reading, the earlier readings of the same
+  /// state, and the cleans since.
   struct CellReading {
-    std::vector<float> probs;  // k
+    std::vector<float> probs;  // k: the newest reading
     int cleans_after = 0;      // cleans since this reading
+    /// The earlier readings of this state (no clean between), each distinct one with how often
+    /// it was read. They count as far as the noise is drawn anew from frame to frame
+    /// (Expectation::fresh_share): not at all under a frozen noise, fully under a camera whose
+    /// every frame is independent.
+    std::vector<std::pair<std::vector<float>, int>> earlier;
+    int readings = 1;  // 1 + the earlier ones' multiplicities
   };
 
  private:
   int k_ = 0;
   std::vector<std::vector<CellReading>> history_;  // [n]: the cell's readings in order
+  // re-readings of a state, per cell: Σ over pairs of consecutive readings of (Δp_j)² per
+  // class ([n][k]), and the number of pairs ([n]) — what the noise does without a clean
+  std::vector<double> reread_sq_;
+  std::vector<int> reread_pairs_;
   std::vector<int> pending_;                   // [n]
   // the priors' groups: cells whose first reading stands out of the noise, their neighbours,
   // the rest

@@ -1,4 +1,6 @@
-// GridEnv step on the default scenario vs its floor, a memcpy of the observation.
+// GridEnv step on the default scenario vs its floor, a memcpy of the observation: with the
+// acted cell alone re-read (grid_fidelity.reobserve = ACTED_CELL, the fast model) and with
+// every cell re-read after each step (EVERY_CELL, as the shipped scenarios have it).
 #include <benchmark/benchmark.h>
 
 #include <cstring>
@@ -19,9 +21,10 @@ std::vector<int32_t> Actions(int n) {
   return a;
 }
 
-void GridEnvStep(benchmark::State& state) {
+void GridEnvStep(benchmark::State& state, v1::GridFidelity::Reobserve reobserve) {
   core::Scenario s = core::LoadScenario(core::kDefaultScenario);
   s.mutable_mdp()->set_max_actions(100000);
+  s.mutable_grid_fidelity()->set_reobserve(reobserve);
   env::GridEnv env(s);
   const std::vector<int32_t> actions = Actions(env.spec().num_cells());
   env.Reset(0);
@@ -63,7 +66,9 @@ void ObservationMemcpy(benchmark::State& state) {
 }  // namespace cleanarena
 
 int main(int argc, char** argv) {
-  benchmark::RegisterBenchmark("grid_env_step/ours", cleanarena::GridEnvStep);
+  benchmark::RegisterBenchmark("grid_env_step/ours", cleanarena::GridEnvStep, cleanarena::v1::GridFidelity::ACTED_CELL);
+  benchmark::RegisterBenchmark("grid_env_step_every_cell/ours", cleanarena::GridEnvStep,
+                               cleanarena::v1::GridFidelity::EVERY_CELL);
   benchmark::RegisterBenchmark("grid_env_step/floor", cleanarena::ObservationMemcpy);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;

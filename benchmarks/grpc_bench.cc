@@ -45,6 +45,15 @@ class EchoService final : public bench::Echo::Service {
 };
 
 // An in-process EnvService on loopback TCP with one GridEnv session of num_envs envs.
+// The default scenario with GridEnv re-reading the acted cell only: the wire, not the env's
+// noise draws, is what these benchmarks measure (every-cell re-reads cost ~10 µs a step, see
+// bench_grid_env), in the session and in its in-process floor alike.
+core::Scenario BenchScenario() {
+  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
+  s.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::ACTED_CELL);
+  return s;
+}
+
 struct Fixture {
   server::EnvServiceImpl env_service{server::EnvServerOptions{}};
   std::unique_ptr<grpc::Server> server;
@@ -60,7 +69,7 @@ struct Fixture {
         grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials()));
     grpc::ClientContext ctx;
     v1::CreateSessionRequest req;
-    req.set_scenario_name(core::kDefaultScenario);
+    *req.mutable_scenario() = BenchScenario();
     req.set_fidelity(v1::GRID);
     req.set_num_envs(num_envs);
     req.set_autoreset(v1::NEXT_STEP);
@@ -198,7 +207,7 @@ void VectorStreamOurs(benchmark::State& state, int n) {
 
 void VectorFloor(benchmark::State& state, int n) {
   std::vector<std::unique_ptr<env::GridEnv>> envs;
-  const core::Scenario s = core::LoadScenario(core::kDefaultScenario);
+  const core::Scenario s = BenchScenario();
   for (int e = 0; e < n; ++e) {
     envs.push_back(std::make_unique<env::GridEnv>(s));
     envs.back()->Reset(static_cast<uint64_t>(e));

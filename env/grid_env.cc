@@ -48,6 +48,7 @@ GridEnv::GridEnv(const core::Scenario& scenario)
   m_ = scenario.grid_fidelity().pixels_per_cell();
   alpha_ = scenario.mdp().alpha();
   terminate_when_clean_ = scenario.mdp().terminate_when_clean();
+  every_cell_ = scenario.grid_fidelity().reobserve() == v1::GridFidelity::EVERY_CELL;
 
   dirt_class_.resize(static_cast<size_t>(k_));
   for (int j = 0; j < k_; ++j) dirt_class_[static_cast<size_t>(j)] = scenario.classes(j).dirt();
@@ -312,6 +313,13 @@ void GridEnv::StepK(int cell, StepResult& result) {
   info.changed_fraction = static_cast<double>(m_ - unchanged) / m_;
   info.action_seconds = 0.0;
   PublishK<K>(cell, result);
+  if (every_cell_) {  // a new frame: the untouched cells' noise drawn anew (their truth stays)
+    for (int other = 0; other < n_; ++other) {
+      if (other == cell) continue;
+      ReobserveK<K>(&joint_[static_cast<size_t>(other * K * K)], nullptr);
+      PublishK<K>(other, result);
+    }
+  }
   result.reward = model::Reward(info.changed_fraction, info.travel_m, alpha_);
   result.terminated = terminate_when_clean_ && dirt_total_ == 0;
 }

@@ -12,13 +12,16 @@
 /// a cell reports each pixel's true class, flipped with probability observation_noise to a
 /// uniformly drawn other class. The whole table is observed at reset; after that, the acted
 /// cell is re-observed with fresh noise after each clean, and the other cells keep their
-/// last reading (a static scene under a fixed camera). Travel and reward follow eq. 5.
+/// last reading (a static scene under a fixed camera) — or, with grid_fidelity.reobserve =
+/// EVERY_CELL, every cell is re-read with fresh noise after each step, as a camera taking a
+/// new frame does. Travel and reward follow eq. 5.
 ///
 /// Speed. A cell is held as counts of pixels per (true class, observed class), and every
 /// change is sampled as counts, never pixel by pixel: true transitions as binomials (by
 /// table-driven inversion) per group, observation noise as one Binomial(m, noise) number of
 /// flips placed by drawing that many pixels without replacement over the groups. A step
-/// costs O(k² + expected flips) plus the update of one cell of the observation.
+/// costs O(k² + expected flips) plus the update of one cell of the observation (of every
+/// cell, O(n·(k² + expected flips)), with EVERY_CELL).
 
 #include <cstdint>
 #include <vector>
@@ -79,6 +82,7 @@ class GridEnv final : public core::Env {
   int m_ = 0;  // pixels per cell
   double alpha_ = 0.5;
   bool terminate_when_clean_ = false;
+  bool every_cell_ = false;  // grid_fidelity.reobserve: every cell re-read after each step
   std::vector<uint8_t> dirt_class_;       // k
   std::vector<uint8_t> immutable_;        // k: row i of the true transition is the identity
   std::vector<std::vector<Stage>> rows_;  // k: how to draw a row of the true transition

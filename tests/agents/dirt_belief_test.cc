@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 #include <vector>
 
 namespace cleanarena::agents {
@@ -247,18 +249,86 @@ TEST(DirtBeliefTest, ReadingsOfACellNotCleanedReplaceEachOther) {
   EXPECT_GT(belief.Update(Removes(0.9)).now[33], 0.2) << "the new reading, not the first one";
 }
 
+// Frames of a table whose cells hold `truth` dirt pixels each, read with Poisson(1.5) noise
+// pixels drawn anew for every frame (a camera), seeded.
+struct Frames {
+  std::vector<int> truth = std::vector<int>(kN, 0);
+  std::mt19937_64 rng{99};
+  Readings Next() {
+    Readings r(0.0f);
+    std::poisson_distribution<int> noise(1.5);
+    for (int c = 0; c < kN; ++c) r.Set(c, 0.01f * static_cast<float>(std::min(100, truth[c] + noise(rng))));
+    return r;
+  }
+};
+
+// Re-readings of a cell no clean touched count as far as their noise is new: identical ones
+// (a frozen noise) change nothing and the share of fresh noise is 0; independent frames give
+// a share near 1, and twenty of them pin a sliver of 3 pixels far tighter than one does.
+TEST(DirtBeliefTest, ReReadingsCountAsFarAsTheirNoiseIsDrawnAnew) {
+  Frames frames;
+  frames.truth[44] = 3;
+  const Readings first = frames.Next();
+  DirtBelief once, frozen, fresh;  // each updated once (the prior's fit starts from the last)
+  once.Reset(first.probs, 2, kRows, kCols);
+  frozen.Reset(first.probs, 2, kRows, kCols);
+  fresh.Reset(first.probs, 2, kRows, kCols);
+  const auto at_reset = once.Update(Removes(0.9));
+  for (int step = 0; step < 20; ++step) {
+    frozen.Observe(-1, first.Observation());
+    fresh.Observe(-1, frames.Next().Observation());
+  }
+  const auto f = frozen.Update(Removes(0.9));
+  EXPECT_EQ(f.fresh_share, 0.0);
+  EXPECT_DOUBLE_EQ(f.now[44], at_reset.now[44]) << "the same reading twenty times is one reading";
+  const auto e = fresh.Update(Removes(0.9));
+  EXPECT_GT(e.fresh_share, 0.8);
+  EXPECT_LE(e.fresh_share, 1.0);
+  const double pixel = 0.9 / 100.0;
+  EXPECT_NEAR(e.now[44], 3 * pixel, 1.0 * pixel) << "the sliver, from the frames' mean";
+  EXPECT_LT(std::sqrt(e.var[44]), 0.5 * std::sqrt(at_reset.var[44])) << "twenty frames know it better than one";
+  double rest = 0.0;
+  for (int c = 0; c < kN; ++c) rest += c == 44 ? 0.0 : e.now[c];
+  EXPECT_LT(rest, 2.0 * pixel) << "and the clean cells stay clean";
+}
+
+// The rate a clean leaves, put one sd higher, moves a remnant the model predicts; one that
+// frames re-read many times after its clean is known from them, and moves far less.
+TEST(DirtBeliefTest, ARemnantReadManyTimesHardlyMovesWithTheRate) {
+  ReadingModel model = Removes(0.8);
+  model.removal_variance = {0.0, 0.05 * 0.05};
+  auto shift = [&](int frames_after) {
+    Frames frames;
+    frames.truth[55] = 50;
+    DirtBelief belief;
+    belief.Reset(frames.Next().probs, 2, kRows, kCols);
+    for (int step = 0; step < 10; ++step) belief.Observe(-1, frames.Next().Observation());
+    frames.truth[55] = 10;  // a fifth stays
+    belief.Observe(55, frames.Next().Observation());
+    for (int step = 0; step < frames_after; ++step) belief.Observe(-1, frames.Next().Observation());
+    return belief.Update(model);
+  };
+  const auto once = shift(0), many = shift(30);
+  EXPECT_NEAR(once.stay_sd, 0.05, 1e-12);
+  EXPECT_GT(once.rate_shift[0], 0.0);
+  EXPECT_GT(once.rate_shift[1], once.rate_shift[0]) << "two sd move it more than one";
+  EXPECT_LT(many.rate_shift[0], 0.5 * once.rate_shift[0]) << "thirty frames of the remnant pin it";
+  EXPECT_GT(once.Upper(1.64), once.total + 1.64 * std::sqrt(once.variance));
+}
+
 // Upper: the sum's normal bound plus the remnants at the rate a clean leaves put z sd higher,
-// c cleans scaling them by its c-th power.
+// by the parabola through what they hold more at one and two sd.
 TEST(DirtBeliefTest, TheUpperBoundPutsTheRateACleanLeavesAtItsBound) {
   DirtBelief::Expectation e;
   e.total = 1.0;
   e.variance = 0.04;
-  e.stay = 0.2;
-  e.stay_sd = 0.05;
-  e.by_cleans = {0.0, 0.3, 0.1};
-  // 1 + 2·0.2, then factor 1 + 2·0.05/0.2 = 1.5: 0.3·0.5 + 0.1·(1.5² − 1)
-  EXPECT_DOUBLE_EQ(e.Upper(2.0), 1.0 + 0.4 + 0.15 + 0.125);
-  e.stay_sd = 0.0;
+  e.rate_shift[0] = 0.1;
+  e.rate_shift[1] = 0.25;
+  EXPECT_DOUBLE_EQ(e.Upper(1.0), 1.0 + 0.2 + 0.1);
+  EXPECT_DOUBLE_EQ(e.Upper(2.0), 1.0 + 0.4 + 0.25);
+  // between them: a·z + b·z² with a = 2·0.1 − 0.25/2, b = (0.25 − 0.2)/2
+  EXPECT_NEAR(e.Upper(1.5), 1.0 + 0.3 + 0.075 * 1.5 + 0.025 * 2.25, 1e-12);
+  e.rate_shift[0] = e.rate_shift[1] = 0.0;
   EXPECT_DOUBLE_EQ(e.Upper(2.0), 1.4) << "a rate known exactly adds nothing";
 }
 

@@ -98,7 +98,9 @@ TEST(TransitionLearnerTest, TheRemovalRatesVarianceIsHowTheOutcomesScatterAboutI
 // ... and it is what the rate's error is: over episodes on a table no constant was tuned on,
 // the error of the learned ρ over its claimed sd has a root mean square near 1.
 TEST(TransitionLearnerTest, TheRemovalRatesClaimedSdIsItsError) {
-  const core::Scenario scenario = core::GenerateTable(core::LoadScenario("paper-env-1"), 31);
+  for (auto reobserve : {v1::GridFidelity::ACTED_CELL, v1::GridFidelity::EVERY_CELL}) {
+  core::Scenario scenario = core::GenerateTable(core::LoadScenario("paper-env-1"), 31);
+  scenario.mutable_grid_fidelity()->set_reobserve(reobserve);
   env::GridEnv env(scenario);
   const core::Spec& spec = env.spec();
   int dirt = -1;
@@ -108,7 +110,7 @@ TEST(TransitionLearnerTest, TheRemovalRatesClaimedSdIsItsError) {
   ASSERT_GE(dirt, 0);
   const double truth = 1.0 - scenario.grid_fidelity().true_transition(dirt).p(dirt);
   double z2 = 0.0;
-  constexpr int kSeeds = 12;
+  constexpr int kSeeds = 24;
   for (int seed = 0; seed < kSeeds; ++seed) {
     TransitionLearner learner;
     learner.Reset(spec, env.Reset(static_cast<uint64_t>(seed)), static_cast<uint64_t>(seed));
@@ -124,7 +126,9 @@ TEST(TransitionLearnerTest, TheRemovalRatesClaimedSdIsItsError) {
   const double rms = std::sqrt(z2 / kSeeds);
   EXPECT_GT(rms, 0.5) << "the claimed sd is too wide";
   EXPECT_LT(rms, 1.6) << "the claimed sd is too narrow";
-  std::printf("rms of the learned removal rate's error over its claimed sd, %d episodes: %.2f\n", kSeeds, rms);
+  std::printf("rms of the learned removal rate's error over its claimed sd, %s, %d episodes: %.2f\n",
+              v1::GridFidelity::Reobserve_Name(reobserve).c_str(), kSeeds, rms);
+  }
 }
 
 TEST(TransitionLearnerTest, TravelBreaksTies) {

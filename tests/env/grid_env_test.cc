@@ -315,6 +315,50 @@ TEST(GridEnvTest, ObservationNoiseIsWhatMovesTheTableDiagonal) {
   }
 }
 
+// grid_fidelity.reobserve: with ACTED_CELL a cell nobody cleans keeps its reading; with
+// EVERY_CELL each step draws its noise anew (its truth stays), the acted cell's step is the
+// same either way, and the same seed gives the same trajectory.
+TEST(GridEnvTest, EveryCellReobservedDrawsTheUntouchedCellsNoiseAnew) {
+  auto run = [](v1::GridFidelity::Reobserve mode) {
+    Scenario s = core::LoadScenario("paper-env-1");
+    s.mutable_grid_fidelity()->set_observation_noise(0.05);
+    s.mutable_grid_fidelity()->set_reobserve(mode);
+    GridEnv env(s);
+    Trajectory t;
+    const StepResult& first = env.Reset(7);
+    t.class_probs.push_back(first.observation.class_probs);
+    std::vector<int> truth;
+    for (int step = 0; step < 6; ++step) {
+      const StepResult& r = env.Step({0});  // always cell 0
+      t.class_probs.push_back(r.observation.class_probs);
+      t.transitions.push_back(r.info.cell_transitions);
+    }
+    for (int c = 0; c < env.spec().num_cells(); ++c) truth.push_back(env.TruePixels(c, 2));
+    return std::make_pair(t, truth);
+  };
+  const auto [frozen, frozen_truth] = run(v1::GridFidelity::ACTED_CELL);
+  const auto [fresh, fresh_truth] = run(v1::GridFidelity::EVERY_CELL);
+  const size_t k = 3;
+  const size_t cells = frozen.class_probs[0].size() / k;
+  int changed_frozen = 0, changed_fresh = 0;
+  for (size_t step = 1; step < frozen.class_probs.size(); ++step) {
+    for (size_t c = 1; c < cells; ++c) {  // every cell but the acted one
+      for (size_t j = 0; j < k; ++j) {
+        changed_frozen += frozen.class_probs[step][c * k + j] != frozen.class_probs[step - 1][c * k + j];
+        changed_fresh += fresh.class_probs[step][c * k + j] != fresh.class_probs[step - 1][c * k + j];
+      }
+    }
+  }
+  EXPECT_EQ(changed_frozen, 0) << "a static scene: the untouched cells keep their reading";
+  // at 5 % noise over 100 pixels a cell's reading stays the same two steps running in few cells
+  EXPECT_GT(changed_fresh, static_cast<int>(5 * (cells - 1))) << "each frame draws the noise anew";
+  EXPECT_EQ(frozen.class_probs[0], fresh.class_probs[0]) << "the first observation is the same";
+  EXPECT_EQ(frozen.transitions[0], fresh.transitions[0]) << "the acted cell's first step too";
+  EXPECT_EQ(frozen_truth, fresh_truth) << "observing moves no dirt";
+  const auto [again, again_truth] = run(v1::GridFidelity::EVERY_CELL);
+  EXPECT_EQ(again.class_probs, fresh.class_probs) << "same seed, same trajectory";
+}
+
 TEST(GridEnvTest, RejectsAnInvalidScenario) {
   Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_grid_fidelity()->set_pixels_per_cell(0);
