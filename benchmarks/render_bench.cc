@@ -62,6 +62,23 @@ void RenderOurs(benchmark::State& state, int w, int h) {
   }
 }
 
+// The same scene under a camera's light (docs/scenarios.md#lighting): a glossy, grained top,
+// the shadow map, the light's direction as given.
+void RenderLit(benchmark::State& state, int w, int h) {
+  const render::CameraModel cam = Sized(w, h);
+  render::RenderOutput out;
+  render::Scene scene = sim::MakeScene(Robot().world());
+  scene.light.shadows = true;
+  for (int i : {0, 1}) {  // the table and its first stain
+    scene.primitives[static_cast<size_t>(i)].gloss = 0.2f;
+    scene.primitives[static_cast<size_t>(i)].roughness = 0.1f;
+  }
+  for (auto _ : state) {
+    Renderer().Render(scene, cam, out);
+    benchmark::DoNotOptimize(out.rgb.data.data());
+  }
+}
+
 void RenderFloor(benchmark::State& state, int w, int h) {
   const render::CameraModel cam = Sized(w, h);
   render::RenderOutput out;
@@ -150,6 +167,8 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark((name + "/floor").c_str(), [w, h](benchmark::State& s) { RenderFloor(s, w, h); })
         ->Unit(benchmark::kMillisecond);
   }
+  benchmark::RegisterBenchmark("render_640x480_lit/ours", [](benchmark::State& s) { RenderLit(s, 640, 480); })
+      ->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("perception_640x480/ours", PerceptionOurs)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("perception_640x480/floor", PerceptionFloor)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("em_fit/ours", EmFitOurs)->Unit(benchmark::kMillisecond);

@@ -315,6 +315,28 @@ void Check(Checker& c, const Scenario& s) {
                                  {"camera.target_y_m", cam.target_y_m()}, {"camera.target_z_m", cam.target_z_m()}}) {
     c.Range(field, v, -10.0, 10.0);  // metres, base frame: a camera in the room
   }
+  c.Range("camera.blur_sd_px", cam.blur_sd_px(), 0.0, 3.0);
+
+  const v1::Finish& finish = s.table().finish();
+  c.Range("table.finish.gloss", finish.gloss(), 0.0, 1.0);
+  c.Range("table.finish.shininess", finish.shininess(), 1.0, 1000.0);
+  c.Range("table.finish.roughness", finish.roughness(), 0.0, 1.0);
+  c.Range("table.finish.relief_size_m", finish.relief_size_m(), 0.0005, 0.05);
+  const v1::Lighting& light = s.lighting();
+  c.Range("lighting.ambient", light.ambient(), 0.0, 1.0);
+  c.Range("lighting.diffuse", light.diffuse(), 0.0, 2.0);
+  c.Range("lighting.direction_jitter_deg", light.direction_jitter_deg(), 0.0, 45.0);
+  for (const auto& [field, v] : {std::pair<const char*, double>{"lighting.direction_x", light.direction_x()},
+                                 {"lighting.direction_y", light.direction_y()}, {"lighting.direction_z", light.direction_z()}}) {
+    c.Range(field, v, -1e3, 1e3);
+  }
+  if (!(light.direction_z() > 0.0) ||
+      !(std::hypot(light.direction_x(), light.direction_y(), light.direction_z()) >= 1e-3)) {
+    c.Fail("lighting.direction", "(" + std::to_string(light.direction_x()) + ", " + std::to_string(light.direction_y()) +
+                                     ", " + std::to_string(light.direction_z()) + ")",
+           "must point up (z > 0) and be at least 1e-3 long");
+  }
+
   const double dx = cam.target_x_m() - cam.eye_x_m();
   const double dy = cam.target_y_m() - cam.eye_y_m();
   const double dz = cam.target_z_m() - cam.eye_z_m();

@@ -27,17 +27,34 @@ struct Primitive {
   Eigen::Isometry3d X_BP = Eigen::Isometry3d::Identity();  // primitive frame in B
   Eigen::Vector3f color = Eigen::Vector3f::Ones();          // sRGB albedo, [0, 1]
   uint8_t label = kBackgroundLabel;
+  // Finish (v1::Finish): Blinn-Phong highlight strength in [0, 1] and exponent; micro-relief
+  // as the normal tilted by a smooth random field of rms slope `roughness` (radians) varying
+  // over `relief_size_m` metres, fixed in B (so that a table and the stains on it share it).
+  float gloss = 0.0f;
+  float shininess = 40.0f;
+  float roughness = 0.0f;
+  float relief_size_m = 0.003f;
+};
+
+/// The light of a rendering: ambient plus one directional light, so that a matte surface with
+/// normal n shows albedo · (ambient + diffuse · max(0, n·l) · lit), lit = 0 where the light's
+/// way is blocked (shadows) and 1 elsewhere; a glossy one adds gloss · max(0, n·h)^shininess ·
+/// lit in white (h: halfway between l and the direction to the eye).
+inline constexpr float kAmbient = 0.55f;
+inline constexpr float kDiffuse = 0.45f;
+inline Eigen::Vector3f LightDirection() { return Eigen::Vector3f(0.3f, 0.2f, 1.0f).normalized(); }
+
+struct Lighting {
+  Eigen::Vector3f direction_B = LightDirection();  // unit, towards the light, in B
+  float ambient = kAmbient;
+  float diffuse = kDiffuse;
+  bool shadows = false;
 };
 
 struct Scene {
   std::vector<Primitive> primitives;
   Eigen::Vector3f background = Eigen::Vector3f(0.12f, 0.12f, 0.14f);
+  Lighting light;
 };
-
-/// The light of every rendering: ambient plus one directional light (from above, slightly
-/// in front), so that a surface with normal n shows albedo * (kAmbient + kDiffuse * max(0, n·l)).
-inline constexpr float kAmbient = 0.55f;
-inline constexpr float kDiffuse = 0.45f;
-inline Eigen::Vector3f LightDirection() { return Eigen::Vector3f(0.3f, 0.2f, 1.0f).normalized(); }
 
 }  // namespace cleanarena::render

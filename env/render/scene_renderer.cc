@@ -8,6 +8,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -18,8 +20,33 @@
 namespace cleanarena::render {
 namespace {
 
-// Instanced: every primitive of one mesh type is one instance (model matrix, albedo, label),
-// so a frame is a handful of draw calls however many bodies it shows.
+const char* kLitVertexShader = R"(#version 330 core
+layout(location = 0) in vec3 position;
+layout(location = 1) in vec3 normal;
+layout(location = 2) in mat4 model;   // locations 2-5
+layout(location = 6) in vec3 albedo_in;
+layout(location = 7) in uint label_in;
+layout(location = 8) in vec4 finish_in;  // gloss, shininess, roughness, relief size (m)
+uniform mat4 view_projection;
+out vec3 world_normal;
+out vec3 world_pos;
+out vec3 albedo;
+flat out uint label;
+flat out vec4 finish;
+void main() {
+  world_normal = transpose(inverse(mat3(model))) * normal;
+  albedo = albedo_in;
+  label = label_in;
+  finish = finish_in;
+  vec4 p = model * vec4(position, 1.0);
+  world_pos = p.xyz;
+  gl_Position = view_projection * p;
+})";
+
+// Instanced: every primitive of one mesh type is one instance (model matrix, albedo, label,
+// finish), so a frame is a handful of draw calls however many bodies it shows. Two programs:
+// the plain one (ambient + diffuse · n·l) for scenes with neither finishes nor shadows, and
+// the lit one below — a scene without them costs what it did before they existed.
 const char* kVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec3 normal;
@@ -52,6 +79,70 @@ void main() {
   segmentation = label;
 })";
 
+// The lighting of scene.h: ambient + diffuse · n·l · lit, plus a Blinn-Phong highlight; the
+// normal tilted by a smooth random vector field (trilinear value noise of random vectors on a
+// lattice of the relief size, fixed in B) for a rough finish; lit from the shadow map.
+const char* kLitFragmentShader = R"(#version 330 core
+in vec3 world_normal;
+in vec3 world_pos;
+in vec3 albedo;
+flat in uint label;
+flat in vec4 finish;
+uniform vec3 light_dir;
+uniform float ambient;
+uniform float diffuse;
+uniform vec3 eye;
+uniform int use_shadows;
+uniform mat4 light_view_projection;
+uniform sampler2DShadow shadow_map;
+layout(location = 0) out vec4 color;
+layout(location = 1) out uint segmentation;
+vec3 hash3(vec3 p) {
+  p = fract(p * vec3(0.1031, 0.1030, 0.0973));
+  p += dot(p, p.yxz + 33.33);
+  return fract((p.xxy + p.yxx) * p.zyx) * 2.0 - 1.0;
+}
+vec3 relief(vec3 p) {
+  vec3 i = floor(p), f = fract(p);
+  vec3 u = f * f * (3.0 - 2.0 * f);
+  return mix(mix(mix(hash3(i), hash3(i + vec3(1, 0, 0)), u.x),
+                 mix(hash3(i + vec3(0, 1, 0)), hash3(i + vec3(1, 1, 0)), u.x), u.y),
+             mix(mix(hash3(i + vec3(0, 0, 1)), hash3(i + vec3(1, 0, 1)), u.x),
+                 mix(hash3(i + vec3(0, 1, 1)), hash3(i + vec3(1, 1, 1)), u.x), u.y), u.z);
+}
+void main() {
+  vec3 n = normalize(world_normal);
+  if (finish.z > 0.0) {
+    vec3 g = relief(world_pos / finish.w);
+    g -= dot(g, n) * n;  // in the surface's plane
+    n = normalize(n + (2.0 * finish.z) * g);  // the field's tangential rms is about 1/2
+  }
+  float lit = 1.0;
+  if (use_shadows != 0) {
+    vec4 q = light_view_projection * vec4(world_pos, 1.0);
+    vec3 s = q.xyz / q.w * 0.5 + 0.5;
+    if (all(greaterThan(s, vec3(0.0))) && all(lessThan(s, vec3(1.0)))) lit = texture(shadow_map, s);
+  }
+  vec3 c = albedo * (ambient + diffuse * max(dot(n, light_dir), 0.0) * lit);
+  if (finish.x > 0.0) {
+    vec3 h = normalize(light_dir + normalize(eye - world_pos));
+    c += vec3(finish.x * pow(max(dot(n, h), 0.0), finish.y) * lit);
+  }
+  color = vec4(c, 1.0);
+  segmentation = label;
+})";
+
+// The shadow map's pass: depth from the light only.
+const char* kShadowVertexShader = R"(#version 330 core
+layout(location = 0) in vec3 position;
+layout(location = 2) in mat4 model;
+uniform mat4 view_projection;
+void main() { gl_Position = view_projection * model * vec4(position, 1.0); })";
+const char* kShadowFragmentShader = R"(#version 330 core
+void main() {})";
+
+constexpr int kShadowMapSize = 2048;
+
 GLuint Compile(GLenum type, const char* source) {
   const GLuint s = glCreateShader(type);
   glShaderSource(s, 1, &source, nullptr);
@@ -66,10 +157,53 @@ GLuint Compile(GLenum type, const char* source) {
   return s;
 }
 
+GLuint Link(const char* vertex, const char* fragment) {
+  const GLuint program = glCreateProgram();
+  glAttachShader(program, Compile(GL_VERTEX_SHADER, vertex));
+  glAttachShader(program, Compile(GL_FRAGMENT_SHADER, fragment));
+  glLinkProgram(program);
+  GLint ok = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &ok);
+  if (!ok) throw std::runtime_error("GL: shader program does not link");
+  return program;
+}
+
+// An orthographic view along -l that holds every primitive's bounding sphere: the shadow map's
+// clip transform (OpenGL's [-1, 1] cube).
+Eigen::Matrix4f LightViewProjection(const Scene& scene) {
+  const Eigen::Vector3f l = scene.light.direction_B.normalized();
+  const Eigen::Vector3f helper = std::abs(l.z()) < 0.9f ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f::UnitX();
+  const Eigen::Vector3f x = helper.cross(l).normalized(), y = l.cross(x);
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  for (const Primitive& p : scene.primitives) {
+    const Eigen::Vector3f c = p.X_BP.translation().cast<float>();
+    const float r = static_cast<float>(p.size.norm());  // at least the half-diagonal of any shape
+    const Eigen::Vector3f q(x.dot(c), y.dot(c), l.dot(c));
+    lo = lo.cwiseMin(q - Eigen::Vector3f::Constant(r));
+    hi = hi.cwiseMax(q + Eigen::Vector3f::Constant(r));
+  }
+  if (scene.primitives.empty()) lo = -Eigen::Vector3f::Ones(), hi = Eigen::Vector3f::Ones();
+  Eigen::Matrix4f view = Eigen::Matrix4f::Identity();
+  view.block<1, 3>(0, 0) = x.transpose();
+  view.block<1, 3>(1, 0) = y.transpose();
+  view.block<1, 3>(2, 0) = -l.transpose();  // looking along -l: nearer the light, smaller depth
+  Eigen::Matrix4f ortho = Eigen::Matrix4f::Identity();
+  const Eigen::Vector3f size = (hi - lo).cwiseMax(Eigen::Vector3f::Constant(1e-3f));
+  // x, y: [lo, hi] -> [-1, 1]; view z = -l·p in [-hi.z, -lo.z] -> depth [-1, 1]
+  ortho(0, 0) = 2 / size.x();
+  ortho(0, 3) = -(hi.x() + lo.x()) / size.x();
+  ortho(1, 1) = 2 / size.y();
+  ortho(1, 3) = -(hi.y() + lo.y()) / size.y();
+  ortho(2, 2) = 2 / size.z();
+  ortho(2, 3) = (hi.z() + lo.z()) / size.z();
+  return ortho * view;
+}
+
 struct Instance {
   float model[16];  // column-major
   float albedo[3];
   uint32_t label;
+  float finish[4];  // gloss, shininess, roughness, relief size (m)
 };
 
 struct Mesh {
@@ -183,6 +317,9 @@ Mesh Upload(const Triangles& t) {
   glVertexAttribIPointer(7, 1, GL_UNSIGNED_INT, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, label)));
   glEnableVertexAttribArray(7);
   glVertexAttribDivisor(7, 1);
+  glVertexAttribPointer(8, 4, GL_FLOAT, GL_FALSE, sizeof(Instance), reinterpret_cast<void*>(offsetof(Instance, finish)));
+  glEnableVertexAttribArray(8);
+  glVertexAttribDivisor(8, 1);
   return m;
 }
 
@@ -206,8 +343,25 @@ Eigen::Matrix4f Projection(const CameraModel& cam) {
 
 struct SceneRenderer::Impl {
   EglContext context;
-  GLuint program = 0;
-  GLint u_vp = -1, u_light = -1, u_ambient = -1, u_diffuse = -1;
+  struct Program {
+    GLuint id = 0;
+    GLint vp = -1, light = -1, ambient = -1, diffuse = -1, eye = -1, use_shadows = -1, light_vp = -1, shadow_map = -1;
+    void Make(const char* vertex, const char* fragment) {
+      id = Link(vertex, fragment);
+      vp = glGetUniformLocation(id, "view_projection");
+      light = glGetUniformLocation(id, "light_dir");
+      ambient = glGetUniformLocation(id, "ambient");
+      diffuse = glGetUniformLocation(id, "diffuse");
+      eye = glGetUniformLocation(id, "eye");  // -1 where a program has none: its glUniform is a no-op
+      use_shadows = glGetUniformLocation(id, "use_shadows");
+      light_vp = glGetUniformLocation(id, "light_view_projection");
+      shadow_map = glGetUniformLocation(id, "shadow_map");
+    }
+  };
+  Program plain, lit;
+  GLuint shadow_program = 0;
+  GLint u_shadow_vp = -1;
+  GLuint shadow_fbo = 0, shadow_texture = 0;  // made at the first frame with shadows
   Mesh box, cylinder, sphere, disc, quad;
   GLuint fbo = 0, color_rb = 0, label_rb = 0, depth_rb = 0;
   int width = 0, height = 0;
@@ -246,6 +400,46 @@ struct SceneRenderer::Impl {
     }
     width = w;
     height = h;
+  }
+
+  // The depth from the light of every primitive into the shadow map (instances uploaded).
+  void ShadowPass(const Eigen::Matrix4f& light_vp, Mesh* const* meshes, size_t count) {
+    if (!shadow_fbo) {
+      glGenTextures(1, &shadow_texture);
+      glBindTexture(GL_TEXTURE_2D, shadow_texture);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT32F, kShadowMapSize, kShadowMapSize, 0, GL_DEPTH_COMPONENT,
+                   GL_FLOAT, nullptr);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);  // 2x2 comparisons, blended
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_COMPARE_FUNC, GL_LEQUAL);
+      glGenFramebuffers(1, &shadow_fbo);
+      glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
+      glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_2D, shadow_texture, 0);
+      glDrawBuffer(GL_NONE);
+      glReadBuffer(GL_NONE);
+      if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+        throw std::runtime_error("GL: incomplete shadow framebuffer");
+      }
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
+    glViewport(0, 0, kShadowMapSize, kShadowMapSize);
+    const float one = 1.0f;
+    glClearBufferfv(GL_DEPTH, 0, &one);
+    glUseProgram(shadow_program);
+    glUniformMatrix4fv(u_shadow_vp, 1, GL_FALSE, light_vp.data());
+    glEnable(GL_POLYGON_OFFSET_FILL);
+    glPolygonOffset(2.0f, 4.0f);  // against self-shadowing (acne) of the lit faces
+    glDepthFunc(GL_LESS);
+    for (size_t i = 0; i < count; ++i) {
+      Mesh* m = meshes[i];
+      if (m->instances.empty()) continue;
+      glBindVertexArray(m->vao);
+      glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
+    }
+    glDisable(GL_POLYGON_OFFSET_FILL);
   }
 
   void Clear(const Eigen::Vector3f& background) {
@@ -298,17 +492,10 @@ struct SceneRenderer::Impl {
 
 SceneRenderer::SceneRenderer() : impl_(std::make_unique<Impl>()) {
   Impl& r = *impl_;
-  r.program = glCreateProgram();
-  glAttachShader(r.program, Compile(GL_VERTEX_SHADER, kVertexShader));
-  glAttachShader(r.program, Compile(GL_FRAGMENT_SHADER, kFragmentShader));
-  glLinkProgram(r.program);
-  GLint ok = 0;
-  glGetProgramiv(r.program, GL_LINK_STATUS, &ok);
-  if (!ok) throw std::runtime_error("GL: shader program does not link");
-  r.u_vp = glGetUniformLocation(r.program, "view_projection");
-  r.u_light = glGetUniformLocation(r.program, "light_dir");
-  r.u_ambient = glGetUniformLocation(r.program, "ambient");
-  r.u_diffuse = glGetUniformLocation(r.program, "diffuse");
+  r.plain.Make(kVertexShader, kFragmentShader);
+  r.lit.Make(kLitVertexShader, kLitFragmentShader);
+  r.shadow_program = Link(kShadowVertexShader, kShadowFragmentShader);
+  r.u_shadow_vp = glGetUniformLocation(r.shadow_program, "view_projection");
   r.box = Upload(UnitBox());
   r.cylinder = Upload(UnitCylinder());
   r.sphere = Upload(UnitSphere());
@@ -335,16 +522,8 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   // threads (gRPC)
   const EglContext::Current current(r.context);
   r.Resize(camera.intrinsics.width, camera.intrinsics.height);
-  r.Clear(scene.background);
   glEnable(GL_DEPTH_TEST);
   glDisable(GL_CULL_FACE);
-  glUseProgram(r.program);
-  const Eigen::Vector3f l = LightDirection();
-  glUniform3f(r.u_light, l.x(), l.y(), l.z());
-  glUniform1f(r.u_ambient, kAmbient);
-  glUniform1f(r.u_diffuse, kDiffuse);
-  const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
-  glUniformMatrix4fv(r.u_vp, 1, GL_FALSE, VP.data());
   Mesh* meshes[] = {&r.box, &r.cylinder, &r.sphere, &r.disc, &r.quad};
   for (Mesh* m : meshes) m->instances.clear();
   auto add = [](Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale, const Primitive& p) {
@@ -356,6 +535,10 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
     in.albedo[1] = p.color.y();
     in.albedo[2] = p.color.z();
     in.label = p.label;
+    in.finish[0] = p.gloss;
+    in.finish[1] = p.shininess;
+    in.finish[2] = p.roughness;
+    in.finish[3] = p.relief_size_m;
     mesh.instances.push_back(in);
   };
   for (const Primitive& p : scene.primitives) {
@@ -389,14 +572,40 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
         break;
     }
   }
-  // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
-  // in scene order, so that depth ties resolve to the later patch
-  glDepthFunc(GL_LEQUAL);
   for (Mesh* m : meshes) {
     if (m->instances.empty()) continue;
     glBindBuffer(GL_ARRAY_BUFFER, m->instance_vbo);
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m->instances.size() * sizeof(Instance)),
                  m->instances.data(), GL_STREAM_DRAW);
+  }
+  Eigen::Matrix4f light_vp = Eigen::Matrix4f::Identity();
+  if (scene.light.shadows) {
+    light_vp = LightViewProjection(scene);
+    r.ShadowPass(light_vp, meshes, std::size(meshes));
+  }
+  r.Clear(scene.background);
+  const bool finishes = std::any_of(scene.primitives.begin(), scene.primitives.end(),
+                                    [](const Primitive& p) { return p.gloss > 0.0f || p.roughness > 0.0f; });
+  const Impl::Program& program = finishes || scene.light.shadows ? r.lit : r.plain;
+  glUseProgram(program.id);
+  const Eigen::Vector3f l = scene.light.direction_B.normalized();
+  glUniform3f(program.light, l.x(), l.y(), l.z());
+  glUniform1f(program.ambient, scene.light.ambient);
+  glUniform1f(program.diffuse, scene.light.diffuse);
+  const Eigen::Vector3f eye = camera.X_BC.translation().cast<float>();
+  glUniform3f(program.eye, eye.x(), eye.y(), eye.z());
+  glUniform1i(program.use_shadows, scene.light.shadows ? 1 : 0);
+  glUniformMatrix4fv(program.light_vp, 1, GL_FALSE, light_vp.data());
+  glUniform1i(program.shadow_map, 0);
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_2D, scene.light.shadows ? r.shadow_texture : 0);
+  const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
+  glUniformMatrix4fv(program.vp, 1, GL_FALSE, VP.data());
+  // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
+  // in scene order, so that depth ties resolve to the later patch
+  glDepthFunc(GL_LEQUAL);
+  for (Mesh* m : meshes) {
+    if (m->instances.empty()) continue;
     glBindVertexArray(m->vao);
     glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
   }

@@ -18,6 +18,58 @@ Eigen::Vector3f ClassColor(const core::Scenario& s, int cls) {
 
 uint8_t ClassLabel(int cls) { return static_cast<uint8_t>(1 + cls); }
 
+void SetFinish(const v1::Finish& f, render::Primitive& p) {
+  p.gloss = static_cast<float>(f.gloss());
+  p.shininess = static_cast<float>(f.shininess());
+  p.roughness = static_cast<float>(f.roughness());
+  p.relief_size_m = static_cast<float>(f.relief_size_m());
+}
+
+// One pass of the 3-tap kernel [w, 256 − 2w, w] / 256 along rows and along columns (variance
+// 2w/256 px² each way, at most 0.5), in place; `row` is scratch. Edges repeat their pixel.
+void BlurPass(core::Image<uint8_t>& img, int w, std::vector<uint16_t>& row) {
+  const int width = img.width, h = img.height, ch = img.channels;
+  if (width < 2 || h < 2 || w <= 0) return;
+  const int centre = 256 - 2 * w;
+  const size_t stride = static_cast<size_t>(width) * static_cast<size_t>(ch);
+  row.resize(stride * 2);
+  uint8_t* data = img.data.data();
+  for (int y = 0; y < h; ++y) {  // horizontal
+    uint8_t* r = data + static_cast<size_t>(y) * stride;
+    for (size_t i = 0; i < stride; ++i) row[i] = r[i];
+    for (int x = 0; x < width; ++x) {
+      const size_t xl = static_cast<size_t>(std::max(0, x - 1)) * ch, xr = static_cast<size_t>(std::min(width - 1, x + 1)) * ch;
+      const size_t xc = static_cast<size_t>(x) * ch;
+      for (int c = 0; c < ch; ++c) {
+        r[xc + c] = static_cast<uint8_t>((w * (row[xl + c] + row[xr + c]) + centre * row[xc + c] + 128) >> 8);
+      }
+    }
+  }
+  uint16_t* above = row.data();  // the unblurred row above and this one
+  uint16_t* here = row.data() + stride;
+  for (size_t i = 0; i < stride; ++i) above[i] = here[i] = data[i];
+  for (int y = 0; y < h; ++y) {  // vertical
+    uint8_t* r = data + static_cast<size_t>(y) * stride;
+    const uint8_t* below = data + static_cast<size_t>(std::min(h - 1, y + 1)) * stride;
+    for (size_t i = 0; i < stride; ++i) {
+      const uint16_t mine = here[i];
+      const uint16_t next = below[i];
+      r[i] = static_cast<uint8_t>((w * (above[i] + next) + centre * mine + 128) >> 8);
+      above[i] = mine;
+      here[i] = next;
+    }
+  }
+}
+
+// A Gaussian blur of sd `sd_px` as the fewest 3-tap passes of at most 0.5 px² each.
+void Blur(core::Image<uint8_t>& img, double sd_px, std::vector<uint16_t>& row) {
+  const double variance = sd_px * sd_px;
+  if (!(variance > 0.0)) return;
+  const int passes = static_cast<int>(std::ceil(variance / 0.5 - 1e-9));
+  const int w = static_cast<int>(std::lround(variance / passes / 2.0 * 256.0));
+  for (int i = 0; i < passes; ++i) BlurPass(img, w, row);
+}
+
 }  // namespace
 
 render::Scene MakeScene(const SimWorld& world) {
@@ -31,7 +83,16 @@ render::Scene MakeScene(const SimWorld& world) {
   table.X_BP = world.X_BT() * Eigen::Translation3d(0, 0, -0.02);
   table.color = ClassColor(s, s.table().surface_class());
   table.label = ClassLabel(s.table().surface_class());
+  SetFinish(s.table().finish(), table);
   scene.primitives.push_back(table);
+  const v1::Lighting& light = s.lighting();
+  scene.light.direction_B =
+      Eigen::Vector3f(static_cast<float>(light.direction_x()), static_cast<float>(light.direction_y()),
+                      static_cast<float>(light.direction_z()))
+          .normalized();
+  scene.light.ambient = static_cast<float>(light.ambient());
+  scene.light.diffuse = static_cast<float>(light.diffuse());
+  scene.light.shadows = light.shadows();
   // stains: flat patches just above the top, later ones over earlier ones
   double lift = 0.0002;
   for (const auto& stain : s.stains()) {
@@ -42,6 +103,7 @@ render::Scene MakeScene(const SimWorld& world) {
              Eigen::AngleAxisd(stain.yaw_deg() * M_PI / 180.0, Eigen::Vector3d::UnitZ());
     p.color = ClassColor(s, stain.surface_class());
     p.label = ClassLabel(stain.surface_class());
+    SetFinish(s.table().finish(), p);  // paint on the same top
     scene.primitives.push_back(p);
     lift += 0.00002;
   }
@@ -157,14 +219,31 @@ robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {
 }
 
 robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
-  renderer_.Render(MakeScene(world_), camera_, render_);
+  render::Scene scene = MakeScene(world_);
   const v1::Camera& cam = world_.scenario().camera();
+  // the light's direction moves from frame to frame (drawn only where it does: a scenario
+  // without it keeps its noise stream)
+  const double jitter = world_.scenario().lighting().direction_jitter_deg();
+  if (jitter > 0.0) {
+    constexpr double kDeg = M_PI / 180.0;
+    const Eigen::Vector3d l = scene.light.direction_B.cast<double>();
+    const double azimuth = std::atan2(l.y(), l.x()) + jitter * kDeg * (2.0 * noise_rng_.Uniform01() - 1.0);
+    const double elevation = std::clamp(std::asin(std::clamp(l.z(), -1.0, 1.0)) +
+                                            jitter * kDeg * (2.0 * noise_rng_.Uniform01() - 1.0),
+                                        5.0 * kDeg, 90.0 * kDeg);
+    scene.light.direction_B = Eigen::Vector3f(static_cast<float>(std::cos(elevation) * std::cos(azimuth)),
+                                              static_cast<float>(std::cos(elevation) * std::sin(azimuth)),
+                                              static_cast<float>(std::sin(elevation)));
+  }
+  renderer_.Render(scene, camera_, render_);
   // into the caller's buffers: a caller that keeps its frame (a driver) reuses their pages
   frame.intrinsics = camera_.intrinsics;
   frame.X_BC = camera_.X_BC;
   frame.timestamp_s = world_.time_s();
   frame.rgb = render_.rgb;
   frame.depth = render_.depth;
+  // optics: a little blur before the sensor's noise
+  Blur(frame.rgb, cam.blur_sd_px(), blur_row_);
   // camera noise: one brightness factor per frame, Gaussian pixel and depth noise indexed from
   // a fixed table at a seeded offset and stride (cheap, and the same for the same seed)
   const double gain = 1.0 + cam.illumination_jitter() * (2.0 * noise_rng_.Uniform01() - 1.0);

@@ -60,6 +60,7 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   render::RenderOutput render_;
   core::Rng noise_rng_;
   std::vector<float> gaussian_;  // a fixed table of N(0, 1) draws the noise indexes into
+  std::vector<uint16_t> blur_row_;  // scratch of the blur
   std::atomic<bool> estopped_{false};  // Stop() may come from another thread (a driver's)
 };
 

@@ -208,6 +208,18 @@ INSTANTIATE_TEST_SUITE_P(
                 }, "grid_fidelity.true_transition[0].p[1] = -0.5: must be in [0, 1]"},
         BadCase{"camera", [](Scenario& s) { s.mutable_camera()->set_width_px(8); },
                 "camera.width_px = 8: must be in [16, 4096]"},
+        BadCase{"blur", [](Scenario& s) { s.mutable_camera()->set_blur_sd_px(4); },
+                "camera.blur_sd_px = 4: must be in [0, 3]"},
+        BadCase{"gloss", [](Scenario& s) { s.mutable_table()->mutable_finish()->set_gloss(-0.1); },
+                "table.finish.gloss = -0.1: must be in [0, 1]"},
+        BadCase{"relief", [](Scenario& s) { s.mutable_table()->mutable_finish()->set_relief_size_m(0); },
+                "table.finish.relief_size_m = 0: must be in [0.0005, 0.05]"},
+        BadCase{"light jitter", [](Scenario& s) { s.mutable_lighting()->set_direction_jitter_deg(90); },
+                "lighting.direction_jitter_deg = 90: must be in [0, 45]"},
+        BadCase{"light from below", [](Scenario& s) { s.mutable_lighting()->set_direction_z(-1); },
+                "lighting.direction = (0.300000, 0.200000, -1.000000): must point up (z > 0)"},
+        BadCase{"light nan", [](Scenario& s) { s.mutable_lighting()->set_ambient(std::nan("")); },
+                "lighting.ambient = nan: must be in [0, 1]"},
         BadCase{"camera target", [](Scenario& s) {
                   auto* c = s.mutable_camera();
                   c->set_target_x_m(c->eye_x_m());

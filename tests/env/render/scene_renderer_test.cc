@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "env/core/scenario.h"
 #include "env/sim/sim_robot.h"
@@ -100,6 +101,147 @@ TEST(SceneRendererTest, DepthMatchesTheTableGeometryWithin2mm) {
   }
   EXPECT_GT(checked, 20000);
   EXPECT_LT(worst, 0.002);
+}
+
+// A floor lit from straight above, with a box hovering over its centre.
+Scene FloorWithOccluder(bool shadows) {
+  Scene scene;
+  scene.light.direction_B = Eigen::Vector3f(1.0f, 0.0f, 1.0f).normalized();  // 45° from +x
+  scene.light.shadows = shadows;
+  Primitive floor;
+  floor.shape = Primitive::Shape::kBox;
+  floor.size = Eigen::Vector3d(0.6, 0.6, 0.02);
+  floor.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, -0.01));  // top at z = 0
+  floor.color = Eigen::Vector3f(0.8f, 0.8f, 0.8f);
+  floor.label = 1;
+  scene.primitives.push_back(floor);
+  Primitive box;
+  box.shape = Primitive::Shape::kBox;
+  box.size = Eigen::Vector3d(0.1, 0.1, 0.02);
+  box.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5 + 0.15, 0.0, 0.4));  // over x = 0.65
+  box.color = Eigen::Vector3f(0.2f, 0.2f, 0.9f);
+  box.label = 2;
+  scene.primitives.push_back(box);
+  return scene;
+}
+
+// Pixel of a point on the floor (z = 0) in the looking-down camera.
+size_t PixelOf(const CameraModel& cam, double x, double y) {
+  const Eigen::Vector3d p_C = cam.X_BC.inverse() * Eigen::Vector3d(x, y, 0.0);
+  const int u = static_cast<int>(cam.intrinsics.fx * p_C.x() / p_C.z() + cam.intrinsics.cx);
+  const int v = static_cast<int>(cam.intrinsics.fy * p_C.y() / p_C.z() + cam.intrinsics.cy);
+  return static_cast<size_t>(v * cam.intrinsics.width + u);
+}
+
+// Shadows: the floor straight below the box gets the ambient light alone; a point beside it
+// all of it; without shadows both are lit. The box itself is not darkened by its own shadow.
+TEST(SceneRendererTest, AnOccluderShadowsTheFloorBelowItFromTheLight) {
+  SceneRenderer renderer;
+  const CameraModel cam = LookingDown(160, 120);
+  RenderOutput with, without;
+  renderer.Render(FloorWithOccluder(true), cam, with);
+  renderer.Render(FloorWithOccluder(false), cam, without);
+  // the box at x = 0.65, 0.4 m up, casts its shadow 0.4 m towards -x: around (0.25, 0)
+  const size_t under = PixelOf(cam, 0.25, 0.0), beside = PixelOf(cam, 0.45, 0.15);
+  ASSERT_EQ(with.labels.data[under], 1) << "the floor is seen there";
+  const float cosine = std::sqrt(0.5f);
+  const float lit = 0.8f * (kAmbient + kDiffuse * cosine) * 255.0f, dark = 0.8f * kAmbient * 255.0f;
+  EXPECT_NEAR(with.rgb.data[under * 3], dark, 2.5) << "in the shadow: ambient only";
+  EXPECT_NEAR(without.rgb.data[under * 3], lit, 1.5);
+  EXPECT_NEAR(with.rgb.data[beside * 3], lit, 1.5) << "beside it: lit, no acne";
+  const size_t top = PixelOf(cam, 0.65, 0.0);
+  ASSERT_EQ(with.labels.data[top], 2);
+  EXPECT_EQ(with.rgb.data[top * 3 + 2], without.rgb.data[top * 3 + 2]) << "the box's top faces the light";
+}
+
+// A glossy surface shows the light's highlight where the mirror direction meets the eye (the
+// camera straight above, the light straight above: the centre of the view), not far from it;
+// a matte one shows none.
+TEST(SceneRendererTest, AGlossyFinishShowsAHighlightAtTheMirrorDirection) {
+  SceneRenderer renderer;
+  const CameraModel cam = LookingDown(160, 120);
+  Scene matte = FloorWithOccluder(false);
+  matte.primitives.pop_back();
+  matte.light.direction_B = Eigen::Vector3f::UnitZ();
+  matte.primitives[0].color = Eigen::Vector3f::Constant(0.5f);
+  Scene glossy = matte;
+  glossy.primitives[0].gloss = 0.3f;
+  glossy.primitives[0].shininess = 1000.0f;
+  RenderOutput m, g;
+  renderer.Render(matte, cam, m);
+  renderer.Render(glossy, cam, g);
+  const size_t centre = PixelOf(cam, 0.5, 0.0), off = PixelOf(cam, 0.75, 0.0);
+  EXPECT_GT(g.rgb.data[centre * 3 + 1], m.rgb.data[centre * 3 + 1] + 60) << "the highlight: 0.3 of white";
+  EXPECT_LT(g.rgb.data[off * 3 + 1], m.rgb.data[off * 3 + 1] + 10) << "falls off away from the mirror direction";
+}
+
+// Micro-relief: the same light gives a grained surface a spread of shades a smooth one has
+// not, fixed to the surface (the same frame twice is the same image), and a light from
+// another direction re-shades the grains pixel by pixel.
+TEST(SceneRendererTest, ARoughFinishShadesItsGrainsByTheLightsDirection) {
+  SceneRenderer renderer;
+  const CameraModel cam = LookingDown(160, 120);
+  Scene scene = FloorWithOccluder(false);
+  scene.primitives.pop_back();
+  scene.light.direction_B = Eigen::Vector3f(0.3f, 0.2f, 1.0f).normalized();
+  scene.primitives[0].roughness = 0.3f;
+  scene.primitives[0].relief_size_m = 0.01f;
+  RenderOutput a, b, c;
+  renderer.Render(scene, cam, a);
+  renderer.Render(scene, cam, b);
+  EXPECT_EQ(a.rgb.data, b.rgb.data) << "deterministic";
+  scene.light.direction_B = Eigen::Vector3f(-0.4f, 0.1f, 1.0f).normalized();
+  renderer.Render(scene, cam, c);
+  double sum = 0, sum2 = 0, moved = 0;
+  int n = 0;
+  for (size_t i = 0; i < a.labels.data.size(); ++i) {
+    if (a.labels.data[i] != 1) continue;
+    const double v = a.rgb.data[i * 3];
+    sum += v, sum2 += v * v, ++n;
+    moved += std::abs(v - c.rgb.data[i * 3]) > 3.0;
+  }
+  ASSERT_GT(n, 3000);
+  const double sd = std::sqrt(sum2 / n - (sum / n) * (sum / n));
+  EXPECT_GT(sd, 4.0) << "grains";
+  EXPECT_GT(moved / n, 0.2) << "re-shaded by the other light";
+}
+
+// The simulated camera: a scenario's light direction jitter changes the frames' shading from
+// one capture to the next (and draws from the camera noise only when set: the default keeps
+// its frames); the blur lowers an edge's contrast and keeps the mean.
+TEST(SceneRendererTest, TheSimulatedCameraJittersTheLightAndBlurs) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_camera()->set_pixel_noise(0);
+  s.mutable_camera()->set_illumination_jitter(0);
+  auto frames = [](const core::Scenario& sc) {
+    sim::SimRobot robot(sc);
+    robot.ResetWorld(3);
+    std::vector<std::vector<uint8_t>> f;
+    for (int i = 0; i < 2; ++i) f.push_back(robot.Capture().rgb.data);
+    return f;
+  };
+  const auto still = frames(s);
+  EXPECT_EQ(still[0], still[1]) << "no jitter, no noise: the same frame";
+  core::Scenario jittered = s;
+  jittered.mutable_lighting()->set_direction_jitter_deg(10);
+  const auto moving = frames(jittered);
+  EXPECT_NE(moving[0], moving[1]) << "the light moved";
+  EXPECT_EQ(frames(jittered), moving) << "the same seed, the same light";
+  core::Scenario blurred = s;
+  blurred.mutable_camera()->set_blur_sd_px(1.0);
+  const auto soft = frames(blurred);
+  double sharp_edges = 0, soft_edges = 0, sharp_mean = 0, soft_mean = 0;
+  const size_t row = 640 * 3;
+  for (size_t i = row; i + row < still[0].size(); ++i) {
+    const double d_sharp = static_cast<int>(still[0][i]) - still[0][i - 3];
+    const double d_soft = static_cast<int>(soft[0][i]) - soft[0][i - 3];
+    sharp_edges += d_sharp * d_sharp;  // the gradients' energy: what a blur takes
+    soft_edges += d_soft * d_soft;
+    sharp_mean += still[0][i];
+    soft_mean += soft[0][i];
+  }
+  EXPECT_LT(soft_edges, 0.6 * sharp_edges);
+  EXPECT_NEAR(soft_mean / sharp_mean, 1.0, 0.002);
 }
 
 }  // namespace
