@@ -422,6 +422,9 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     ro.tls_server_name = opt.tls_server_name;
     if (!opt.tls_client_cert.empty()) ro.tls_client_cert = core::ReadFile(opt.tls_client_cert, "--tls-client-cert");
     if (!opt.tls_client_key.empty()) ro.tls_client_key = core::ReadFile(opt.tls_client_key, "--tls-client-key");
+    // frames for the records that keep them (every session sends them: a session serves
+    // every seed of its scenario, and a video needs only the first's)
+    ro.send_images = !opt.record.empty() && (opt.record_frames || opt.videos);
     remote = std::make_shared<server::Remote>(opt.remote, ro);
   }
   const auto make_env = [&](const std::string& name) -> std::unique_ptr<core::Env> {

@@ -97,6 +97,26 @@ void Fill(const v1::Results& r, const char* rpc, const core::Spec& spec, const s
   out.info.privileged.true_transitions.clear();
   out.info.privileged.unreachable_fraction = 0.0;  // not sent either
   out.info.action_mask[n] = 1;
+  // the camera frame, where the session sends one: [1, H, W, 3] uint8
+  core::Image<uint8_t>& rgb = out.observation.rgb;
+  if (!r.has_image()) {
+    rgb = {};
+    return;
+  }
+  const v1::Tensor& t = r.image();
+  const bool shaped = t.shape_size() == 4 && t.shape(0) == 1 && t.shape(1) >= 1 && t.shape(1) <= 8192 &&
+                      t.shape(2) >= 1 && t.shape(2) <= 8192 && t.shape(3) == 3;
+  if (t.dtype() != "uint8" || !shaped ||
+      t.data().size() != static_cast<size_t>(t.shape(1)) * static_cast<size_t>(t.shape(2)) * 3) {
+    std::string shape;
+    for (int i = 0; i < t.shape_size(); ++i) shape += (i ? ", " : "") + std::to_string(t.shape(i));
+    throw std::runtime_error("server reply: image is " + t.dtype() + " [" + shape + "] of " + std::to_string(t.data().size()) +
+                             " bytes, expected uint8 [1, H, W, 3] with H and W in [1, 8192]");
+  }
+  rgb.height = static_cast<int>(t.shape(1));
+  rgb.width = static_cast<int>(t.shape(2));
+  rgb.channels = 3;
+  rgb.data.assign(t.data().begin(), t.data().end());
 }
 
 core::DistanceMetric Metric(const std::string& name) {
@@ -240,6 +260,7 @@ RemoteEnv::Connection RemoteEnv::Connect(Remote& remote, const core::Scenario& s
   req.set_fidelity(fidelity == "grid" ? v1::GRID : v1::PHYSICS);
   req.set_observation_mode(mode);
   req.set_probs_encoding(remote.options().probs_encoding);
+  req.set_send_images(remote.options().send_images && fidelity == "physics");  // GridEnv has no camera
   const auto stub = v1::EnvService::NewStub(remote.balancer());
   if (const grpc::Status st = stub->CreateSession(&ctx, req, &c.session); !st.ok()) Throw(st);
   c.peer = ctx.peer();  // the server round_robin picked: the session lives there

@@ -27,6 +27,9 @@ struct RemoteOptions {
   /// How the sessions' class probabilities travel: "float32", "float16" or "uint8"
   /// (server/probs_encoding.h); RemoteEnv decodes them to float32 either way.
   std::string probs_encoding = "float32";
+  /// Physics sessions send each observation's camera frame (CreateSessionRequest.send_images),
+  /// and RemoteEnv hands it on as Observation::rgb (recordings and videos of remote episodes).
+  bool send_images = false;
 };
 
 /// The servers behind `targets`, one of:

@@ -809,6 +809,25 @@ TEST_F(EnvServerTest, RemoteEnvRunsTheSameEpisodeAsTheLocalEnv) {
   EXPECT_THROW(RemoteEnv(remote, bad, "grid"), std::invalid_argument);
 }
 
+// A physics session asked for images hands each observation's camera frame on (what records
+// and videos of remote episodes are made of); one not asked sends none, and GridEnv never.
+TEST_F(EnvServerTest, RemoteEnvHandsOnTheSessionsCameraFrames) {
+  Start();
+  server::RemoteOptions with_images;
+  with_images.send_images = true;
+  const core::Scenario scenario = core::LoadScenario("paper-env-1");
+  RemoteEnv framed(std::make_shared<Remote>(address(), with_images), scenario, "physics");
+  const core::StepResult& first = framed.Reset(3);
+  EXPECT_EQ(first.observation.rgb.width, scenario.camera().width_px());
+  EXPECT_EQ(first.observation.rgb.height, scenario.camera().height_px());
+  EXPECT_EQ(first.observation.rgb.data.size(), static_cast<size_t>(640 * 480 * 3));
+  EXPECT_EQ(framed.Step({40}).observation.rgb.width, 640);
+  RemoteEnv plain(std::make_shared<Remote>(address()), scenario, "physics");
+  EXPECT_TRUE(plain.Reset(3).observation.rgb.data.empty());
+  RemoteEnv grid(std::make_shared<Remote>(address(), with_images), scenario, "grid");
+  EXPECT_TRUE(grid.Reset(3).observation.rgb.data.empty()) << "GridEnv has no camera";
+}
+
 // A server whose replies break the protocol: RemoteEnv refuses them with a message naming the field.
 class BrokenService final : public v1::EnvService::Service {
  public:
@@ -859,6 +878,14 @@ TEST_F(EnvServerTest, RemoteEnvRefusesRepliesThatBreakTheProtocol) {
       {"wrong dtype", [](v1::Results& r) { r.mutable_class_probs()->set_dtype("float64"); }, "class_probs is float64"},
       {"wrong size", [](v1::Results& r) { r.mutable_observed()->mutable_data()->resize(7); }, "observed is uint8 of 7 bytes"},
       {"two envs", [](v1::Results& r) { r.set_num_envs(2); }, "returned 2 results, expected 1"},
+      {"image of the wrong shape",
+       [](v1::Results& r) {
+         v1::Tensor* t = r.mutable_image();
+         t->set_dtype("uint8");
+         for (int64_t d : {1, 2, 2, 4}) t->add_shape(d);
+         t->set_data(std::string(16, '\0'));
+       },
+       "image is uint8 [1, 2, 2, 4] of 16 bytes"},
       {"tool outside the grid",
        [](v1::Results& r) {
          const int32_t bad = 135;
