@@ -27,6 +27,8 @@
 #include "apps/tournament_report.h"
 #include "server/env_server.h"
 #include "server/serve.h"
+#include "server/session_worker.h"
+#include "env/core/errors.h"
 #include "env/core/atomic_file.h"
 #include "env/core/log.h"
 #include "env/core/scenario.h"
@@ -136,6 +138,7 @@ struct ServeCommand {
   int idle_timeout_s = 300;
   int64_t memory_budget_mb = 0;  // 0: half the machine's memory
   std::string tls_cert, tls_key, tls_client_ca;  // PEM file paths
+  bool physics_in_process = false;               // no worker processes (no isolation)
 };
 
 // Serves EnvService until SIGINT or SIGTERM, then shuts down gracefully (in-flight calls get
@@ -158,6 +161,19 @@ int RunServe(ServeCommand opt) {
     const char* tag = level == core::LogLevel::kInfo ? "" : level == core::LogLevel::kWarning ? "warning: " : "error: ";
     std::fprintf(stderr, "cleanarena serve: %s%.*s\n", tag, static_cast<int>(message.size()), message.data());
   });
+  // physics sessions in worker processes: this binary re-executed as `session-worker`
+  opt.server.physics_workers = !opt.physics_in_process;
+  opt.server.worker.executable = "/proc/self/exe";
+  if (opt.server.allow_test_faults) {
+    const std::string host = opt.serve.address.substr(0, opt.serve.address.rfind(':'));
+    if (host != "127.0.0.1" && host != "localhost" && host != "[::1]") {
+      throw std::invalid_argument(core::FieldError("--allow-test-faults", opt.serve.address,
+                                                   "is for tests: the address must be loopback (127.0.0.1, localhost, [::1])"));
+    }
+    if (opt.physics_in_process) {
+      throw std::invalid_argument("--allow-test-faults: needs physics sessions in workers (not with --physics-in-process)");
+    }
+  }
   server::EnvServiceImpl service(opt.server);
   int port = 0;
   const std::unique_ptr<grpc::Server> srv = server::StartServer(opt.serve, service, &port);
@@ -263,6 +279,9 @@ __attribute__((section(".preinit_array"), used)) void (*const kBlockStopSignals)
 
 int main(int argc, char** argv) {
   using namespace cleanarena;
+  // a physics session's worker process (server/session_worker.h), started by `serve`: not a
+  // command for people
+  if (argc == 3 && std::string_view(argv[1]) == "session-worker") return server::RunSessionWorker(std::atoi(argv[2]));
   // SIGINT and SIGTERM are blocked from the start (BlockStopSignals): `serve` takes them with
   // sigwait; other commands unblock them once the command line is parsed.
   sigset_t stop_signals;
@@ -405,6 +424,10 @@ int main(int argc, char** argv) {
   serve_cmd->add_option("--robot-log", serve.server.robot_options.log_path, "The robot's command log (append-only)");
   serve_cmd->add_option("--record-dir", serve.server.record_dir,
                         "Record the sessions that ask (CreateSession.record) here, one directory per session (docs/recording.md)");
+  serve_cmd->add_flag("--physics-in-process", serve.physics_in_process,
+                      "Step physics sessions in this process, not in worker processes (no isolation: a crash in one ends all)");
+  serve_cmd->add_flag("--allow-test-faults", serve.server.allow_test_faults,
+                      "Take CreateSession.test_fault (tests of isolation; loopback addresses only)");
 
   apps::ServeRobotSimOptions robot_sim;
   CLI::App* robot_sim_cmd = app.add_subcommand(

@@ -25,3 +25,6 @@ cleanarena_add_benchmark(bench_driver SOURCES driver_bench.cc
   DEPS cleanarena_sim_driver cleanarena_sim_env)
 cleanarena_add_benchmark(bench_record SOURCES record_bench.cc
   DEPS cleanarena_record cleanarena_grid_env cleanarena_sim_env cleanarena_agents)
+cleanarena_add_benchmark(bench_isolation SOURCES isolation_bench.cc DEPS cleanarena_server cleanarena_sim_env)
+target_compile_definitions(bench_isolation PRIVATE CLEANARENA_BINARY="$<TARGET_FILE:cleanarena>")
+add_dependencies(bench_isolation cleanarena)

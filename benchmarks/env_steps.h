@@ -7,7 +7,7 @@
 
 #include <cstdint>
 
-#include "env/cleaning_env.h"
+#include "env/core/env.h"
 
 namespace cleanarena::bench {
 
@@ -15,7 +15,7 @@ namespace cleanarena::bench {
 inline int NextCell(int i) { return (i * 37 + 11) % 135; }
 
 /// One env step per iteration along NextCell; an ended episode is reset untimed.
-inline void StepEpisodes(benchmark::State& state, env::CleaningEnv& env) {
+inline void StepEpisodes(benchmark::State& state, core::Env& env) {
   env.Reset(0);
   int i = 0;
   uint64_t episode = 0;

@@ -338,6 +338,8 @@ struct EnvServiceImpl::Impl {
         fail(i, Status(StatusCode::FAILED_PRECONDITION, e.what()));
       } catch (const env::RobotFault& e) {  // a latched stop, a driver gone: the robot's state, not a bug
         fail(i, Status(StatusCode::FAILED_PRECONDITION, e.what()));
+      } catch (const WorkerLost& e) {  // this session's physics is gone, nobody else's
+        fail(i, Status(StatusCode::ABORTED, "env " + std::to_string(i) + ": " + e.what()));
       } catch (const std::exception& e) {
         fail(i, Status(StatusCode::INTERNAL, "env " + std::to_string(i) + ": " + e.what()));
       }
@@ -592,6 +594,18 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
   if (mode != "retract" && mode != "occluded") {
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("observation_mode", mode, "must be retract or occluded"));
   }
+  const bool in_workers = impl_->options.physics_workers && (req->fidelity() == v1::PHYSICS || req->fidelity() == v1::FIDELITY_UNSPECIFIED);
+  if (!req->test_fault().empty()) {
+    if (!impl_->options.allow_test_faults || !in_workers) {
+      return Status(StatusCode::FAILED_PRECONDITION,
+                    "test_fault: this server takes none (it needs physics sessions in workers and --allow-test-faults)");
+    }
+    try {
+      ValidateTestFault(req->test_fault());
+    } catch (const std::invalid_argument& e) {
+      return Status(StatusCode::INVALID_ARGUMENT, e.what());
+    }
+  }
   {
     std::lock_guard lock(impl_->mutex);
     if (static_cast<int>(impl_->sessions.size()) >= impl_->options.max_sessions) {
@@ -677,6 +691,16 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
         }
         session->envs.push_back(std::make_unique<env::CleaningEnv>(
             scenario, std::move(robot), mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract));
+      } else if (in_workers) {
+        WorkerOptions worker = impl_->options.worker;
+        worker.test_fault = i == 0 ? req->test_fault() : "";
+        worker.frames = req->send_images();  // the session's replies are all that read them
+        try {
+          session->envs.push_back(std::make_unique<WorkerEnv>(scenario, mode, worker));
+        } catch (const WorkerLost& e) {
+          core::Log(core::LogLevel::kWarning, std::string("physics session: ") + e.what());
+          return Status(StatusCode::UNAVAILABLE, "a physics worker could not be started; ask the server's operator");
+        }
       } else {
         session->envs.push_back(sim::MakeSimCleaningEnv(
             scenario, mode == "occluded" ? env::ObservationMode::kOccluded : env::ObservationMode::kRetract));

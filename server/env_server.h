@@ -11,6 +11,7 @@
 #include <string>
 
 #include "driver/remote_robot.h"
+#include "server/session_worker.h"
 
 #include "cleanarena/v1/env_service.grpc.pb.h"
 
@@ -35,6 +36,13 @@ struct EnvServerOptions {
   /// Where sessions that ask (CreateSessionRequest.record) are recorded, one directory per
   /// session; "": recording refused. Only the server's operator names it.
   std::string record_dir;
+  /// Physics sessions' envs in worker processes (server/session_worker.h): a crash, hang or
+  /// blow-up in one ends that session's calls with ABORTED, never the server. The worker is
+  /// `worker.executable` (the cleanarena binary) re-executed; `cleanarena serve` turns this on.
+  bool physics_workers = false;
+  WorkerOptions worker;
+  /// CreateSessionRequest.test_fault taken (tests of isolation; `serve` allows it on loopback only).
+  bool allow_test_faults = false;
 };
 
 class EnvServiceImpl final : public v1::EnvService::Service {

@@ -122,5 +122,8 @@ cleanarena_add_test(record_test
   DEPS cleanarena_record cleanarena_grid_env cleanarena_sim_env cleanarena_agents
   TIMEOUT 300)
 cleanarena_add_test(server_test
-  SOURCES server/env_server_test.cc server/work_pool_test.cc server/probs_encoding_test.cc
+  SOURCES server/env_server_test.cc server/work_pool_test.cc server/probs_encoding_test.cc server/isolation_test.cc
   DEPS cleanarena_server cleanarena_agents cleanarena_record)
+# the isolation tests start physics workers: the cleanarena binary re-executed
+target_compile_definitions(server_test PRIVATE CLEANARENA_BINARY="$<TARGET_FILE:cleanarena>")
+add_dependencies(server_test cleanarena)
