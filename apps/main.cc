@@ -140,6 +140,7 @@ struct ServeCommand {
   int64_t memory_budget_mb = 0;  // 0: half the machine's memory
   std::string tls_cert, tls_key, tls_client_ca;  // PEM file paths
   bool physics_in_process = false;               // no worker processes (no isolation)
+  int physics_call_timeout_s = 60;               // a worker that takes longer is killed
 };
 
 // Serves EnvService until SIGINT or SIGTERM, then shuts down gracefully (in-flight calls get
@@ -165,6 +166,7 @@ int RunServe(ServeCommand opt) {
   // physics sessions in worker processes: this binary re-executed as `session-worker`
   opt.server.physics_workers = !opt.physics_in_process;
   opt.server.worker.executable = "/proc/self/exe";
+  opt.server.worker.call_timeout = std::chrono::seconds(opt.physics_call_timeout_s);
   if (opt.server.allow_test_faults) {
     const std::string host = opt.serve.address.substr(0, opt.serve.address.rfind(':'));
     if (host != "127.0.0.1" && host != "localhost" && host != "[::1]") {
@@ -427,6 +429,10 @@ int main(int argc, char** argv) {
                         "Record the sessions that ask (CreateSession.record) here, one directory per session (docs/recording.md)");
   serve_cmd->add_flag("--physics-in-process", serve.physics_in_process,
                       "Step physics sessions in this process, not in worker processes (no isolation: a crash in one ends all)");
+  serve_cmd->add_option("--physics-call-timeout-s", serve.physics_call_timeout_s,
+                        "A physics worker that takes longer over one Reset or Step is killed (its session fails with ABORTED)")
+      ->check(CLI::Range(1, 3600))
+      ->capture_default_str();
   serve_cmd->add_flag("--allow-test-faults", serve.server.allow_test_faults,
                       "Take CreateSession.test_fault (tests of isolation; loopback addresses only)");
 

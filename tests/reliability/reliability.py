@@ -13,6 +13,10 @@ OUT/summary.json (written atomically):
   resume   a GridEnv tournament SIGKILLed at random moments (kills) and resumed: every episode
            once, equal to an uninterrupted run's.
   hostile  every scenario field at hostile values, GRID and PHYSICS (server_test's sweep).
+  faults   serve --allow-test-faults: for each injected fault (crash, hang, nan, alloc) in one
+           physics session's worker, that session's calls fail with ABORTED while another physics
+           session and a GridEnv session step on, the server answers, and no worker is left
+           behind once the sessions are closed.
 
 usage: reliability.py BIN BUILD_DIR OUT [--quick]
 """
@@ -225,6 +229,57 @@ def resume(bin_path, kills, out):
             "equal_to_uninterrupted": same, "uninterrupted_s": full_s}
 
 
+def children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
+def faults(bin_path, rounds):
+    proc, address = start_server(bin_path, "--allow-test-faults", "--physics-call-timeout-s", "5")
+    channel = grpc.insecure_channel(address)
+    stub = pb_grpc.EnvServiceStub(channel)
+    figures = {"rounds": rounds, "faults": {}, "others_failed_steps": 0}
+    try:
+        for kind in ["crash", "hang", "nan", "alloc"]:
+            ok = 0
+            for _ in range(rounds):
+                faulty = stub.CreateSession(pb.CreateSessionRequest(fidelity=pb.PHYSICS, test_fault=kind + "@2"), timeout=120)
+                healthy = stub.CreateSession(pb.CreateSessionRequest(fidelity=pb.PHYSICS), timeout=120)
+                grid = stub.CreateSession(pb.CreateSessionRequest(fidelity=pb.GRID), timeout=30)
+                for s in (faulty, healthy, grid):
+                    stub.Reset(pb.ResetRequest(session_id=s.session_id, seeds=[3]), timeout=120)
+                stub.Step(pb.StepRequest(session_id=faulty.session_id, actions=[40]), timeout=120)
+                code = None
+                try:  # the hang: the worker's call timeout (5 s here), then ABORTED
+                    stub.Step(pb.StepRequest(session_id=faulty.session_id, actions=[41]), timeout=120)
+                except grpc.RpcError as e:
+                    code = e.code()
+                for a in (40, 41, 42):
+                    for s in (healthy, grid):
+                        try:
+                            stub.Step(pb.StepRequest(session_id=s.session_id, actions=[a]), timeout=120)
+                        except grpc.RpcError:
+                            figures["others_failed_steps"] += 1
+                stub.ListScenarios(pb.ListScenariosRequest(), timeout=10)  # the server answers
+                for s in (faulty, healthy, grid):
+                    stub.CloseSession(pb.SessionRequest(session_id=s.session_id), timeout=30)
+                ok += code == grpc.StatusCode.ABORTED
+            figures["faults"][kind] = f"{ok}/{rounds} ABORTED"
+            figures.setdefault("aborted", 0)
+            figures["aborted"] += ok
+        time.sleep(0.5)
+        figures["workers_left"] = len(children(proc.pid))
+    finally:
+        channel.close()
+        figures["server_exit"] = stop(proc)
+    figures["ok"] = (figures.get("aborted") == 4 * rounds and figures["others_failed_steps"] == 0 and
+                     figures["workers_left"] == 0 and figures["server_exit"] == 0)
+    return figures
+
+
 def main():
     bin_path, build_dir, out = sys.argv[1], sys.argv[2], sys.argv[3]
     quick = "--quick" in sys.argv
@@ -249,7 +304,9 @@ def main():
     lines = [l for l in r.stdout.splitlines() if l.startswith("hostile")]
     summary["hostile"] = {"ok": r.returncode == 0, "figures": lines}
     print("hostile:", json.dumps(summary["hostile"]), flush=True)
-    ok = (summary["load"]["failed_steps"] == 0 and summary["load"]["over_cap_status"] == "RESOURCE_EXHAUSTED" and
+    summary["faults"] = faults(bin_path, 1 if quick else 3)
+    print("faults:", json.dumps(summary["faults"]), flush=True)
+    ok = (summary["faults"]["ok"] and summary["load"]["failed_steps"] == 0 and summary["load"]["over_cap_status"] == "RESOURCE_EXHAUSTED" and
           summary["load"]["admitted_still_stepping"] == 32 and summary["load"]["rss_growth"] <= 0.05 and
           summary["reap"]["all_reaped"] and summary["reap"]["threads"][1] <= summary["reap"]["threads"][0] and
           summary["reap"]["fds"][1] <= summary["reap"]["fds"][0] and summary["signals"]["ok"] and summary["hostile"]["ok"] and
