@@ -18,6 +18,12 @@
 namespace cleanarena::perception {
 namespace {
 
+// The light's strength a pixel may have been seen under, relative to the light the classes
+// were fitted in: from a shadow's ambient-only share (about half) to a brighter light, about
+// 15 % apart (1 exactly among them); a log-normal prior of sd kShadingSd on it.
+constexpr double kShadings[] = {0.40, 0.46, 0.53, 0.61, 0.70, 0.80, 0.90, 1.0, 1.15, 1.32, 1.52};
+constexpr double kShadingSd = 0.25;
+
 // Lab of n interleaved sRGB bytes, as an n x 3 CV_32F matrix.
 cv::Mat LabRows(const uint8_t* rgb, int n) {
   cv::Mat img(1, n, CV_8UC3, const_cast<uint8_t*>(rgb));
@@ -110,35 +116,54 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
     c.mean_rgb_.push_back(Eigen::Vector3f(std::clamp(v[0], 0.f, 1.f), std::clamp(v[1], 0.f, 1.f),
                                           std::clamp(v[2], 0.f, 1.f)));
   }
-  // the lookup table: the bin centres' Lab, then the maximum-posterior class of each
+  // the lookup table: each bin centre's class of highest posterior — under the light it was
+  // seen in, which the classes were not fitted under: a surface in a shadow (the arm's, a
+  // bean's) or under a brighter light reflects the same albedo scaled by the light's strength
+  // s. Each class's likelihood is taken at the colour relit by 1/s (linear RGB), over a grid of
+  // s with a prior on it (log-normal, sd kShadingSd): p(x | j) ≈ max_s p(x / s | j) p(s). At
+  // s = 1 that is the paper's classification; a shadowed white table is then the table, not the
+  // dark class nearest its grey.
   constexpr int kBins = 64;
-  std::vector<uint8_t> centres(static_cast<size_t>(kBins) * kBins * kBins * 3);
-  for (int r = 0; r < kBins; ++r) {
-    for (int g = 0; g < kBins; ++g) {
-      for (int b = 0; b < kBins; ++b) {
-        const size_t i = (static_cast<size_t>(r) * kBins + g) * kBins + b;
-        centres[i * 3 + 0] = static_cast<uint8_t>(r * 4 + 2);
-        centres[i * 3 + 1] = static_cast<uint8_t>(g * 4 + 2);
-        centres[i * 3 + 2] = static_cast<uint8_t>(b * 4 + 2);
-      }
-    }
+  std::vector<double> linear(static_cast<size_t>(kBins));
+  for (int v = 0; v < kBins; ++v) {
+    const double e = (v * 4 + 2) / 255.0;  // sRGB -> linear
+    linear[static_cast<size_t>(v)] = e <= 0.04045 ? e / 12.92 : std::pow((e + 0.055) / 1.055, 2.4);
   }
+  auto to_srgb = [](double l) {
+    l = std::clamp(l, 0.0, 1.0);
+    return static_cast<float>(l <= 0.0031308 ? 12.92 * l : 1.055 * std::pow(l, 1.0 / 2.4) - 0.055);
+  };
   const int bins = kBins * kBins * kBins;
-  const cv::Mat lab = LabRows(centres.data(), bins);
-  c.lut_.resize(static_cast<size_t>(bins));
-  for (int i = 0; i < bins; ++i) {
-    const Eigen::Vector3d x(lab.at<float>(i, 0), lab.at<float>(i, 1), lab.at<float>(i, 2));
-    double best = -std::numeric_limits<double>::infinity();
-    int arg = 0;
-    for (int j = 0; j < k; ++j) {
-      const Eigen::Vector3d d = x - c.mean_lab_[static_cast<size_t>(j)];
-      const double score = log_norm[static_cast<size_t>(j)] - 0.5 * d.dot(inv_cov[static_cast<size_t>(j)] * d);
-      if (score > best) {
-        best = score;
-        arg = j;
+  std::vector<double> best(static_cast<size_t>(bins), -std::numeric_limits<double>::infinity());
+  c.lut_.assign(static_cast<size_t>(bins), 0);
+  cv::Mat relit(1, bins, CV_32FC3), lab;
+  for (const double shading : kShadings) {
+    const double log_prior = -0.5 * std::pow(std::log(shading) / kShadingSd, 2.0);
+    auto* px = relit.ptr<cv::Vec3f>(0);
+    for (int r = 0; r < kBins; ++r) {
+      for (int g = 0; g < kBins; ++g) {
+        for (int b = 0; b < kBins; ++b) {
+          const size_t i = (static_cast<size_t>(r) * kBins + g) * kBins + b;
+          px[i] = shading == 1.0 ? cv::Vec3f((r * 4 + 2) / 255.0f, (g * 4 + 2) / 255.0f, (b * 4 + 2) / 255.0f)
+                                 : cv::Vec3f(to_srgb(linear[static_cast<size_t>(r)] / shading),
+                                             to_srgb(linear[static_cast<size_t>(g)] / shading),
+                                             to_srgb(linear[static_cast<size_t>(b)] / shading));
+        }
       }
     }
-    c.lut_[static_cast<size_t>(i)] = static_cast<uint8_t>(arg);
+    cv::cvtColor(relit, lab, cv::COLOR_RGB2Lab);
+    const auto* l = lab.ptr<cv::Vec3f>(0);
+    for (int i = 0; i < bins; ++i) {
+      const Eigen::Vector3d x(l[i][0], l[i][1], l[i][2]);
+      for (int j = 0; j < k; ++j) {
+        const Eigen::Vector3d d = x - c.mean_lab_[static_cast<size_t>(j)];
+        const double score = log_prior + log_norm[static_cast<size_t>(j)] - 0.5 * d.dot(inv_cov[static_cast<size_t>(j)] * d);
+        if (score > best[static_cast<size_t>(i)]) {
+          best[static_cast<size_t>(i)] = score;
+          c.lut_[static_cast<size_t>(i)] = static_cast<uint8_t>(j);
+        }
+      }
+    }
   }
   return c;
 }

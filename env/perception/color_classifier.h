@@ -3,7 +3,10 @@
 /// Paper §III.C: colours in CIE Lab, clustered by cv::ml::EM into k Gaussian classes, fitted
 /// once per episode on a subsample; pixels are then labelled by a lookup table over quantised
 /// RGB (6 bits a channel) filled with the Gaussians' maximum-posterior class — one load per
-/// pixel, never a per-pixel predict2.
+/// pixel, never a per-pixel predict2. The posterior allows for the light: a class's likelihood
+/// is its Gaussian's at the colour relit by 1/s (linear RGB) for the likeliest light strength s
+/// in [0.4, 1.5] under a log-normal prior (sd 0.25), so that a shadowed surface keeps its class
+/// (docs/scenarios.md#lighting); at s = 1 it is the paper's.
 
 #include <Eigen/Core>
 #include <cstdint>

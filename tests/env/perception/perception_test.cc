@@ -1,6 +1,7 @@
 // Table detection, colour classes and cell states on simulated frames (the paper's four steps).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -190,6 +191,43 @@ TEST(ColorClassifierTest, SeparatesDistinctColoursAndSelectsKByBic) {
   for (const auto& col : colours) labels.insert(c.Classify(col[0], col[1], col[2]));
   EXPECT_EQ(labels.size(), 3u);
   EXPECT_EQ(ColorClassifier::SelectK(px, 1, 5, 7), 3);
+}
+
+// A surface under less light (a shadow: about half, the ambient alone) or more keeps its class:
+// each class is judged at the colour relit by the likeliest light strength. White in a shadow
+// is grey, and nearer the brown beans than the white in Lab; it is still the table. A colour
+// no light strength makes out of another class keeps its own.
+TEST(ColorClassifierTest, AShadowedSurfaceKeepsItsClass) {
+  core::Rng rng(2);
+  std::vector<uint8_t> px;
+  const uint8_t colours[3][3] = {{235, 235, 230}, {90, 160, 75}, {92, 56, 31}};
+  for (int i = 0; i < 3000; ++i) {
+    for (int ch = 0; ch < 3; ++ch) {
+      px.push_back(static_cast<uint8_t>(std::clamp(colours[i % 3][ch] + 2.0 * rng.Normal(), 0.0, 255.0)));
+    }
+  }
+  const ColorClassifier c = ColorClassifier::Fit(px, 3, 7);
+  auto lit = [](const uint8_t* colour, double s) {  // the colour under s times the light, sRGB
+    std::array<uint8_t, 3> out{};
+    for (int ch = 0; ch < 3; ++ch) {
+      const double e = colour[ch] / 255.0;
+      const double l = (e <= 0.04045 ? e / 12.92 : std::pow((e + 0.055) / 1.055, 2.4)) * s;
+      const double back = l <= 0.0031308 ? 12.92 * l : 1.055 * std::pow(std::min(l, 1.0), 1.0 / 2.4) - 0.055;
+      out[static_cast<size_t>(ch)] = static_cast<uint8_t>(std::lround(std::clamp(back, 0.0, 1.0) * 255.0));
+    }
+    return out;
+  };
+  const int table = c.Classify(235, 235, 230), green = c.Classify(90, 160, 75), bean = c.Classify(92, 56, 31);
+  ASSERT_EQ(std::set<int>({table, green, bean}).size(), 3u);
+  for (double s : {0.45, 0.55, 0.7, 1.0}) {
+    SCOPED_TRACE(s);
+    const auto t = lit(colours[0], s), g = lit(colours[1], s), b = lit(colours[2], s);
+    EXPECT_EQ(c.Classify(t[0], t[1], t[2]), table) << "the table in a shadow";
+    EXPECT_EQ(c.Classify(g[0], g[1], g[2]), green);
+    EXPECT_EQ(c.Classify(b[0], b[1], b[2]), bean);
+  }
+  const auto bright = lit(colours[2], 1.3);
+  EXPECT_EQ(c.Classify(bright[0], bright[1], bright[2]), bean) << "a bean under a brighter light";
 }
 
 }  // namespace
