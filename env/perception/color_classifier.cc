@@ -23,6 +23,8 @@ namespace {
 // 15 % apart (1 exactly among them); a log-normal prior of sd kShadingSd on it.
 constexpr double kShadings[] = {0.40, 0.46, 0.53, 0.61, 0.70, 0.80, 0.90, 1.0, 1.15, 1.32, 1.52};
 constexpr double kShadingSd = 0.25;
+// The least sd of a class along each Lab axis (ΔE units).
+constexpr double kMinClassSd = 2.0;
 
 // Lab of n interleaved sRGB bytes, as an n x 3 CV_32F matrix.
 cv::Mat LabRows(const uint8_t* rgb, int n) {
@@ -106,7 +108,11 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
     for (int r = 0; r < 3; ++r) {
       for (int q = 0; q < 3; ++q) S(r, q) = covs[static_cast<size_t>(j)].at<double>(r, q);
     }
-    S += 1e-6 * Eigen::Matrix3d::Identity();
+    // a class is never tighter than the camera keeps a colour from frame to frame (the sensor
+    // noise and the light's flicker, a few ΔE): fitted on one frame, a class of a uniform
+    // surface has the noise's spread alone, and its next frame's pixels a few sd away lost to
+    // a broad class (the beans' with the blur's mixed pixels around them)
+    S += kMinClassSd * kMinClassSd * Eigen::Matrix3d::Identity();
     inv_cov.push_back(S.inverse());
     log_norm.push_back(std::log(weights.at<double>(j)) - 0.5 * std::log(S.determinant()));
     // the mean colour back in sRGB

@@ -6,7 +6,9 @@
 /// pixel, never a per-pixel predict2. The posterior allows for the light: a class's likelihood
 /// is its Gaussian's at the colour relit by 1/s (linear RGB) for the likeliest light strength s
 /// in [0.4, 1.5] under a log-normal prior (sd 0.25), so that a shadowed surface keeps its class
-/// (docs/scenarios.md#lighting); at s = 1 it is the paper's.
+/// (docs/scenarios.md#lighting); at s = 1 it is the paper's. No class is tighter than 2 ΔE a
+/// Lab axis (what a camera keeps a colour to from frame to frame): a class fitted on one frame
+/// of a uniform surface otherwise loses its next frame's pixels to a broader class.
 
 #include <Eigen/Core>
 #include <cstdint>

@@ -230,5 +230,34 @@ TEST(ColorClassifierTest, AShadowedSurfaceKeepsItsClass) {
   EXPECT_EQ(c.Classify(bright[0], bright[1], bright[2]), bean) << "a bean under a brighter light";
 }
 
+// A class fitted on one frame of a uniform surface is as tight as that frame's noise; the next
+// frame's pixels of it, a little darker and noisier, must not fall to a broad class beside it
+// (beans blurred into the table: every mix from brown to white). No class is tighter than a
+// camera keeps a colour, a few ΔE.
+TEST(ColorClassifierTest, APixelAFewDeltaEOffATightClassKeepsIt) {
+  core::Rng rng(3);
+  std::vector<uint8_t> px;
+  for (int i = 0; i < 6000; ++i) {
+    std::array<double, 3> c{};
+    if (i % 3 != 2) {
+      c = {235, 235, 230};  // the table: uniform, noise of sd 1
+      for (double& v : c) v += rng.Normal();
+    } else {  // beans and their blurred rims: brown mixed with the table in any share
+      const double t = rng.Uniform01() * 0.8;
+      const double brown[3] = {92, 56, 31}, table[3] = {235, 235, 230};
+      for (int ch = 0; ch < 3; ++ch) c[static_cast<size_t>(ch)] = (1 - t) * brown[ch] + t * table[ch] + 3.0 * rng.Normal();
+    }
+    for (double v : c) px.push_back(static_cast<uint8_t>(std::clamp(v, 0.0, 255.0)));
+  }
+  const ColorClassifier c = ColorClassifier::Fit(px, 2, 5);
+  const int table = c.Classify(235, 235, 230), bean = c.Classify(92, 56, 31);
+  ASSERT_NE(table, bean);
+  // the next frame 3 % darker, and a pixel's noise of a few levels
+  for (const auto& p : std::vector<std::array<uint8_t, 3>>{{228, 228, 223}, {222, 227, 216}, {226, 222, 219}}) {
+    EXPECT_EQ(c.Classify(p[0], p[1], p[2]), table) << int(p[0]) << " " << int(p[1]) << " " << int(p[2]);
+  }
+  EXPECT_EQ(c.Classify(150, 120, 100), bean) << "a rim that is half bean";
+}
+
 }  // namespace
 }  // namespace cleanarena::perception
