@@ -140,8 +140,7 @@ void DirtBelief::Reset(std::span<const float> class_probs, int k, int rows, int 
   const size_t n = class_probs.size() / static_cast<size_t>(k);
   history_.assign(n, {});
   pending_.assign(n, 0);
-  reread_sq_.assign(n * static_cast<size_t>(k), 0.0);
-  reread_pairs_.assign(n, 0);
+  rereads_.clear();
   for (auto& p : priors_) p.clear();
   updates_ = 0;
   for (size_t c = 0; c < n; ++c) {
@@ -167,10 +166,8 @@ void DirtBelief::Observe(int acted, const core::Observation& obs) {
     } else {  // no clean since: the newest reading of the same state; the last one kept
       CellReading& r = h.back();
       for (size_t j = 0; j < k; ++j) {
-        const double d = static_cast<double>(row[j]) - r.probs[j];
-        reread_sq_[c * k + j] += d * d;
+        rereads_.push_back({static_cast<uint32_t>(c), static_cast<uint8_t>(j), r.probs[j], row[j]});
       }
-      ++reread_pairs_[c];
       auto same = std::find_if(r.earlier.begin(), r.earlier.end(), [&](const auto& e) { return e.first == r.probs; });
       if (same != r.earlier.end()) {
         ++same->second;
@@ -301,14 +298,28 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // between consecutive readings of the quiet cells, against 2λ_j a pair for independent
   // Poisson noise (the classes most cells show have no floor and do not count)
   {
-    double seen = 0.0, independent = 0.0;
-    for (size_t c = 0; c < n; ++c) {
-      if (stands_out[c] || reread_pairs_[c] == 0) continue;
-      for (size_t j = 0; j < k; ++j) {
-        if (!(out.floor[j] > 0.0)) continue;
-        seen += reread_sq_[c * k + j] * model.pixels * model.pixels;
-        independent += 2.0 * out.floor[j] * model.pixels * reread_pairs_[c];
+    // per class: the truncation T_j and the variance of a Poisson(λ_j) truncated there
+    std::vector<int> cut(k, -1);
+    std::vector<double> truncated_variance(k, 0.0);
+    for (size_t j = 0; j < k; ++j) {
+      const double lambda = out.floor[j] * model.pixels;
+      if (!(lambda >= 0.5)) continue;  // no noise worth averaging in this class
+      cut[j] = std::max(1, static_cast<int>(std::floor(lambda + 2.0 * std::sqrt(lambda))));
+      double p = std::exp(-lambda), mass = 0.0, m1 = 0.0, m2 = 0.0;
+      for (int x = 0; x <= cut[j]; ++x) {
+        mass += p, m1 += p * x, m2 += p * x * x;
+        p *= lambda / (x + 1);
       }
+      const double mean = m1 / mass;
+      truncated_variance[j] = m2 / mass - mean * mean;
+    }
+    double seen = 0.0, independent = 0.0;
+    for (const Reread& r : rereads_) {
+      if (cut[r.cls] < 0 || stands_out[r.cell]) continue;
+      const double before = r.before * model.pixels, after = r.after * model.pixels;
+      if (std::round(before) > cut[r.cls] || std::round(after) > cut[r.cls]) continue;  // a real change
+      seen += (after - before) * (after - before);
+      independent += 2.0 * truncated_variance[r.cls];
     }
     out.fresh_share = independent > 0.0 ? std::clamp(seen / independent, 0.0, 1.0) : 0.0;
   }

@@ -115,10 +115,14 @@ class DirtBelief {
     std::vector<double> floor;  // [k] f_j, from the first readings
     double sd = 0.0;            // sd of z on a clean cell
     /// The share in [0, 1] of the noise that is drawn anew between two readings of a cell no
-    /// clean touched: the squared changes of the noise classes' counts on the cells whose first
-    /// reading does not stand out, over what independent Poisson noise of the floors would give
-    /// (2λ_j a pair). 0 when readings repeat (a frozen noise: only the newest counts, as one
-    /// reading); 1 for independent frames. A state read n times then counts as
+    /// clean touched: the squared changes of the noise classes' counts between readings that
+    /// both lie in the noise (at most T_j pixels, the floor's truncation) on the cells whose
+    /// first reading does not stand out, over what independent Poisson noise of the floors
+    /// would give there (twice the variance of a Poisson(λ_j) truncated at T_j). Real changes
+    /// (debris pushed out by a neighbour's clean, a cell half hidden) lie beyond T and do not
+    /// count. 0 when readings repeat (a frozen noise: only the newest counts, as one reading),
+    /// and where the camera shows no noise of any class (no floor of half a pixel: there is
+    /// nothing to average, and what changes is real); 1 for independent frames. A state read n times then counts as
     /// n_eff = n / (1 + (n − 1)(1 − share)) readings (equicorrelated noise): the newest with
     /// weight 1, each earlier one with (n_eff − 1) / (n − 1), in the log-likelihood.
     double fresh_share = 0.0;
@@ -148,10 +152,14 @@ class DirtBelief {
  private:
   int k_ = 0;
   std::vector<std::vector<CellReading>> history_;  // [n]: the cell's readings in order
-  // re-readings of a state, per cell: Σ over pairs of consecutive readings of (Δp_j)² per
-  // class ([n][k]), and the number of pairs ([n]) — what the noise does without a clean
-  std::vector<double> reread_sq_;
-  std::vector<int> reread_pairs_;
+  // re-readings of a state: each pair of consecutive readings of a cell no clean came
+  // between, class by class — what the noise does without a clean
+  struct Reread {
+    uint32_t cell;
+    uint8_t cls;
+    float before, after;  // the class's share of the cell's pixels
+  };
+  std::vector<Reread> rereads_;
   std::vector<int> pending_;                   // [n]
   // the priors' groups: cells whose first reading stands out of the noise, their neighbours,
   // the rest

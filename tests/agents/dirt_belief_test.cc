@@ -292,6 +292,30 @@ TEST(DirtBeliefTest, ReReadingsCountAsFarAsTheirNoiseIsDrawnAnew) {
   EXPECT_LT(rest, 2.0 * pixel) << "and the clean cells stay clean";
 }
 
+// A camera that shows no noise (a physics frame: no class flips) re-reads real changes only —
+// debris a neighbour's clean pushed out of a cell, a cell half hidden by the arm: there is no
+// noise to average, the share of fresh noise is 0, and the newest reading stands (with a share
+// of 1, the cell's earlier dirty readings would have counted as evidence of the same state).
+TEST(DirtBeliefTest, RealChangesInANoiselessCameraAreNotFreshNoise) {
+  Readings r(0.0f);
+  for (int c = 0; c < kN; c += 9) r.Set(c, 0.01f);  // a pixel of a bean's edge here and there, for good
+  r.Set(44, 0.4f);
+  r.Set(45, 0.3f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  for (int step = 0; step < 10; ++step) {
+    r.Set(55 + step, step % 2 ? 0.05f : 0.0f);  // a few cells flicker by real changes
+    belief.Observe(-1, r.Observation());
+  }
+  r.Set(44, 0.0f);  // its beans pushed out: no clean of it
+  belief.Observe(-1, r.Observation());
+  const auto e = belief.Update(Removes(0.9));
+  EXPECT_GT(e.floor[1], 0.0) << "a floor, but under half a pixel: no noise to average";
+  EXPECT_EQ(e.fresh_share, 0.0);
+  EXPECT_LT(e.now[44], 0.01) << "the newest reading: the cell is clean";
+  EXPECT_GT(e.now[45], 0.2);
+}
+
 // The rate a clean leaves, put one sd higher, moves a remnant the model predicts; one that
 // frames re-read many times after its clean is known from them, and moves far less.
 TEST(DirtBeliefTest, ARemnantReadManyTimesHardlyMovesWithTheRate) {
