@@ -125,48 +125,61 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   // the lookup table: each bin centre's class of highest posterior — under the light it was
   // seen in, which the classes were not fitted under: a surface in a shadow (the arm's, a
   // bean's) or under a brighter light reflects the same albedo scaled by the light's strength
-  // s. Each class's likelihood is taken at the colour relit by 1/s (linear RGB), over a grid of
-  // s with a prior on it (log-normal, sd kShadingSd): p(x | j) ≈ max_s p(x / s | j) p(s). At
+  // s. Each class's likelihood is taken at the colour relit by 1/s (linear RGB, snapped to the
+  // table's grid), over a grid of s with a prior on it (log-normal, sd kShadingSd):
+  // p(x | j) ≈ max_s p(x / s | j) p(s). At
   // s = 1 that is the paper's classification; a shadowed white table is then the table, not the
   // dark class nearest its grey.
   constexpr int kBins = 64;
-  std::vector<double> linear(static_cast<size_t>(kBins));
-  for (int v = 0; v < kBins; ++v) {
-    const double e = (v * 4 + 2) / 255.0;  // sRGB -> linear
-    linear[static_cast<size_t>(v)] = e <= 0.04045 ? e / 12.92 : std::pow((e + 0.055) / 1.055, 2.4);
-  }
-  auto to_srgb = [](double l) {
-    l = std::clamp(l, 0.0, 1.0);
-    return static_cast<float>(l <= 0.0031308 ? 12.92 * l : 1.055 * std::pow(l, 1.0 / 2.4) - 0.055);
-  };
   const int bins = kBins * kBins * kBins;
-  std::vector<double> best(static_cast<size_t>(bins), -std::numeric_limits<double>::infinity());
+  // every class's score at every bin centre, under the light the classes were fitted in
+  std::vector<uint8_t> centres(static_cast<size_t>(bins) * 3);
+  for (int r = 0; r < kBins; ++r) {
+    for (int g = 0; g < kBins; ++g) {
+      for (int b = 0; b < kBins; ++b) {
+        const size_t i = (static_cast<size_t>(r) * kBins + g) * kBins + b;
+        centres[i * 3 + 0] = static_cast<uint8_t>(r * 4 + 2);
+        centres[i * 3 + 1] = static_cast<uint8_t>(g * 4 + 2);
+        centres[i * 3 + 2] = static_cast<uint8_t>(b * 4 + 2);
+      }
+    }
+  }
+  const cv::Mat lab = LabRows(centres.data(), bins);
+  std::vector<float> score(static_cast<size_t>(k) * static_cast<size_t>(bins));
+  for (int i = 0; i < bins; ++i) {
+    const Eigen::Vector3d x(lab.at<float>(i, 0), lab.at<float>(i, 1), lab.at<float>(i, 2));
+    for (int j = 0; j < k; ++j) {
+      const Eigen::Vector3d d = x - c.mean_lab_[static_cast<size_t>(j)];
+      score[static_cast<size_t>(j) * bins + i] =
+          static_cast<float>(log_norm[static_cast<size_t>(j)] - 0.5 * d.dot(inv_cov[static_cast<size_t>(j)] * d));
+    }
+  }
+  // under s times the light, a bin's colour is the relit bin's (linear RGB divided by s, snapped
+  // to the lookup table's grid): its score there, plus the prior of s
+  auto relit_bin = [](int v, double shading) {
+    const double e = (v * 4 + 2) / 255.0;
+    const double l = std::min(1.0, (e <= 0.04045 ? e / 12.92 : std::pow((e + 0.055) / 1.055, 2.4)) / shading);
+    const double back = l <= 0.0031308 ? 12.92 * l : 1.055 * std::pow(l, 1.0 / 2.4) - 0.055;
+    return std::clamp(static_cast<int>(std::lround((back * 255.0 - 2.0) / 4.0)), 0, kBins - 1);
+  };
+  std::vector<float> best(static_cast<size_t>(bins), -std::numeric_limits<float>::infinity());
   c.lut_.assign(static_cast<size_t>(bins), 0);
-  cv::Mat relit(1, bins, CV_32FC3), lab;
+  int map[kBins];
   for (const double shading : kShadings) {
-    const double log_prior = -0.5 * std::pow(std::log(shading) / kShadingSd, 2.0);
-    auto* px = relit.ptr<cv::Vec3f>(0);
+    const float log_prior = static_cast<float>(-0.5 * std::pow(std::log(shading) / kShadingSd, 2.0));
+    for (int v = 0; v < kBins; ++v) map[v] = shading == 1.0 ? v : relit_bin(v, shading);
     for (int r = 0; r < kBins; ++r) {
       for (int g = 0; g < kBins; ++g) {
         for (int b = 0; b < kBins; ++b) {
           const size_t i = (static_cast<size_t>(r) * kBins + g) * kBins + b;
-          px[i] = shading == 1.0 ? cv::Vec3f((r * 4 + 2) / 255.0f, (g * 4 + 2) / 255.0f, (b * 4 + 2) / 255.0f)
-                                 : cv::Vec3f(to_srgb(linear[static_cast<size_t>(r)] / shading),
-                                             to_srgb(linear[static_cast<size_t>(g)] / shading),
-                                             to_srgb(linear[static_cast<size_t>(b)] / shading));
-        }
-      }
-    }
-    cv::cvtColor(relit, lab, cv::COLOR_RGB2Lab);
-    const auto* l = lab.ptr<cv::Vec3f>(0);
-    for (int i = 0; i < bins; ++i) {
-      const Eigen::Vector3d x(l[i][0], l[i][1], l[i][2]);
-      for (int j = 0; j < k; ++j) {
-        const Eigen::Vector3d d = x - c.mean_lab_[static_cast<size_t>(j)];
-        const double score = log_prior + log_norm[static_cast<size_t>(j)] - 0.5 * d.dot(inv_cov[static_cast<size_t>(j)] * d);
-        if (score > best[static_cast<size_t>(i)]) {
-          best[static_cast<size_t>(i)] = score;
-          c.lut_[static_cast<size_t>(i)] = static_cast<uint8_t>(j);
+          const size_t seen = (static_cast<size_t>(map[r]) * kBins + map[g]) * kBins + map[b];
+          for (int j = 0; j < k; ++j) {
+            const float v = score[static_cast<size_t>(j) * bins + seen] + log_prior;
+            if (v > best[i]) {
+              best[i] = v;
+              c.lut_[i] = static_cast<uint8_t>(j);
+            }
+          }
         }
       }
     }

@@ -4,7 +4,8 @@
 /// once per episode on a subsample; pixels are then labelled by a lookup table over quantised
 /// RGB (6 bits a channel) filled with the Gaussians' maximum-posterior class — one load per
 /// pixel, never a per-pixel predict2. The posterior allows for the light: a class's likelihood
-/// is its Gaussian's at the colour relit by 1/s (linear RGB) for the likeliest light strength s
+/// is its Gaussian's at the colour relit by 1/s (linear RGB, read from the table's own grid of
+/// scores: the table costs ~17 ms a fit, `bench_render em_fit`) for the likeliest light strength s
 /// in [0.4, 1.5] under a log-normal prior (sd 0.25), so that a shadowed surface keeps its class
 /// (docs/scenarios.md#lighting); at s = 1 it is the paper's. No class is tighter than 2 ΔE a
 /// Lab axis (what a camera keeps a colour to from frame to frame): a class fitted on one frame
