@@ -295,8 +295,8 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     }
   }
   // how much of the noise a re-reading draws anew: the noise classes' squared count changes
-  // between consecutive readings of the quiet cells, against 2λ_j a pair for independent
-  // Poisson noise (the classes most cells show have no floor and do not count)
+  // between consecutive readings of the quiet cells, both inside the noise, against what
+  // independent Poisson noise gives there (Expectation::fresh_share)
   {
     // per class: the truncation T_j and the variance of a Poisson(λ_j) truncated there
     std::vector<int> cut(k, -1);

@@ -400,7 +400,7 @@ WorkerEnv::~WorkerEnv() {
 
 void WorkerEnv::Lose(const std::string& what) {
   if (fd_ >= 0) ::close(fd_), fd_ = -1;
-  ::kill(pid_, SIGKILL);
+  if (pid_ > 0) ::kill(pid_, SIGKILL);  // never kill(-1): that would be every process we may signal
   const std::string end = Reap(pid_, std::chrono::milliseconds(2000));
   pid_ = -1;
   lost_ = "the session's physics worker " + what + (end.empty() ? "" : " (" + end + ")") + ": the session cannot go on; close it";
