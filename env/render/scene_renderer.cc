@@ -402,8 +402,10 @@ struct SceneRenderer::Impl {
     height = h;
   }
 
-  // The depth from the light of every primitive into the shadow map (instances uploaded).
-  void ShadowPass(const Eigen::Matrix4f& light_vp, Mesh* const* meshes, size_t count) {
+  // The shadow map's texture and framebuffer, made once: the lit program's sampler always has
+  // a depth texture behind it (a sampler whose texture type does not match is an error some
+  // drivers check at every draw, sampled or not).
+  void EnsureShadowMap() {
     if (!shadow_fbo) {
       glGenTextures(1, &shadow_texture);
       glBindTexture(GL_TEXTURE_2D, shadow_texture);
@@ -424,6 +426,11 @@ struct SceneRenderer::Impl {
         throw std::runtime_error("GL: incomplete shadow framebuffer");
       }
     }
+  }
+
+  // The depth from the light of every primitive into the shadow map (instances uploaded).
+  void ShadowPass(const Eigen::Matrix4f& light_vp, Mesh* const* meshes, size_t count) {
+    EnsureShadowMap();
     glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
     glViewport(0, 0, kShadowMapSize, kShadowMapSize);
     const float one = 1.0f;
@@ -583,10 +590,12 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
     light_vp = LightViewProjection(scene);
     r.ShadowPass(light_vp, meshes, std::size(meshes));
   }
-  r.Clear(scene.background);
   const bool finishes = std::any_of(scene.primitives.begin(), scene.primitives.end(),
                                     [](const Primitive& p) { return p.gloss > 0.0f || p.roughness > 0.0f; });
-  const Impl::Program& program = finishes || scene.light.shadows ? r.lit : r.plain;
+  const bool lit = finishes || scene.light.shadows;
+  const Impl::Program& program = lit ? r.lit : r.plain;
+  if (lit) r.EnsureShadowMap();  // (binds its framebuffer when it makes it: before Clear binds ours)
+  r.Clear(scene.background);
   glUseProgram(program.id);
   const Eigen::Vector3f l = scene.light.direction_B.normalized();
   glUniform3f(program.light, l.x(), l.y(), l.z());
@@ -598,7 +607,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   glUniformMatrix4fv(program.light_vp, 1, GL_FALSE, light_vp.data());
   glUniform1i(program.shadow_map, 0);
   glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_2D, scene.light.shadows ? r.shadow_texture : 0);
+  glBindTexture(GL_TEXTURE_2D, lit ? r.shadow_texture : 0);
   const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
   glUniformMatrix4fv(program.vp, 1, GL_FALSE, VP.data());
   // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
