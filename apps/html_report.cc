@@ -72,6 +72,20 @@ std::string Matrix(const std::vector<double>& p, int k) {
   return s.str();
 }
 
+// j[key] of a const json that may lack it (nlohmann's const operator[] of a missing key is
+// undefined behaviour — it read freed memory on a family's summary): null then.
+const nlohmann::json& At(const nlohmann::json& j, const std::string& key) {
+  static const nlohmann::json kNull;
+  if (!j.is_object()) return kNull;
+  const auto it = j.find(key);
+  return it == j.end() ? kNull : *it;
+}
+// j[i] of a const json that may be no array or too short: null then.
+const nlohmann::json& Item(const nlohmann::json& j, size_t i) {
+  static const nlohmann::json kNull;
+  return j.is_array() && i < j.size() ? j[i] : kNull;
+}
+
 }  // namespace
 
 std::string WriteHtmlReport(const std::string& out, const nlohmann::json& summary,
@@ -91,23 +105,23 @@ std::string WriteHtmlReport(const std::string& out, const nlohmann::json& summar
          "<th>95 % CI</th><th>final dirt</th><th>travel [cells]</th><th>stopped clean</th><th>within 5 of clean</th></tr>\n";
     std::vector<std::pair<double, std::string>> order;
     for (const auto& [agent, s] : agents.items()) {
-      const auto& a = s["actions_to_5pct"];
-      order.emplace_back(a.is_object() && a["mean"].is_number() ? a["mean"].get<double>() : 1e9, agent);
+      const auto& a = At(s, "actions_to_5pct");
+      order.emplace_back(a.is_object() && At(a, "mean").is_number() ? At(a, "mean").get<double>() : 1e9, agent);
     }
     std::sort(order.begin(), order.end());
     for (const auto& [_, agent] : order) {
-      const auto& s = agents[agent];
-      const auto& a = s["actions_to_5pct"];
+      const auto& s = At(agents, agent);
+      const auto& a = At(s, "actions_to_5pct");
       const bool priv = s.value("privileged", false);
       h << "<tr><td class=\"name" << (priv ? " priv" : "") << "\">" << Escape(agent) << (priv ? " (privileged)" : "") << "</td><td>"
         << s.value("episodes", 0) << "</td>";
       if (a.is_object()) {
-        h << "<td>" << Number(a["mean"], "%.1f") << "</td><td>" << Number(a["iqm"], "%.1f") << "</td><td>[" << Number(a["ci95"][0], "%.1f")
-          << ", " << Number(a["ci95"][1], "%.1f") << "]</td>";
+        h << "<td>" << Number(At(a, "mean"), "%.1f") << "</td><td>" << Number(At(a, "iqm"), "%.1f") << "</td><td>[" << Number(Item(At(a, "ci95"), 0), "%.1f")
+          << ", " << Number(Item(At(a, "ci95"), 1), "%.1f") << "]</td>";
       } else {
         h << "<td>n/a</td><td>n/a</td><td>n/a</td>";
       }
-      const auto mean = [&](const char* key) { return s.contains(key) && s[key].is_object() ? s[key]["mean"] : nlohmann::json(); };
+      const auto mean = [&](const char* key) { return s.contains(key) && At(s, key).is_object() ? At(At(s, key), "mean") : nlohmann::json(); };
       h << "<td>" << Number(mean("final_dirt_fraction"), "%.1f %%", 100) << "</td><td>" << Number(mean("travel_cells"), "%.1f")
         << "</td><td>" << Number(s.value("stopped_clean_share", nlohmann::json()), "%.0f %%", 100) << "</td><td>"
         << Number(s.value("stopped_within_5_of_clean_share", nlohmann::json()), "%.0f %%", 100) << "</td></tr>\n";
@@ -126,20 +140,20 @@ std::string WriteHtmlReport(const std::string& out, const nlohmann::json& summar
     const int k = found != scenarios.end() ? found->second.mdp().num_classes() : 0;
     std::string matrices, measured;
     for (const auto& [_, agent] : order) {
-      const auto& a = agents[agent];
-      const auto& m = a["mean_learned_transition"];
+      const auto& a = At(agents, agent);
+      const auto& m = At(a, "mean_learned_transition");
       if (!m.is_array() || static_cast<int>(m.size()) != k * k || k == 0) continue;
       matrices += "<td class=\"name\"><b>" + Escape(agent) + "</b> (learned, mean)" + Matrix(m.get<std::vector<double>>(), k);
-      if (a.contains("transition_error") && a["transition_error"].is_object()) {
-        const auto& e = a["transition_error"];
-        matrices += "mean |learned &minus; true| " + Number(e["mean"], "%.3f") + " [" + Number(e["ci95"][0], "%.3f") + ", " +
-                    Number(e["ci95"][1], "%.3f") + "]";
+      if (a.contains("transition_error") && At(a, "transition_error").is_object()) {
+        const auto& e = At(a, "transition_error");
+        matrices += "mean |learned &minus; true| " + Number(At(e, "mean"), "%.3f") + " [" + Number(Item(At(e, "ci95"), 0), "%.3f") + ", " +
+                    Number(Item(At(e, "ci95"), 1), "%.3f") + "]";
       }
       matrices += "</td>";
       // the true matrix as measured over this agent's cleans (the first agent's is shown)
-      if (measured.empty() && a.contains("true_transition") && a["true_transition"].size() == m.size()) {
+      if (measured.empty() && a.contains("true_transition") && At(a, "true_transition").size() == m.size()) {
         std::vector<double> t;
-        for (const auto& x : a["true_transition"]) t.push_back(x.is_number() ? x.get<double>() : std::nan(""));
+        for (const auto& x : At(a, "true_transition")) t.push_back(x.is_number() ? x.get<double>() : std::nan(""));
         measured = Matrix(t, k) + "measured from the simulator's labels over " + Escape(agent) + "'s cleans";
       }
     }
