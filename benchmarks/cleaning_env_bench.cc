@@ -30,9 +30,7 @@ namespace {
 using bench::NextCell;
 
 void EnvStep(benchmark::State& state, env::ObservationMode mode) {
-  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
-  s.mutable_mdp()->set_max_actions(40);
-  auto env = sim::MakeSimCleaningEnv(s, mode);
+  auto env = sim::MakeSimCleaningEnv(bench::StepScenario(), mode);
   bench::StepEpisodes(state, *env);
 }
 

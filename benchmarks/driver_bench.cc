@@ -22,12 +22,6 @@
 namespace cleanarena {
 namespace {
 
-core::Scenario Scenario() {
-  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
-  s.mutable_mdp()->set_max_actions(40);
-  return s;
-}
-
 driver::RemoteRobotOptions Options() {
   driver::RemoteRobotOptions o;
   o.limits.max_tool_speed_mps = 0.5;
@@ -48,14 +42,14 @@ struct Served {
 };
 
 void StepRemote(benchmark::State& state) {
-  const core::Scenario s = Scenario();
+  const core::Scenario s = bench::StepScenario();
   Served served(s);
   env::CleaningEnv env(s, driver::RemoteRobot::Connect(served.target, Options()));
   bench::StepEpisodes(state, env);
 }
 
 void StepInProcess(benchmark::State& state) {
-  auto env = sim::MakeSimCleaningEnv(Scenario());
+  auto env = sim::MakeSimCleaningEnv(bench::StepScenario());
   bench::StepEpisodes(state, *env);
 }
 
@@ -63,7 +57,7 @@ void StepInProcess(benchmark::State& state) {
 // a quarter between benchmarks run one after the other, and the ratio is what the goal is about.
 // Counters: each one's mean step and their ratio.
 void StepPaired(benchmark::State& state) {
-  const core::Scenario s = Scenario();
+  const core::Scenario s = bench::StepScenario();
   Served served(s);
   auto robot = driver::RemoteRobot::Connect(served.target, Options());
   const driver::RemoteRobot* link = robot.get();
@@ -94,7 +88,7 @@ void StepPaired(benchmark::State& state) {
 }
 
 void FrameRemote(benchmark::State& state) {
-  Served served(Scenario());
+  Served served(bench::StepScenario());
   auto robot = driver::RemoteRobot::Connect(served.target, Options());
   robot::RgbdFrame frame;
   for (auto _ : state) benchmark::DoNotOptimize(robot->Capture(frame).ok());
@@ -102,7 +96,7 @@ void FrameRemote(benchmark::State& state) {
 }
 
 void FrameInProcess(benchmark::State& state) {
-  sim::SimRobot robot(Scenario());
+  sim::SimRobot robot(bench::StepScenario());
   robot::RgbdFrame frame;
   for (auto _ : state) benchmark::DoNotOptimize(robot.Capture(frame).ok());
   state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(frame.rgb.data.size() + 4 * frame.depth.data.size()));
@@ -111,7 +105,7 @@ void FrameInProcess(benchmark::State& state) {
 // 100 drivers that go quiet on their first path: how long after the driver's last word the
 // adapter latches (its limit: 200 ms).
 void WatchdogLatch(benchmark::State& state) {
-  const core::Scenario s = Scenario();
+  const core::Scenario s = bench::StepScenario();
   driver::SimDriverOptions o;
   o.faults.stall_path = 0;
   std::vector<double> latch;

@@ -8,8 +8,16 @@
 #include <cstdint>
 
 #include "env/core/env.h"
+#include "env/core/scenario.h"
 
 namespace cleanarena::bench {
+
+/// The default scenario with episodes of 40 actions: the one every CleaningEnv step benchmark walks.
+inline core::Scenario StepScenario() {
+  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
+  s.mutable_mdp()->set_max_actions(40);
+  return s;
+}
 
 /// A walk over the default table's 135 cells.
 inline int NextCell(int i) { return (i * 37 + 11) % 135; }

@@ -11,22 +11,16 @@
 namespace cleanarena {
 namespace {
 
-core::Scenario Scenario() {
-  core::Scenario s = core::LoadScenario(core::kDefaultScenario);
-  s.mutable_mdp()->set_max_actions(40);
-  return s;
-}
-
 void WorkerStep(benchmark::State& state, bool frames) {
   server::WorkerOptions options;
   options.executable = CLEANARENA_BINARY;
   options.frames = frames;
-  server::WorkerEnv env(Scenario(), "retract", options);
+  server::WorkerEnv env(bench::StepScenario(), "retract", options);
   bench::StepEpisodes(state, env);
 }
 
 void InProcessStep(benchmark::State& state) {
-  auto env = sim::MakeSimCleaningEnv(Scenario());
+  auto env = sim::MakeSimCleaningEnv(bench::StepScenario());
   bench::StepEpisodes(state, *env);
 }
 
