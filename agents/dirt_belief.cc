@@ -123,7 +123,8 @@ double DirtBelief::Expectation::Upper(double z) const {
   // the remnants' shift at z sd, by the parabola through 0, 1 and 2 sd (a cell cleaned c
   // times holds about stay^c of what it held: convex in the rate)
   const double a = 2.0 * rate_shift[0] - 0.5 * rate_shift[1], b = 0.5 * (rate_shift[1] - 2.0 * rate_shift[0]);
-  return upper + std::max(0.0, a * z + b * z * z);
+  // and the cells not seen since a neighbour's clean, at reaches z sd higher (about linear)
+  return upper + std::max(0.0, a * z + b * z * z) + z * reach_shift;
 }
 
 double ReadingModel::MaxRemovable() const {
@@ -141,6 +142,7 @@ void DirtBelief::Reset(std::span<const float> class_probs, int k, int rows, int 
   history_.assign(n, {});
   pending_.assign(n, 0);
   rereads_.clear();
+  reaches_.clear();
   for (auto& p : priors_) p.clear();
   updates_ = 0;
   for (size_t c = 0; c < n; ++c) {
@@ -156,6 +158,14 @@ void DirtBelief::Observe(int acted, const core::Observation& obs) {
     CLEANARENA_CHECK(static_cast<size_t>(acted) < history_.size());
     ++history_[static_cast<size_t>(acted)].back().cleans_after;
     ++pending_[static_cast<size_t>(acted)];
+    const int row = acted / cols_, col = acted % cols_;
+    for (int dr = -1; dr <= 1; ++dr) {
+      for (int dc = -1; dc <= 1; ++dc) {
+        const int r2 = row + dr, c2 = col + dc;
+        if ((dr == 0 && dc == 0) || r2 < 0 || c2 < 0 || r2 >= rows_ || c2 >= cols_) continue;
+        ++history_[static_cast<size_t>(r2 * cols_ + c2)].back().neighbour_cleans[(dr == 0 || dc == 0) ? 0 : 1];
+      }
+    }
   }
   for (size_t c = 0; c < history_.size(); ++c) {
     if (!obs.observed[c]) continue;  // hidden: its reading is the last one seen
@@ -165,6 +175,10 @@ void DirtBelief::Observe(int acted, const core::Observation& obs) {
       h.push_back({std::vector<float>(row, row + k), 0, {}, 1});  // the outcome of the cleans
     } else {  // no clean since: the newest reading of the same state; the last one kept
       CellReading& r = h.back();
+      if (r.neighbour_cleans[0] + r.neighbour_cleans[1] > 0) {  // what the cleans around it did
+        reaches_.push_back({r.probs, std::vector<float>(row, row + k), r.neighbour_cleans[0], r.neighbour_cleans[1]});
+        r.neighbour_cleans[0] = r.neighbour_cleans[1] = 0;
+      }
       for (size_t j = 0; j < k; ++j) {
         rereads_.push_back({static_cast<uint32_t>(c), static_cast<uint8_t>(j), r.probs[j], row[j]});
       }
@@ -470,6 +484,38 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   };
   std::vector<double> clean, clean_higher[2];
   make_clean(stay, clean);
+  // a clean's reach into the cells around it (Expectation::reach): from the cells read just
+  // before and after one neighbour's clean, whose first reading stands out of the noise
+  {
+    const double cut = offset + 3.0 * std::max(out.sd, quantum);
+    for (int side = 0; side < 2; ++side) {
+      double kept = 0.0, held = 0.0;
+      int pairs = 0;
+      for (const Reach& e : reaches_) {
+        if (e.edge != (side == 0 ? 1 : 0) || e.corner != (side == 0 ? 0 : 1)) continue;
+        const double before = model.Reading(e.before);
+        if (!(before > cut)) continue;
+        kept += std::max(0.0, model.Reading(e.after) - offset);
+        held += before - offset;
+        ++pairs;
+      }
+      if (pairs == 0) continue;
+      const double one = held / pairs;  // one such reading's worth
+      const double mean = std::clamp((kept + one) / (held + one), 0.0, 1.0);
+      out.reach[side] = mean;
+      out.reach_sd[side] = std::sqrt(mean * (1.0 - mean) / (pairs + 2.0));
+    }
+  }
+  // the map of what stays through the neighbours' cleans not seen yet, per share that stays
+  std::vector<std::pair<double, std::vector<double>>> reach_maps;
+  auto reach_map = [&](double leaves) -> const std::vector<double>& {
+    for (const auto& [l, m] : reach_maps) {
+      if (l == leaves) return m;
+    }
+    reach_maps.emplace_back(leaves, std::vector<double>{});
+    make_clean(leaves, reach_maps.back().second);
+    return reach_maps.back().second;
+  };
   // the same at a rate one and two sd higher: how much more each cleaned cell would hold then
   // (Upper)
   if (out.stay_sd > 0.0) {
@@ -548,7 +594,15 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     double e = 0.0, e2 = 0.0, at_reset = 0.0;
   };
   std::vector<double> belief(B);
-  auto forward = [&](size_t c, const std::vector<double>& clean_matrix) {
+  auto apply = [&](const std::vector<double>& matrix) {
+    std::fill(next.begin(), next.end(), 0.0);
+    for (size_t i = 0; i < B; ++i) {
+      if (belief[i] == 0.0) continue;
+      const double* row = &matrix[i * B];
+      for (size_t t = 0; t < B; ++t) next[t] += belief[i] * row[t];
+    }
+  };
+  auto forward = [&](size_t c, const std::vector<double>& clean_matrix, const double (&reach)[2]) {
     const std::vector<double>& prior = priors_[group_[c]];
     belief = prior;
     Moments m;
@@ -563,13 +617,14 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
         first_reading = false;
         for (size_t i = 0; i < B; ++i) m.at_reset += belief[i] * u[i];
       }
+      // the neighbours' cleans since its newest reading, which the camera has not seen here
+      const double leaves = std::pow(reach[0], r.neighbour_cleans[0]) * std::pow(reach[1], r.neighbour_cleans[1]);
+      if (leaves < 1.0) {
+        apply(reach_map(leaves));
+        belief.swap(next);
+      }
       for (int s = 0; s < r.cleans_after; ++s) {
-        std::fill(next.begin(), next.end(), 0.0);
-        for (size_t i = 0; i < B; ++i) {
-          if (belief[i] == 0.0) continue;
-          const double* row = &clean_matrix[i * B];
-          for (size_t t = 0; t < B; ++t) next[t] += belief[i] * row[t];
-        }
+        apply(clean_matrix);
         for (size_t i = 0; i < B; ++i) belief[i] = (1.0 - kComeBack) * next[i] + kComeBack * prior[i];
       }
     }
@@ -578,7 +633,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   };
 
   for (size_t c = 0; c < n; ++c) {
-    const Moments m = forward(c, clean);
+    const Moments m = forward(c, clean, out.reach);
     double e = m.e, e2 = m.e2;
     const double at_reset = m.at_reset;
     // what this cell's own cleans did: dirt its cleans leave in place is not dirt a clean removes
@@ -596,8 +651,14 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     // predicts from before the clean, corrected by what the readings since showed
     if (!clean_higher[0].empty() && (history_[c].size() > 1 || history_[c].front().cleans_after > 0)) {
       for (int s = 0; s < 2; ++s) {
-        out.rate_shift[s] += std::max(0.0, forward(c, clean_higher[s]).e * efficacy.mean - e);
+        out.rate_shift[s] += std::max(0.0, forward(c, clean_higher[s], out.reach).e * efficacy.mean - e);
       }
+    }
+    // the same cell, not seen since a neighbour's clean, at reaches one sd higher
+    const CellReading& newest = history_[c].back();
+    if (newest.neighbour_cleans[0] + newest.neighbour_cleans[1] > 0 && out.reach_sd[0] + out.reach_sd[1] > 0.0) {
+      const double higher[2] = {std::min(1.0, out.reach[0] + out.reach_sd[0]), std::min(1.0, out.reach[1] + out.reach_sd[1])};
+      out.reach_shift += std::max(0.0, forward(c, clean, higher).e * efficacy.mean - e);
     }
   }
 

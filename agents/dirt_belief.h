@@ -33,6 +33,9 @@
 ///   - a cell's reading is re-read as long as no clean came after it (readings of cells not
 ///     cleaned may change: debris pushed in), and a clean whose outcome the camera has not seen
 ///     yet (pending) has only its prediction;
+///   - a cell the camera has not seen since a neighbour's clean (hidden by the arm) is its last
+///     reading through the clean's reach, the share that stays, measured where the camera saw
+///     such a clean's effect (Expectation::reach);
 ///   - the variance of the total adds the priors' own uncertainty (they are fitted to a few
 ///     dozen cells each) over the cells read once and never cleaned, whose dirt only a prior
 ///     and one reading tell: drawn from the Dirichlet posterior of the priors' weights;
@@ -126,6 +129,19 @@ class DirtBelief {
     /// n_eff = n / (1 + (n − 1)(1 − share)) readings (equicorrelated noise): the newest with
     /// weight 1, each earlier one with (n_eff − 1) / (n − 1), in the log-likelihood.
     double fresh_share = 0.0;
+    /// The share of a cell's removable dirt that stays through one clean of a cell sharing an
+    /// edge with it ([0]) or only a corner ([1]): the nozzle's reach and the airflow take
+    /// debris beyond the cleaned cell's border. Measured from the cells read before and after
+    /// exactly one such clean whose first of the two readings stands out of the noise: what they
+    /// show above the noise's mean after, over before, shrunk to 1 (nothing taken) by one such
+    /// reading's worth. It applies where the camera has not seen a cell since its neighbour's
+    /// clean (the arm hides it, in occluded mode): the last reading, through this share once
+    /// per such clean. 1 where no such reading pair was seen.
+    double reach[2] = {1.0, 1.0};
+    double reach_sd[2] = {0.0, 0.0};  // their sd (a Beta's, as the efficacy's)
+    /// Σ over the cells not seen since a neighbour's clean of what their E[u] would be more,
+    /// were each reach one sd higher (Upper adds it z times).
+    double reach_shift = 0.0;
   };
   /// The expected removable dirt per cell under `model` (all zero when the model removes
   /// nothing: u_max = 0 or no pixels); refits the prior.
@@ -147,6 +163,9 @@ class DirtBelief {
     /// every frame is independent.
     std::vector<std::pair<std::vector<float>, int>> earlier;
     int readings = 1;  // 1 + the earlier ones' multiplicities
+    /// Cleans of the cells that share an edge ([0]) or only a corner ([1]) with this one since
+    /// its newest reading: the camera has not seen what they did here yet (Expectation::reach).
+    int neighbour_cleans[2] = {0, 0};
   };
 
  private:
@@ -160,6 +179,13 @@ class DirtBelief {
     float before, after;  // the class's share of the cell's pixels
   };
   std::vector<Reread> rereads_;
+  // the readings of a cell just before and after neighbour cleans (no clean of its own between):
+  // what the cleans of the cells around it did to it (Expectation::reach)
+  struct Reach {
+    std::vector<float> before, after;
+    int edge, corner;  // the neighbour cleans between
+  };
+  std::vector<Reach> reaches_;
   std::vector<int> pending_;                   // [n]
   // the priors' groups: cells whose first reading stands out of the noise, their neighbours,
   // the rest

@@ -22,9 +22,10 @@ core::Action LookaheadPlanner::DoAct(const core::StepResult& latest) {
   const int n = spec().num_cells();
   const double alpha = TransitionLearner::alpha();
   const std::vector<double> gain = Gains(latest);
+  const std::vector<uint8_t> choosable = Choosable(latest, gain);
   std::vector<int> cells;
   for (int a = 0; a < n; ++a) {
-    if (Choosable(latest, a)) cells.push_back(a);
+    if (choosable[static_cast<size_t>(a)]) cells.push_back(a);
   }
   if (cells.empty()) return {spec().stop_action()};
   if (Informed()) {

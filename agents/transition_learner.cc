@@ -107,20 +107,34 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
   if (config_.stop == StopRule::kExcess) dirt_ = belief_.Update(Reading());
 }
 
-bool TransitionLearner::Choosable(const core::StepResult& latest, int cell) const {
-  if (!latest.info.action_mask[static_cast<size_t>(cell)]) return false;
-  // seen now and not pending: a cell the camera does not see has a stale reading, and a clean
-  // of it would not be seen either (the arm stays over it)
+std::vector<uint8_t> TransitionLearner::Choosable(const core::StepResult& latest, std::span<const double> gain) const {
+  const int n = spec().num_cells();
   const std::vector<int>& owed = pending();
-  auto fine = [&](int a) {
-    return (owed.empty() || owed[static_cast<size_t>(a)] == 0) && latest.observation.observed[static_cast<size_t>(a)];
-  };
-  if (fine(cell)) return true;
-  // the others only when nothing else is allowed
-  for (int a = 0; a < spec().num_cells(); ++a) {
-    if (latest.info.action_mask[static_cast<size_t>(a)] && fine(a)) return false;
+  std::vector<uint8_t> seen(static_cast<size_t>(n), 0), hidden(static_cast<size_t>(n), 0);
+  double best_seen = -1.0, best_hidden = -1.0;
+  for (int a = 0; a < n; ++a) {
+    const size_t i = static_cast<size_t>(a);
+    if (!latest.info.action_mask[i] || (!owed.empty() && owed[i] > 0)) continue;
+    if (latest.observation.observed[i]) {
+      seen[i] = 1;
+      best_seen = std::max(best_seen, gain[i]);
+    } else {
+      hidden[i] = 1;
+      best_hidden = std::max(best_hidden, gain[i]);
+    }
   }
-  return true;
+  // seen now and not pending: a cell the camera does not see has a stale reading (a neighbour's
+  // clean may have taken or pushed its dirt since); once the belief is informed, the hidden ones
+  // too when no cell in view promises useful_share of what the best hidden one does — the dirt
+  // left lies under the arm's links, and no clean of a cell in view is worth its action
+  if (Informed() && best_hidden > 0.0 && best_seen < config_.useful_share * best_hidden) {
+    for (int a = 0; a < n; ++a) seen[static_cast<size_t>(a)] |= hidden[static_cast<size_t>(a)];
+  }
+  if (best_seen >= 0.0) return seen;
+  if (best_hidden >= 0.0) return hidden;
+  // the pending ones only when nothing else is allowed
+  for (int a = 0; a < n; ++a) seen[static_cast<size_t>(a)] = latest.info.action_mask[static_cast<size_t>(a)];
+  return seen;
 }
 
 std::vector<float> TransitionLearner::CellBelief(const core::Observation& obs, int cell) const {
@@ -186,10 +200,11 @@ core::Action TransitionLearner::DoAct(const core::StepResult& latest) {
   const core::Observation& obs = latest.observation;
   if (ShouldStop(obs)) return {spec().stop_action()};
   const std::vector<double> gain = Gains(latest);
+  const std::vector<uint8_t> choosable = Choosable(latest, gain);
   int best = -1;
   double best_value = -std::numeric_limits<double>::infinity();
   for (int a = 0; a < spec().num_cells(); ++a) {
-    if (!Choosable(latest, a)) continue;
+    if (!choosable[static_cast<size_t>(a)]) continue;
     const double v = Value(obs, a, gain[static_cast<size_t>(a)]);
     if (v > best_value) {  // ties: the lowest index
       best_value = v;
@@ -241,13 +256,14 @@ ReadingModel TransitionLearner::Reading() const {
 
 std::vector<uint8_t> TransitionLearner::Useful(const core::StepResult& latest, const std::vector<double>& gain) const {
   const int n = spec().num_cells();
+  const std::vector<uint8_t> choosable = Choosable(latest, gain);
   double most = 0.0;
   for (int a = 0; a < n; ++a) {
-    if (Choosable(latest, a)) most = std::max(most, gain[static_cast<size_t>(a)]);
+    if (choosable[static_cast<size_t>(a)]) most = std::max(most, gain[static_cast<size_t>(a)]);
   }
   std::vector<uint8_t> useful(static_cast<size_t>(n), 0);
   for (int a = 0; a < n; ++a) {
-    useful[static_cast<size_t>(a)] = most > 0.0 && Choosable(latest, a) && gain[static_cast<size_t>(a)] >= config_.useful_share * most;
+    useful[static_cast<size_t>(a)] = most > 0.0 && choosable[static_cast<size_t>(a)] && gain[static_cast<size_t>(a)] >= config_.useful_share * most;
   }
   return useful;
 }

@@ -8,10 +8,12 @@
 /// is 0 for it: the arm hides it in occluded mode) has an outcome not yet observed. Until the
 /// cell is seen again the agent values it by its predicted state — its last reading through the
 /// learned matrix, once per clean owed — not by that stale reading, which would promise the
-/// same change again and again — and, like any cell the camera does not see now, does not clean
-/// it while a visible cell is allowed: a clean under the arm that stays there could never be
-/// seen, and moving on is what lets the camera see it. The env delivers the owed transitions in
-/// cell_transitions of the first step that sees the cell (docs/mdp.md).
+/// same change again and again — and does not clean it again while another cell is allowed: a
+/// clean under the arm that stays there could never be seen, and moving on is what lets the
+/// camera see it. A cell hidden now but not pending is chosen only when no cell in view
+/// promises useful_share of what it does (Choosable); what its neighbours' cleans did to it is
+/// predicted by the clean's measured reach (DirtBelief). The env delivers the owed transitions
+/// in cell_transitions of the first step that sees the cell (docs/mdp.md).
 ///
 /// Stop rules:
 ///   kLambdaPrinted  — eq. 11 as printed, λ = Σ_a Σ_j (1 − P(j|j)) < 1. It ignores the table's
@@ -73,7 +75,11 @@ struct LearnerConfig {
   /// kExcess: eq. 6 chooses among the cells that promise at least this share of the best
   /// cell's expected removable dirt, [0, 1]; the best cell when its choice promises less.
   double useful_share = 0.5;
-  int min_actions = 5;  // kExcess: never stop before the outcomes of this many cleans were seen
+  /// kExcess: never stop before the outcomes of this many cleans were seen, and until then
+  /// choose by eq. 6 on the counts (the belief's removal rates need outcomes; their sd comes
+  /// from how at least a few of them scatter). 3: in occluded mode outcomes arrive late, and
+  /// with 5 the agent chose without its belief for 8–9 actions (docs/mdp.md).
+  int min_actions = 3;
 };
 
 class TransitionLearner : public Agent {
@@ -98,8 +104,11 @@ class TransitionLearner : public Agent {
   /// The cell's class distribution as the agent believes it now: its reading, or while its
   /// outcome is pending, the prediction (k entries).
   std::vector<float> CellBelief(const core::Observation& obs, int cell) const;
-  /// Allowed by the mask, and seen now and not pending, unless no other allowed cell is.
-  bool Choosable(const core::StepResult& latest, int cell) const;
+  /// [n] 1 for the cells the agent chooses among, given each cell's expected change `gain`
+  /// (Gains): allowed by the mask, not pending and seen now; once Informed(), also the hidden
+  /// ones that are not pending when no cell in view promises useful_share of the best hidden
+  /// cell's gain; the pending ones only when no other cell is allowed.
+  std::vector<uint8_t> Choosable(const core::StepResult& latest, std::span<const double> gain) const;
   /// Cleans owed per cell: cleaned, and not seen since.
   const std::vector<int>& pending() const { return belief_.pending(); }
   /// Steps whose observation delivered clean outcomes (cell_transitions not all zero).

@@ -240,6 +240,53 @@ TEST(DirtBeliefTest, AModelThatRemovesNothingSeesNoDirt) {
   EXPECT_EQ(e.at_reset, 0.0);
 }
 
+// A clean takes debris beyond its cell's border: where the camera saw that happen (the cell next
+// to a clean read before and after it), a neighbour the arm hides is predicted through the
+// measured share that stays, not by its stale reading; a hidden cell whose neighbours were not
+// cleaned keeps its reading, and a belief that never saw a neighbour's clean assumes nothing.
+TEST(DirtBeliefTest, AHiddenNeighbourOfACleanIsPredictedByTheCleansReach) {
+  Readings r(0.0f);
+  for (int c : {11, 15, 51, 55, 81}) {
+    r.Set(c, 0.4f);
+    r.Set(c + 1, 0.3f);  // its neighbour to the right
+  }
+  r.Set(88, 0.3f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  DirtBelief unseen = belief;  // the same table, no neighbour's clean seen
+  const double before = belief.Update(Removes(0.9)).now[82];
+  ASSERT_GT(before, 0.25);
+  for (int c : {11, 15, 51, 55}) {  // each clean seen to take 90 % of the neighbour's dirt too
+    r.Set(c, 0.0f);
+    r.Set(c + 1, 0.03f);
+    belief.Observe(c, r.Observation());
+  }
+  std::vector<uint8_t> hidden(kN, 1);
+  hidden[82] = hidden[88] = 0;  // under the arm's links
+  r.Set(81, 0.0f);
+  belief.Observe(81, r.Observation(hidden));
+  const auto e = belief.Update(Removes(0.9));
+  // four pairs, each keeping 10 %, shrunk to 1 by one pair's worth: (4·0.1 + 1)/(4 + 1) = 0.28
+  EXPECT_NEAR(e.reach[0], 0.28, 0.01);
+  EXPECT_EQ(e.reach[1], 1.0) << "no corner neighbour held dirt";
+  EXPECT_GT(e.reach_sd[0], 0.0);
+  EXPECT_NEAR(e.now[82], e.reach[0] * before, 0.02) << "the stale reading through the reach";
+  EXPECT_NEAR(e.now[88], before, 1e-9) << "hidden, no neighbour cleaned: its reading stands";
+  EXPECT_GT(e.reach_shift, 0.0);
+  EXPECT_GT(e.Upper(1.645), e.total + 1.645 * std::sqrt(e.variance)) << "the reach's error is in the bound";
+  // seen again: its reading, whatever the reach
+  r.Set(82, 0.2f);
+  belief.Observe(-1, r.Observation());
+  const auto seen = belief.Update(Removes(0.9));
+  EXPECT_NEAR(seen.now[82], 0.9 * 0.2 * 0.9, 0.03);
+  EXPECT_EQ(seen.reach_shift, 0.0);
+  // never seen a neighbour's clean: nothing assumed
+  unseen.Observe(81, r.Observation(hidden));
+  const auto u = unseen.Update(Removes(0.9));
+  EXPECT_EQ(u.reach[0], 1.0);
+  EXPECT_NEAR(u.now[82], before, 1e-9);
+}
+
 TEST(DirtBeliefTest, ReadingsOfACellNotCleanedReplaceEachOther) {
   Readings r(0.0f);
   DirtBelief belief;

@@ -189,8 +189,9 @@ TEST(TransitionLearnerTest, APendingOutcomeIsPredictedNotReadAndNotCleanedAgain)
   for (int j = 0; j < 3; ++j) EXPECT_NEAR(belief[j], 0.2 * m.Probability(0, j) + 0.8 * m.Probability(2, j), 1e-6) << j;
   EXPECT_LT(belief[2], 0.2f);
   EXPECT_EQ(learner.Act(hidden).index, 44) << "not the pending cell again: the next dirt";
-  EXPECT_FALSE(learner.Choosable(hidden, 39)) << "hidden now: its outcome would not be seen either";
-  EXPECT_TRUE(learner.Choosable(hidden, 44));
+  const std::vector<double> gain(135, 0.1);
+  EXPECT_FALSE(learner.Choosable(hidden, gain)[39]) << "hidden now: its reading is stale";
+  EXPECT_TRUE(learner.Choosable(hidden, gain)[44]);
   // seen again (the arm moved on): the reading tells, and 40 is no longer pending
   core::StepResult seen = hidden;
   seen.info.acted_cell = 44;
@@ -207,8 +208,35 @@ TEST(TransitionLearnerTest, APendingOutcomeIsPredictedNotReadAndNotCleanedAgain)
   again.Reset(t.spec, t.state, 0);
   Teach(again, t, 3);
   again.Observe(hidden);
-  EXPECT_TRUE(again.Choosable(only, 40));
-  EXPECT_FALSE(again.Choosable(hidden, 40));
+  EXPECT_TRUE(again.Choosable(only, gain)[40]);
+  EXPECT_FALSE(again.Choosable(hidden, gain)[40]);
+}
+
+// A cell the arm hides (not pending: never cleaned) has a stale reading, so the agent prefers the
+// cells in view — unless none of them promises useful_share of what the hidden one does: then
+// waiting for the arm to uncover it costs actions that clean nothing.
+TEST(TransitionLearnerTest, AHiddenCellIsChosenWhenNoCellInViewIsWorthAsMuch) {
+  for (float in_view : {0.1f, 0.6f}) {
+    Table t;
+    t.state.observation.tool_cell = 60;
+    t.Set(40, {0.3f, 0.0f, 0.7f});                      // hidden, dirty
+    t.Set(100, {1.0f - in_view, 0.0f, in_view});        // in view
+    TransitionLearner learner;
+    learner.Reset(t.spec, t.state, 0);
+    Teach(learner, t, 3);  // informed: min_actions outcomes seen
+    core::StepResult hidden = t.state;
+    hidden.observation.observed[40] = 0;
+    learner.Observe(hidden);
+    const std::vector<uint8_t> choosable = learner.Choosable(hidden, learner.dirt().now);
+    EXPECT_TRUE(choosable[100]);
+    if (in_view < 0.35f) {
+      EXPECT_TRUE(choosable[40]) << "nothing in view is worth half of it";
+      EXPECT_EQ(learner.Act(hidden).index, 40);
+    } else {
+      EXPECT_FALSE(choosable[40]) << "a cell in view promises more than half of it";
+      EXPECT_EQ(learner.Act(hidden).index, 100);
+    }
+  }
 }
 
 // Without any clean outcome seen (every clean hidden), nothing is known of what cleaning does:
@@ -433,12 +461,13 @@ TEST(TransitionLearnerTest, PlansWithTheEnvsAlphaUnlessOverridden) {
     t.spec.reward_alpha = env_alpha;
     for (auto make : {+[](LearnerConfig c) -> std::unique_ptr<TransitionLearner> { return std::make_unique<TransitionLearner>(c); },
                       +[](LearnerConfig c) -> std::unique_ptr<TransitionLearner> { return std::make_unique<LookaheadPlanner>(c); }}) {
-      auto own = make({});
+      // three outcomes taught, before the belief is informed (min_actions 5): eq. 6 on the counts
+      auto own = make({.min_actions = 5});
       own->Reset(t.spec, t.state, 0);
       Teach(*own, t, 3);
       EXPECT_EQ(own->Act(t.state).index, env_alpha > 0.5 ? 134 : 0) << own->name() << " env alpha " << env_alpha;
       EXPECT_EQ(own->settings(), env_alpha > 0.5 ? "alpha=0.95 (env)" : "alpha=0.05 (env)");
-      auto overridden = make({.alpha = 1.0 - env_alpha});
+      auto overridden = make({.alpha = 1.0 - env_alpha, .min_actions = 5});
       overridden->Reset(t.spec, t.state, 0);
       Teach(*overridden, t, 3);
       EXPECT_EQ(overridden->Act(t.state).index, env_alpha > 0.5 ? 0 : 134) << overridden->name();
