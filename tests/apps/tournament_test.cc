@@ -387,6 +387,8 @@ TEST(CleaningEnvTest, TheLearnerCleansWithTheArmInViewAboutAsFastAsRetracted) {
   for (const auto* r : {&retract, &occluded}) {
     EXPECT_TRUE(r->stopped) << r->actions.size() << " actions";
     EXPECT_LE(r->final_dirt_fraction, 0.05);
+    // a correct stop: at most 5 actions after the 5 % moment (the last action is the STOP)
+    EXPECT_LE(static_cast<int>(r->actions.size()) - 1 - to5(*r), 5);
   }
   EXPECT_LE(to5(occluded), to5(retract) + 3);
 }
