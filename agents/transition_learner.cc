@@ -78,6 +78,7 @@ void TransitionLearner::DoReset(const core::StepResult& first, uint64_t /*seed*/
   seen_cleans_ = 0;
   pixels_sum_ = 0.0;
   outcomes_.clear();
+  seen_from_.assign(static_cast<size_t>(spec().num_cells()), {});
   belief_.Reset(first.observation.class_probs, spec().num_classes, spec().grid.rows(), spec().grid.cols());
   dirt_ = {};
   dirt_ = belief_.Update(Reading());
@@ -104,6 +105,8 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
   }
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
   belief_.Observe(result.info.acted_cell, result.observation);
+  const int tool = result.observation.tool_cell;
+  if (tool >= 0 && tool < spec().num_cells()) seen_from_[static_cast<size_t>(tool)] = result.observation.observed;
   if (config_.stop == StopRule::kExcess) dirt_ = belief_.Update(Reading());
 }
 
@@ -254,6 +257,52 @@ ReadingModel TransitionLearner::Reading() const {
   return m;
 }
 
+int TransitionLearner::Uncover(const core::StepResult& latest, const std::vector<double>& gain) const {
+  if (!Informed()) return -1;
+  const int n = spec().num_cells();
+  const std::vector<uint8_t> choosable = Choosable(latest, gain);
+  // what seeing a cell the camera does not see now takes off the stop's bound: its sd's share
+  std::vector<double> unsure(static_cast<size_t>(n), 0.0);
+  bool any = false;
+  for (int c = 0; c < n; ++c) {
+    const size_t i = static_cast<size_t>(c);
+    if (latest.observation.observed[i]) continue;
+    unsure[i] = upper_z_ * std::sqrt(dirt_.var[i]);
+    any |= unsure[i] > 0.0;
+  }
+  if (!any) return -1;
+  double most = 0.0;
+  for (int a = 0; a < n; ++a) {
+    if (choosable[static_cast<size_t>(a)]) most = std::max(most, gain[static_cast<size_t>(a)]);
+  }
+  int best = -1;
+  double best_seen = 0.0, best_score = 0.0, best_value = 0.0;
+  for (int a = 0; a < n; ++a) {
+    if (!choosable[static_cast<size_t>(a)]) continue;
+    // what the camera saw with the tool there, or at the nearest cell the tool has been at
+    int from = -1;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (int t = 0; t < n; ++t) {
+      if (seen_from_[static_cast<size_t>(t)].empty()) continue;
+      const double d = spec().grid.Distance(a, t);
+      if (d < nearest) nearest = d, from = t;
+    }
+    if (from < 0) return -1;
+    const std::vector<uint8_t>& seen = seen_from_[static_cast<size_t>(from)];
+    double uncovered = 0.0;
+    for (int c = 0; c < n; ++c) {
+      if (seen[static_cast<size_t>(c)] && c != a) uncovered += unsure[static_cast<size_t>(c)];
+    }
+    const double score = gain[static_cast<size_t>(a)] + uncovered;
+    const double value = Value(latest.observation, a, gain[static_cast<size_t>(a)]);
+    if (best < 0 || score > best_score || (score == best_score && value > best_value)) {
+      best = a, best_score = score, best_value = value, best_seen = uncovered;
+    }
+  }
+  // only when seeing is worth more than any clean in reach
+  return best_seen > most ? best : -1;
+}
+
 std::vector<uint8_t> TransitionLearner::Useful(const core::StepResult& latest, const std::vector<double>& gain) const {
   const int n = spec().num_cells();
   const std::vector<uint8_t> choosable = Choosable(latest, gain);
@@ -276,6 +325,7 @@ int TransitionLearner::Worthwhile(const core::StepResult& latest, int choice, co
   // go for the cell of most expected removable dirt instead. Before the belief is informed,
   // eq. 6's choice stands unless it repeats a clean whose outcome was seen.
   if (!Informed() && !belief_.OutcomeSeen(choice)) return choice;
+  if (const int uncover = Uncover(latest, gain); uncover >= 0) return uncover;
   const std::vector<uint8_t> useful = Useful(latest, gain);
   if (useful[static_cast<size_t>(choice)]) return choice;
   int best = -1;

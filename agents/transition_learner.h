@@ -109,6 +109,13 @@ class TransitionLearner : public Agent {
   /// ones that are not pending when no cell in view promises useful_share of the best hidden
   /// cell's gain; the pending ones only when no other cell is allowed.
   std::vector<uint8_t> Choosable(const core::StepResult& latest, std::span<const double> gain) const;
+  /// Informed(), where cells the camera does not see now (pending cleans, cells under the arm's
+  /// links) hold more of the stop bound's uncertainty (z·sd each) than any choosable cell
+  /// promises to remove: the choosable cell of most gain plus what the camera would see of that
+  /// uncertainty with the tool there (as it saw the table with the tool there, or at the
+  /// nearest cell the tool has been at), so that the clean that moves the arm uncovers what
+  /// keeps the stop away. -1 otherwise.
+  int Uncover(const core::StepResult& latest, const std::vector<double>& gain) const;
   /// Cleans owed per cell: cleaned, and not seen since.
   const std::vector<int>& pending() const { return belief_.pending(); }
   /// Steps whose observation delivered clean outcomes (cell_transitions not all zero).
@@ -148,6 +155,7 @@ class TransitionLearner : public Agent {
   // pixels counted (2k + 1 numbers each), for the removal rates' uncertainty
   std::vector<double> outcomes_;
   double upper_z_ = 0.0;  // the normal quantile of stop_confidence
+  std::vector<std::vector<uint8_t>> seen_from_;  // [n]: the latest observed mask with the tool at that cell
   DirtBelief belief_;
   DirtBelief::Expectation dirt_;
 };

@@ -239,6 +239,37 @@ TEST(TransitionLearnerTest, AHiddenCellIsChosenWhenNoCellInViewIsWorthAsMuch) {
   }
 }
 
+// When the stop waits only on what the arm hides (a pending clean), the clean that moves the arm
+// goes where the camera has seen that cell from: near a tool position whose view showed it (eq. 6
+// alone would take the next cell, beside the hidden one, where nothing is left to clean either).
+TEST(TransitionLearnerTest, WhenOnlyHiddenCellsHoldItUpTheArmMovesWhereTheyWillBeSeen) {
+  Table t;
+  t.state.observation.tool_cell = 130;  // the taught cleans' tool cell too
+  t.Set(40, {0.3f, 0.0f, 0.7f});
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  Teach(learner, t, 3);
+  core::StepResult far = t.state;  // a clean of 130 (bare), seen; with the tool there 40 is in view
+  far.info.acted_cell = 130;
+  far.observation.tool_cell = 130;
+  learner.Observe(far);
+  core::StepResult hidden = t.state;  // 40 cleaned, the arm over it and its row's neighbours
+  hidden.info.acted_cell = 40;
+  hidden.observation.tool_cell = 40;
+  for (int c : {39, 40, 41, 49, 31}) hidden.observation.observed[c] = 0;
+  learner.Observe(hidden);
+  ASSERT_EQ(learner.pending()[40], 1);
+  ASSERT_GT(learner.dirt().var[40], 0.0);
+  const int a = learner.Act(hidden).index;
+  ASSERT_NE(a, t.spec.stop_action()) << "the pending clean is not known well enough to stop";
+  EXPECT_LT(t.spec.grid.Distance(a, 130), t.spec.grid.Distance(a, 40)) << a << ": where 40 was seen from";
+  EXPECT_EQ(learner.Uncover(hidden, learner.dirt().now), a);
+  // retracted (every cell in view): nothing to uncover
+  core::StepResult all = hidden;
+  all.observation.observed.assign(135, 1);
+  EXPECT_EQ(learner.Uncover(all, learner.dirt().now), -1);
+}
+
 // Without any clean outcome seen (every clean hidden), nothing is known of what cleaning does:
 // the agent does not stop, whatever the count of actions.
 TEST(TransitionLearnerTest, DoesNotStopBeforeSeeingTheOutcomesOfCleans) {
