@@ -262,6 +262,10 @@ struct Session {
   std::vector<uint64_t> resets;
   bool ever_reset = false;
   std::vector<uint8_t> pending_reset;  // NEXT_STEP: this env resets on its next step
+  // Why the session is over ("" while it is not): one of its envs' physics worker was lost
+  // (ABORTED). A vector session ends as a whole — its other envs may have stepped in the call
+  // that lost one — and every later call is answered ABORTED with this, touching no env.
+  std::string lost;
   std::chrono::steady_clock::time_point last_used = std::chrono::steady_clock::now();
   // recording (CreateSessionRequest.record): the session's directory, env_args, and per env the
   // recorder of its episode in progress (null between episodes)
@@ -389,7 +393,16 @@ struct EnvServiceImpl::Impl {
                     "the session was busy with another call until this call's deadline: not run");
     }
     if (ctx->IsCancelled()) return Status(StatusCode::CANCELLED, "the client cancelled the call: not run");
+    if (!s.lost.empty()) return Status(StatusCode::ABORTED, s.lost);
     return Status::OK;
+  }
+
+  // A call whose env's worker was lost ends the session (Session::lost).
+  static Status Ended(Session& s, Status st) {
+    if (st.error_code() == StatusCode::ABORTED && s.lost.empty()) {
+      s.lost = st.error_message() + "; the session is over (its other envs are not stepped again): close it and create another";
+    }
+    return st;
   }
 
   // Non-OK once the client has given up on the call (cancelled it, or its deadline passed): what
@@ -482,7 +495,7 @@ struct EnvServiceImpl::Impl {
         if (r.done() && s.autoreset == v1::NEXT_STEP) s.pending_reset[e] = 1;
       }
     });
-    if (!st.ok()) return st;
+    if (!st.ok()) return Ended(s, st);
     s.last_used = std::chrono::steady_clock::now();
     return Status::OK;
   }
@@ -793,7 +806,7 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
     s->pending_reset[e] = 0;
     ++s->resets[e];
   });
-  if (!st.ok()) return st;
+  if (!st.ok()) return Impl::Ended(*s, st);
   s->ever_reset = true;
   s->last_used = std::chrono::steady_clock::now();
   return Status::OK;

@@ -107,6 +107,54 @@ TEST_F(IsolationTest, AFaultInOneSessionsWorkerEndsThatSessionAloneAndTheServerS
   }
 }
 
+// A vector session one of whose envs' worker is lost ends as a whole: the call that lost it and
+// every later one are ABORTED naming that env, and no later call steps the others (their
+// workers would otherwise go on from a step the client never saw).
+TEST_F(IsolationTest, AVectorSessionThatLosesAnEnvEndsAsAWhole) {
+  grpc::ClientContext create_ctx;
+  v1::CreateSessionRequest create;
+  create.set_scenario_name("paper-env-1");
+  create.set_fidelity(v1::PHYSICS);
+  create.set_num_envs(2);
+  create.set_test_fault("crash@2");  // env 0's worker
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub_->CreateSession(&create_ctx, create, &created).ok());
+  const std::string id = created.session_id();
+  auto step = [&](std::string* message) {
+    grpc::ClientContext ctx;
+    v1::StepRequest req;
+    req.set_session_id(id);
+    req.add_actions(40);
+    req.add_actions(41);
+    v1::StepResponse resp;
+    const grpc::Status st = stub_->Step(&ctx, req, &resp);
+    *message = st.error_message();
+    return st.error_code();
+  };
+  {
+    grpc::ClientContext ctx;
+    v1::ResetRequest req;
+    req.set_session_id(id);
+    v1::ResetResponse resp;
+    ASSERT_TRUE(stub_->Reset(&ctx, req, &resp).ok());
+  }
+  std::string message;
+  ASSERT_EQ(step(&message), grpc::StatusCode::OK) << message;
+  ASSERT_EQ(step(&message), grpc::StatusCode::ABORTED);
+  EXPECT_NE(message.find("env 0"), std::string::npos) << message;
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(step(&message), grpc::StatusCode::ABORTED);
+    EXPECT_NE(message.find("env 0"), std::string::npos) << message;
+    EXPECT_NE(message.find("the session is over"), std::string::npos) << message;
+  }
+  grpc::ClientContext ctx;
+  v1::SessionRequest req;
+  req.set_session_id(id);
+  v1::CreateSessionResponse spec;
+  EXPECT_EQ(stub_->GetSpec(&ctx, req, &spec).error_code(), grpc::StatusCode::ABORTED);
+  EXPECT_TRUE(Serving());
+}
+
 TEST_F(IsolationTest, TestFaultsAreCheckedAndTakenOnlyForWorkers) {
   std::string id;
   EXPECT_EQ(Create(v1::PHYSICS, "explode@1", &id).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
