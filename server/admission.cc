@@ -19,7 +19,7 @@ std::string MiB(int64_t bytes) {
 
 }  // namespace
 
-SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num_envs, bool images) {
+SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num_envs, bool images, bool in_workers) {
   SessionCost cost;
   const int64_t n = int64_t{s.grid().rows()} * s.grid().cols(), k = s.mdp().num_classes();
   const int64_t pixels = int64_t{s.camera().width_px()} * s.camera().height_px();
@@ -44,13 +44,16 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
                        std::to_string(s.camera().height_px()) + " camera";
       break;
     default:  // PHYSICS
-      per_env = (int64_t{12} << 20) + 50 * pixels + (int64_t{80} << 10) * bodies;
+      per_env = in_workers ? (int64_t{50} << 20) + 60 * pixels + (int64_t{80} << 10) * bodies
+                           : (int64_t{12} << 20) + 50 * pixels + (int64_t{80} << 10) * bodies;
       step_s = 0.010 + 35e-9 * static_cast<double>(pixels) + 1e-4 * static_cast<double>(bodies);
-      cost.breakdown = std::to_string(num_envs) + " physics env(s) of " + MiB(per_env) + " (camera " +
+      cost.breakdown = std::to_string(num_envs) + " physics env(s)" + (in_workers ? " in worker processes" : "") + " of " +
+                       MiB(per_env) + " (camera " +
                        std::to_string(s.camera().width_px()) + "x" + std::to_string(s.camera().height_px()) + ", " +
                        std::to_string(bodies) + " debris bodies)";
       break;
   }
+  cost.env_bytes = per_env;
   cost.memory_bytes = num_envs * per_env + 2 * cost.reply_bytes;
   cost.step_cpu_s = num_envs * step_s;
   return cost;

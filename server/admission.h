@@ -19,6 +19,7 @@ namespace cleanarena::server {
 /// One session's cost (all its envs together).
 struct SessionCost {
   int64_t memory_bytes = 0;  // resident memory of its envs plus two replies in flight
+  int64_t env_bytes = 0;     // one env's share of it (a worker's, for physics in workers)
   int64_t reply_bytes = 0;   // one Reset/Step reply
   double step_cpu_s = 0.0;   // CPU seconds of one vector step
   std::string breakdown;     // how the memory was estimated, for messages
@@ -28,8 +29,12 @@ struct SessionCost {
 /// holds 12 MiB plus 50 bytes per camera pixel plus 80 KiB per debris body (Bullet's bodies,
 /// pair caches and meshes), and a step costs about 10 ms + 35 ns per pixel + 0.1 ms per body;
 /// a robot session's env the same without the bodies; a GridEnv 16 KiB plus
-/// n·(2k² + 8k + 64) bytes and 0.1 µs + 5 ns per cell a step.
-SessionCost EstimateCost(const core::Scenario& scenario, v1::Fidelity fidelity, int num_envs, bool images);
+/// n·(2k² + 8k + 64) bytes and 0.1 µs + 5 ns per cell a step. A physics env in a worker
+/// process (`in_workers`) holds 50 MiB + 60 bytes per pixel + 80 KiB per body of private memory
+/// (the process's own heap, the GL driver's and the JIT's state: measured as the worker's
+/// RssAnon).
+SessionCost EstimateCost(const core::Scenario& scenario, v1::Fidelity fidelity, int num_envs, bool images,
+                         bool in_workers = false);
 
 /// Half of the machine's physical memory, bytes (sysconf).
 int64_t DefaultMemoryBudget();

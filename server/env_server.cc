@@ -678,7 +678,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     }
     // admission: what the session costs, before anything is built. A reply carries every env's
     // results (and frames): sessions whose replies could not be sent are refused
-    const SessionCost cost = EstimateCost(scenario, req->fidelity(), n_envs, req->send_images());
+    const SessionCost cost = EstimateCost(scenario, req->fidelity(), n_envs, req->send_images(), in_workers);
     if (cost.reply_bytes > impl_->options.max_reply_bytes) {
       return Status(StatusCode::INVALID_ARGUMENT,
                     core::FieldError("num_envs", n_envs,
@@ -708,6 +708,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
         WorkerOptions worker = impl_->options.worker;
         worker.test_fault = i == 0 ? req->test_fault() : "";
         worker.frames = req->send_images();  // the session's replies are all that read them
+        worker.memory_limit_bytes = 2 * cost.env_bytes;  // what it was admitted for, with room to grow
         try {
           session->envs.push_back(std::make_unique<WorkerEnv>(scenario, mode, worker));
         } catch (const WorkerLost& e) {

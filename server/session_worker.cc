@@ -10,6 +10,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <new>
@@ -278,6 +279,20 @@ struct Fault {
   std::string kind;  // "" = none
   int step = 0;
 };
+// RssAnon of /proc/PID/status, bytes (0 where it cannot be read).
+int64_t PrivateResidentBytes(pid_t pid) {
+  if (pid <= 0) return 0;
+  std::FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/status").c_str(), "re");
+  if (!f) return 0;
+  char line[256];
+  long long kib = 0;
+  while (std::fgets(line, sizeof line, f)) {
+    if (std::sscanf(line, "RssAnon: %lld kB", &kib) == 1) break;
+  }
+  std::fclose(f);
+  return static_cast<int64_t>(kib) * 1024;
+}
+
 Fault ParseFault(const std::string& text) {
   if (text.empty()) return {};
   const size_t at = text.find('@');
@@ -292,8 +307,8 @@ Fault ParseFault(const std::string& text) {
       step = -1;
     }
   }
-  if ((kind != "crash" && kind != "hang" && kind != "nan" && kind != "alloc") || step < 1 || step > 100000) {
-    throw std::invalid_argument(core::FieldError("test_fault", text, "must be \"\" or KIND@STEP with KIND crash, hang, nan or alloc and STEP in [1, 100000]"));
+  if ((kind != "crash" && kind != "hang" && kind != "nan" && kind != "alloc" && kind != "grow") || step < 1 || step > 100000) {
+    throw std::invalid_argument(core::FieldError("test_fault", text, "must be \"\" or KIND@STEP with KIND crash, hang, nan, alloc or grow and STEP in [1, 100000]"));
   }
   return {kind, step};
 }
@@ -391,7 +406,11 @@ WorkerEnv::WorkerEnv(const core::Scenario& scenario, const std::string& mode, co
     : WorkerEnv(Start(scenario, mode, options), options) {}
 
 WorkerEnv::WorkerEnv(Started s, const WorkerOptions& options)
-    : core::Env(std::move(s.spec)), pid_(s.pid), fd_(s.fd), call_timeout_(options.call_timeout) {}
+    : core::Env(std::move(s.spec)),
+      pid_(s.pid),
+      fd_(s.fd),
+      call_timeout_(options.call_timeout),
+      memory_limit_(options.memory_limit_bytes) {}
 
 WorkerEnv::~WorkerEnv() {
   if (fd_ >= 0) ::close(fd_);  // the worker ends at end of file
@@ -449,6 +468,12 @@ void WorkerEnv::Call(const std::string& request, core::StepResult& result) {
   const size_t n = static_cast<size_t>(spec().num_cells()), k = static_cast<size_t>(spec().num_classes);
   if (result.info.action_mask.size() != n + 1 || result.info.cell_transitions.size() != k * k) {
     Lose("returned a result of the wrong size");
+  }
+  // what it holds now: a session does not get more of the server than it was admitted for
+  resident_bytes_ = PrivateResidentBytes(pid_);
+  if (memory_limit_ > 0 && resident_bytes_ > memory_limit_) {
+    Lose("held " + std::to_string(resident_bytes_ >> 20) + " MiB of private memory, over the " +
+         std::to_string(memory_limit_ >> 20) + " MiB its session may (twice what it was admitted for)");
   }
 }
 
@@ -524,6 +549,10 @@ int RunSessionWorker(int fd) {
             for (;;) pause();
           }
           if (fault.kind == "alloc") throw std::bad_alloc();
+          if (fault.kind == "grow") {  // a leak the worker survives: kept, every page touched
+            static std::vector<char> kept;
+            kept.assign(size_t{512} << 20, 1);
+          }
         }
         result = &env->Step({cell});
       } else {

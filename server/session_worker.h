@@ -36,9 +36,15 @@ struct WorkerOptions {
   /// The observations' camera frame and depth come back too (2.1 MB a step at 640x480); off,
   /// they are left empty (a session that sends no images needs none: 5 ms a step less).
   bool frames = true;
+  /// The most private memory (resident anonymous pages: its own heap, Bullet's world, the
+  /// renderer's buffers — not the shared libraries' pages) the worker may hold, bytes, checked
+  /// after every call; beyond it the worker is killed and the env lost. 0: no limit. The server
+  /// sets it to twice the env's admitted estimate (docs/protocol.md#admission).
+  int64_t memory_limit_bytes = 0;
   /// Test hook (a server started with --allow-test-faults, loopback only): "" or KIND@STEP with
-  /// KIND crash (abort), hang (never answers), nan (a NaN reward), alloc (std::bad_alloc) at the
-  /// worker's STEP-th Step call (1-based).
+  /// KIND crash (abort), hang (never answers), nan (a NaN reward), alloc (std::bad_alloc), grow
+  /// (the worker takes and touches 512 MiB it keeps, and answers as usual) at the worker's
+  /// STEP-th Step call (1-based).
   std::string test_fault;
 };
 
@@ -57,6 +63,9 @@ class WorkerEnv final : public core::Env {
   std::optional<uint64_t> StateHash() const override { return state_hash_; }
   std::span<const int32_t> PixelCells() const override { return pixel_cells_; }
   pid_t pid() const { return pid_; }
+  /// The worker's private resident memory after the last call, bytes (0 before one, or where
+  /// /proc cannot tell).
+  int64_t resident_bytes() const { return resident_bytes_; }
 
  private:
   struct Started {
@@ -77,6 +86,8 @@ class WorkerEnv final : public core::Env {
   pid_t pid_ = -1;
   int fd_ = -1;
   std::chrono::milliseconds call_timeout_;
+  int64_t memory_limit_ = 0;
+  int64_t resident_bytes_ = 0;
   std::string lost_;  // why the worker is gone ("": it is not)
   std::vector<float> class_colors_;
   std::optional<uint64_t> state_hash_;

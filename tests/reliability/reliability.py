@@ -13,7 +13,7 @@ OUT/summary.json (written atomically):
   resume   a GridEnv tournament SIGKILLed at random moments (kills) and resumed: every episode
            once, equal to an uninterrupted run's.
   hostile  every scenario field at hostile values, GRID and PHYSICS (server_test's sweep).
-  faults   serve --allow-test-faults: for each injected fault (crash, hang, nan, alloc) in one
+  faults   serve --allow-test-faults: for each injected fault (crash, hang, nan, alloc, grow) in one
            physics session's worker, that session's calls fail with ABORTED while another physics
            session and a GridEnv session step on, the server answers, and no worker is left
            behind once the sessions are closed.
@@ -243,7 +243,7 @@ def faults(bin_path, rounds):
     stub = pb_grpc.EnvServiceStub(channel)
     figures = {"rounds": rounds, "faults": {}, "others_failed_steps": 0}
     try:
-        for kind in ["crash", "hang", "nan", "alloc"]:
+        for kind in ["crash", "hang", "nan", "alloc", "grow"]:
             ok = 0
             for _ in range(rounds):
                 faulty = stub.CreateSession(pb.CreateSessionRequest(fidelity=pb.PHYSICS, test_fault=kind + "@2"), timeout=120)

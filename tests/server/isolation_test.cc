@@ -1,5 +1,5 @@
 // Physics sessions in worker processes: a fault injected into one session's worker (a crash, a
-// hang, a NaN, an allocation failure) fails that session's calls with ABORTED while another
+// hang, a NaN, an allocation failure, memory held past its admission) fails that session's calls with ABORTED while another
 // physics session and a GridEnv session keep stepping, and the server stays up; an isolated
 // session runs the same episode as an in-process one.
 #include <gtest/gtest.h>
@@ -77,7 +77,7 @@ class IsolationTest : public ::testing::Test {
 };
 
 TEST_F(IsolationTest, AFaultInOneSessionsWorkerEndsThatSessionAloneAndTheServerStaysUp) {
-  for (const std::string kind : {"crash", "hang", "nan", "alloc"}) {
+  for (const std::string kind : {"crash", "hang", "nan", "alloc", "grow"}) {
     SCOPED_TRACE(kind);
     std::string faulty, healthy, grid;
     ASSERT_TRUE(Create(v1::PHYSICS, kind + "@2", &faulty).ok());
@@ -88,6 +88,9 @@ TEST_F(IsolationTest, AFaultInOneSessionsWorkerEndsThatSessionAloneAndTheServerS
     const grpc::Status st = Step(faulty, 41);  // the fault
     EXPECT_EQ(st.error_code(), grpc::StatusCode::ABORTED) << st.error_message();
     EXPECT_NE(st.error_message().find("physics worker"), std::string::npos) << st.error_message();
+    if (kind == "grow") {  // it answered; what it held is what ended it
+      EXPECT_NE(st.error_message().find("MiB of private memory, over the"), std::string::npos) << st.error_message();
+    }
     const grpc::Status again = Step(faulty, 42);
     EXPECT_EQ(again.error_code(), grpc::StatusCode::ABORTED) << "the session stays failed";
     EXPECT_EQ(Reset(faulty).error_code(), grpc::StatusCode::ABORTED);
