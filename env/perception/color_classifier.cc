@@ -98,7 +98,7 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   std::stable_sort(order.begin(), order.end(),
                    [&](int a, int b) { return weights.at<double>(a) > weights.at<double>(b); });
   ColorClassifier c;
-  std::vector<Eigen::Matrix3d> inv_cov;
+  std::vector<Eigen::Matrix3d> inv_cov, cov;
   std::vector<double> log_norm;
   for (int j : order) {
     c.weights_.push_back(weights.at<double>(j));
@@ -113,6 +113,7 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
     // surface has the noise's spread alone, and its next frame's pixels a few sd away lost to
     // a broad class (the beans' with the blur's mixed pixels around them)
     S += kMinClassSd * kMinClassSd * Eigen::Matrix3d::Identity();
+    cov.push_back(S);
     inv_cov.push_back(S.inverse());
     log_norm.push_back(std::log(weights.at<double>(j)) - 0.5 * std::log(S.determinant()));
     // the mean colour back in sRGB
@@ -146,12 +147,39 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   }
   const cv::Mat lab = LabRows(centres.data(), bins);
   std::vector<float> score(static_cast<size_t>(k) * static_cast<size_t>(bins));
+  // a pixel on the border of two surfaces (blur, a sensor's footprint) shows a mix of their
+  // colours: a class whose spread covers such mixes (the beans', fitted with their own blurred
+  // rims) would take the border pixels of two other classes. Each pair's mixes count as the
+  // nearer of the two: at the point of the segment between their means nearest the colour
+  // (share t of b), a Gaussian of the covariances mixed alike, weighted as the rarer class
+  struct Mix {
+    int a, b;
+    Eigen::Vector3d from, span;
+    double span2;
+  };
+  std::vector<Mix> mixes;
+  for (int a = 0; a < k; ++a) {
+    for (int b = a + 1; b < k; ++b) {
+      const Eigen::Vector3d span = c.mean_lab_[static_cast<size_t>(b)] - c.mean_lab_[static_cast<size_t>(a)];
+      if (span.squaredNorm() > 0.0) mixes.push_back({a, b, c.mean_lab_[static_cast<size_t>(a)], span, span.squaredNorm()});
+    }
+  }
   for (int i = 0; i < bins; ++i) {
     const Eigen::Vector3d x(lab.at<float>(i, 0), lab.at<float>(i, 1), lab.at<float>(i, 2));
     for (int j = 0; j < k; ++j) {
       const Eigen::Vector3d d = x - c.mean_lab_[static_cast<size_t>(j)];
       score[static_cast<size_t>(j) * bins + i] =
           static_cast<float>(log_norm[static_cast<size_t>(j)] - 0.5 * d.dot(inv_cov[static_cast<size_t>(j)] * d));
+    }
+    for (const Mix& m : mixes) {
+      const double t = std::clamp((x - m.from).dot(m.span) / m.span2, 0.0, 1.0);
+      if (t <= 0.0 || t >= 1.0) continue;  // beyond an end: that class's own Gaussian
+      const Eigen::Matrix3d S = (1.0 - t) * cov[static_cast<size_t>(m.a)] + t * cov[static_cast<size_t>(m.b)];
+      const Eigen::Vector3d d = x - (m.from + t * m.span);
+      const double w = std::min(c.weights_[static_cast<size_t>(m.a)], c.weights_[static_cast<size_t>(m.b)]);
+      const float v = static_cast<float>(std::log(w) - 0.5 * std::log(S.determinant()) - 0.5 * d.dot(S.inverse() * d));
+      float& nearer = score[static_cast<size_t>(t < 0.5 ? m.a : m.b) * bins + i];
+      nearer = std::max(nearer, v);
     }
   }
   // under s times the light, a bin's colour is the relit bin's (linear RGB divided by s, snapped

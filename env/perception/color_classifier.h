@@ -9,7 +9,10 @@
 /// in [0.4, 1.5] under a log-normal prior (sd 0.25), so that a shadowed surface keeps its class
 /// (docs/scenarios.md#lighting); at s = 1 it is the paper's. No class is tighter than 2 ΔE a
 /// Lab axis (what a camera keeps a colour to from frame to frame): a class fitted on one frame
-/// of a uniform surface otherwise loses its next frame's pixels to a broader class.
+/// of a uniform surface otherwise loses its next frame's pixels to a broader class. A colour on
+/// the segment between two classes' means (a border pixel mixing the two: blur) counts as the
+/// nearer of the two, weighted as the rarer, not as a third class that is broad enough to
+/// cover it (docs/scenarios.md#lighting).
 
 #include <Eigen/Core>
 #include <cstdint>

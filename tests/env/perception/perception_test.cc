@@ -259,5 +259,35 @@ TEST(ColorClassifierTest, APixelAFewDeltaEOffATightClassKeepsIt) {
   EXPECT_EQ(c.Classify(150, 120, 100), bean) << "a rim that is half bean";
 }
 
+// Blur mixes the colours of two surfaces at their border (a green stain on the white table): such
+// a pixel is the nearer of the two, not a third class whose spread happens to cover the mix —
+// the beans', fitted with their own blurred rims (every mix from brown to white). Without this,
+// a stain's rim read as beans after every clean and the learner never stopped (blur 0.5 px,
+// docs/scenarios.md#lighting).
+TEST(ColorClassifierTest, ABorderOfTwoSurfacesIsOneOfThemNotAThirdClass) {
+  core::Rng rng(4);
+  std::vector<uint8_t> px;
+  const double table[3] = {235, 235, 230}, green[3] = {90, 160, 75}, brown[3] = {92, 56, 31};
+  for (int i = 0; i < 9000; ++i) {
+    std::array<double, 3> c{};
+    const int kind = i % 6;  // 3 table, 2 green, 1 beans with their rims
+    const double t = kind == 5 ? rng.Uniform01() * 0.8 : 0.0;
+    for (int ch = 0; ch < 3; ++ch) {
+      const double base = kind < 3 ? table[ch] : kind < 5 ? green[ch] : (1 - t) * brown[ch] + t * table[ch];
+      c[static_cast<size_t>(ch)] = base + 2.0 * rng.Normal();
+    }
+    for (double v : c) px.push_back(static_cast<uint8_t>(std::clamp(v, 0.0, 255.0)));
+  }
+  const ColorClassifier c = ColorClassifier::Fit(px, 3, 9);
+  const int t_cls = c.Classify(235, 235, 230), g_cls = c.Classify(90, 160, 75), b_cls = c.Classify(92, 56, 31);
+  ASSERT_EQ(std::set<int>({t_cls, g_cls, b_cls}).size(), 3u);
+  for (double share : {0.2, 0.35, 0.45, 0.55, 0.65, 0.8}) {  // of green, on the table
+    uint8_t mix[3];
+    for (int ch = 0; ch < 3; ++ch) mix[ch] = static_cast<uint8_t>(std::lround((1 - share) * table[ch] + share * green[ch]));
+    EXPECT_EQ(c.Classify(mix[0], mix[1], mix[2]), share < 0.5 ? t_cls : g_cls) << share;
+  }
+  EXPECT_EQ(c.Classify(150, 120, 100), b_cls) << "a bean's own rim, half bean";
+}
+
 }  // namespace
 }  // namespace cleanarena::perception
