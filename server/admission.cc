@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <stdexcept>
 
@@ -32,11 +33,20 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
   int64_t per_env = 0;
   double step_s = 0.0;
   switch (fidelity) {
-    case v1::GRID:
-      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64);
-      step_s = 1e-7 + 5e-9 * static_cast<double>(n);
-      cost.breakdown = std::to_string(num_envs) + " grid env(s) of " + std::to_string(n) + " cells";
+    case v1::GRID: {
+      // each cell's pixels are kept (a byte each: their true classes) and, with EVERY_CELL,
+      // all re-drawn each step; a Reset paints and draws every pixel
+      const v1::GridFidelity& g = s.grid_fidelity();
+      const int64_t m = g.pixels_per_cell();
+      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64) + n * m;
+      const double cells = static_cast<double>(n), noise = g.observation_noise();
+      const double step = g.reobserve() == v1::GridFidelity::EVERY_CELL ? cells * (35e-9 + 10e-9 * static_cast<double>(m) * noise)
+                                                                         : 1e-7 + 5e-9 * cells;
+      const double reset = cells * (66e-9 + 3e-9 * static_cast<double>(m));
+      step_s = std::max(step, reset);
+      cost.breakdown = std::to_string(num_envs) + " grid env(s) of " + std::to_string(n) + " cells of " + std::to_string(m) + " pixels";
       break;
+    }
     case v1::ROBOT:
       per_env = (int64_t{12} << 20) + 50 * pixels;
       step_s = 0.010 + 35e-9 * static_cast<double>(pixels);

@@ -28,8 +28,10 @@ struct SessionCost {
 /// The cost model, measured on this project's envs (docs/protocol.md#admission): a physics env
 /// holds 12 MiB plus 50 bytes per camera pixel plus 80 KiB per debris body (Bullet's bodies,
 /// pair caches and meshes), and a step costs about 10 ms + 35 ns per pixel + 0.1 ms per body;
-/// a robot session's env the same without the bodies; a GridEnv 16 KiB plus
-/// n·(2k² + 8k + 64) bytes and 0.1 µs + 5 ns per cell a step. A physics env in a worker
+/// a robot session's env the same without the bodies; a GridEnv 16 KiB plus n·(2k² + 8k + 64)
+/// bytes plus a byte per pixel (n cells of m pixels), and a call the longer of a step — 0.1 µs +
+/// 5 ns per cell, or with every cell re-read (EVERY_CELL) n·(35 ns + 10 ns·m·noise) — and a
+/// Reset, n·(66 ns + 3 ns·m). A physics env in a worker
 /// process (`in_workers`) holds 50 MiB + 60 bytes per pixel + 80 KiB per body of private memory
 /// (the process's own heap, the GL driver's and the JIT's state: measured as the worker's
 /// RssAnon).

@@ -583,6 +583,12 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
     return Status(StatusCode::INVALID_ARGUMENT, core::FieldError("num_envs", req->num_envs(),
                                                                  "must be in [1, " + std::to_string(impl_->options.max_envs_per_session) + "]"));
   }
+  // an unknown value would otherwise build a physics env in the server's own process, outside
+  // the workers that isolate physics sessions
+  if (!v1::Fidelity_IsValid(req->fidelity())) {
+    return Status(StatusCode::INVALID_ARGUMENT,
+                  core::FieldError("fidelity", req->fidelity(), "must be PHYSICS (1, or 0 unset), GRID (2) or ROBOT (3)"));
+  }
   if (req->fidelity() == v1::ROBOT) {
     if (impl_->options.robot_driver.empty()) {
       return Status(StatusCode::FAILED_PRECONDITION,

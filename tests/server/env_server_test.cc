@@ -181,6 +181,15 @@ TEST_F(EnvServerTest, MalformedRequestsGetTheirStatusAndTheServerStaysHealthy) {
   cases.push_back({"wrong action count", Step(id, {0}), grpc::StatusCode::INVALID_ARGUMENT, "must have one per env: 2"});
   cases.push_back({"action out of range", Step(id, {0, 136}), grpc::StatusCode::INVALID_ARGUMENT, "actions[1] = 136"});
   cases.push_back({"negative action", Step(id, {-1, 0}), grpc::StatusCode::INVALID_ARGUMENT, "actions[0] = -1"});
+  // an unknown fidelity was served as physics in the server's own process, outside the workers
+  for (int fidelity : {7, -1}) {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_fidelity(static_cast<v1::Fidelity>(fidelity));
+    v1::CreateSessionResponse resp;
+    cases.push_back({"unknown fidelity", stub_->CreateSession(&ctx, req, &resp), grpc::StatusCode::INVALID_ARGUMENT,
+                     "fidelity = " + std::to_string(fidelity)});
+  }
   {
     grpc::ClientContext ctx;
     v1::CreateSessionRequest req;
@@ -509,6 +518,19 @@ TEST(AdmissionTest, TheCostGrowsWithEnvsPixelsAndBodies) {
   s.mutable_camera()->set_width_px(s.camera().width_px() * 2);
   EXPECT_GT(EstimateCost(s, v1::PHYSICS, 1, true).reply_bytes, one.reply_bytes + 3 * 640 * 480);
   EXPECT_LT(EstimateCost(s, v1::GRID, 1, false).memory_bytes, one.memory_bytes / 100);
+  // a GridEnv keeps a byte per pixel, and re-reads them all each step with EVERY_CELL: 40 000
+  // cells of 1000 pixels hold 40 MB an env (measured 41 MiB) and take ~0.1 s a Reset
+  core::Scenario grid = core::LoadScenario("paper-env-1");
+  const SessionCost small = EstimateCost(grid, v1::GRID, 1, false);
+  grid.mutable_grid_fidelity()->set_pixels_per_cell(1000);
+  EXPECT_EQ(EstimateCost(grid, v1::GRID, 1, false).memory_bytes - small.memory_bytes, 135 * 900);
+  grid.mutable_grid()->set_rows(200);
+  grid.mutable_grid()->set_cols(200);
+  const SessionCost huge = EstimateCost(grid, v1::GRID, 10, false);
+  EXPECT_GT(huge.memory_bytes, 10 * 40'000'000LL);
+  EXPECT_GT(huge.step_cpu_s, 10 * 0.1);
+  grid.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::ACTED_CELL);
+  EXPECT_LT(EstimateCost(grid, v1::GRID, 10, false).step_cpu_s, huge.step_cpu_s * 1.01) << "the Reset still counts";
 }
 
 TEST_F(EnvServerTest, SessionLimitsReapingAndAutoreset) {
