@@ -365,6 +365,11 @@ int main(int argc, char** argv) {
   tour_cmd->add_option("--remote", tour.remote,
                        "Run the envs on `cleanarena serve` servers: host:port, a gRPC target (dns:///svc:50051) or "
                        "ip:port,ip:port,... (sessions spread by round_robin)");
+  tour_cmd->add_option("--probs-encoding", tour.probs_encoding,
+                       "With --remote: how class_probs travels — float32 (4 bytes a value), float16 (2) or uint8 "
+                       "(1: q / 255, each cell's row summing to exactly 1); decoded to float32 either way")
+      ->check(CLI::IsMember({"float32", "float16", "uint8"}))
+      ->capture_default_str();
   tour_cmd->add_option("--tls-ca", tour.tls_ca, "PEM CA file: talk TLS to --remote, checking its certificate");
   tour_cmd->add_option("--tls-server-name", tour.tls_server_name, "Name the servers' certificates carry (default: the host)");
   tour_cmd->add_option("--tls-client-cert", tour.tls_client_cert, "PEM certificate of this client (servers with --tls-client-ca)");

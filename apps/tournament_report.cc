@@ -420,6 +420,7 @@ int RunTournamentCommand(const TournamentOptions& opt) {
     if (const char* token = std::getenv("CLEANARENA_TOKEN"); token && *token) ro.token = token;
     if (!opt.tls_ca.empty()) ro.tls_root_certs = core::ReadFile(opt.tls_ca, "--tls-ca");
     ro.tls_server_name = opt.tls_server_name;
+    ro.probs_encoding = opt.probs_encoding;
     if (!opt.tls_client_cert.empty()) ro.tls_client_cert = core::ReadFile(opt.tls_client_cert, "--tls-client-cert");
     if (!opt.tls_client_key.empty()) ro.tls_client_key = core::ReadFile(opt.tls_client_key, "--tls-client-key");
     // frames for the records that keep them (every session sends them: a session serves
@@ -435,6 +436,9 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // recording: one file per episode as it ends, on its own thread; the dataset at the end
   agents::SinkFactory make_sink;
   std::map<std::string, std::string> env_args;  // per scenario
+  if (opt.probs_encoding != "float32" && opt.remote.empty()) {
+    throw std::invalid_argument("--probs-encoding " + opt.probs_encoding + ": applies to --remote envs only (local envs hand over float32)");
+  }
   if (opt.videos && opt.record.empty()) {
     throw std::invalid_argument("--videos: needs --record DIR (the videos are made from the records)");
   }

@@ -28,6 +28,7 @@ struct TournamentOptions {
   std::string out = "cleanarena-tournament";
   std::string plot_script;           // python/plot_report.py, run when it exists
   std::string remote;                // servers the envs run on (server::Remote's targets); "" = here
+  std::string probs_encoding = "float32";  // with remote: how class_probs travels (float32, float16, uint8)
   std::string tls_ca;                // PEM file: talk TLS to the servers, checked against it
   std::string tls_server_name;       // the name the servers' certificates carry ("" = the host)
   std::string tls_client_cert;       // PEM files of this client's certificate and key (mutual TLS)

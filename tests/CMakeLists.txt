@@ -45,6 +45,10 @@ cleanarena_cli_test(tournament_bad_agent_alpha 2 "--agent-alpha: Value 1.5 not i
   tournament --agent-alpha 1.5 --fidelity grid --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
 cleanarena_cli_test(tournament_bad_remote 2 "--remote: \"example.org:50051\" in a list must be ip:port"
   tournament --fidelity grid --remote 127.0.0.1:50051,example.org:50051 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_remote)
+cleanarena_cli_test(tournament_bad_probs_encoding 2 "--probs-encoding: int4 not in \\{float32,float16,uint8\\}"
+  tournament --fidelity grid --remote 127.0.0.1:50051 --probs-encoding int4 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_enc)
+cleanarena_cli_test(tournament_probs_encoding_needs_remote 2 "--probs-encoding uint8: applies to --remote envs only"
+  tournament --fidelity grid --probs-encoding uint8 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_enc)
 cleanarena_cli_test(serve_bad_tls 2 "--tls-cert = /nonexistent.pem: cannot read it: No such file or directory"
   serve --address 127.0.0.1:0 --tls-cert /nonexistent.pem --tls-key /nonexistent.key)
 # every shipped scenario listed with its description

@@ -290,6 +290,23 @@ def test_tournament_spreads_sessions_over_two_servers(tmp_path):
         stop(b)
 
 
+def test_a_remote_tournament_takes_a_compact_encoding(server, tmp_path):
+    """`tournament --remote A --probs-encoding uint8`: the sessions ask for it (the server's log
+    says nothing else differs), and an agent that reads no class_probs (random) plays the same
+    episodes as locally: rewards and dirt come from counts and truth, not from the rounded rows."""
+    def tournament(out, *extra):
+        subprocess.run([BINARY, "tournament", "--fidelity", "grid", "--agents", "random", "--seeds", "2",
+                        "--out", str(out), *extra], check=True, capture_output=True, text=True)
+        with open(out / "episodes.jsonl") as f:
+            episodes = [json.loads(line) for line in f]
+        for e in episodes:
+            for key in ("class_colors", "true_transition_counts"):
+                e.pop(key, None)
+        return sorted(episodes, key=lambda e: e["seed"])
+    remote = tournament(tmp_path / "remote", "--remote", server, "--probs-encoding", "uint8")
+    assert len(remote) == 2 and remote == tournament(tmp_path / "local")
+
+
 def test_compact_encodings_give_the_float32_observation_within_their_rounding(server):
     """probs_encoding="float16" / "uint8": float32 arrays, within 2^-12 / 1/255 of the float32
     session's, uint8 rows summing to 1; a vector session of 64 decodes the same way."""
