@@ -4,7 +4,11 @@
 Each measurement is paired with a floor from the same run: the raw generated stub making the
 same unary Step call and discarding the reply undecoded, so the ratio is what the client adds
 (arrays, dicts, Gymnasium types) to the wire and the server; python_vector_64_stream steps
-over a StepStream (make(..., stream=True)) against the same unary floor.
+over a StepStream (make(..., stream=True)) against the same unary floor; python_vector_64_uint8
+with class_probs in uint8 (make(..., probs_encoding="uint8")), its floor the same session's raw
+call. The sessions run paper-env-1 with grid_fidelity.reobserve = ACTED_CELL (the fast model, as
+bench_grpc measures it: the shipped EVERY_CELL re-reads all 135 cells a step, ~9 µs of server
+work that is not the client's).
 
     PYTHONPATH=build/python:python python3 benchmarks/python_client_bench.py [OUT.json]
 
@@ -17,8 +21,21 @@ import time
 
 import numpy as np
 
+from google.protobuf import text_format
+
 import cleanarena
 from cleanarena.v1 import env_service_pb2 as pb
+from cleanarena.v1 import scenario_pb2
+
+
+def scenario():
+    """paper-env-1 as the server ships it, re-reading only the acted cell."""
+    s = scenario_pb2.Scenario()
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "scenarios", "paper-env-1.textproto")) as f:
+        text_format.Parse(f.read(), s)
+    s.grid_fidelity.reobserve = scenario_pb2.GridFidelity.ACTED_CELL
+    return s
 
 
 def per_call_us(fn, seconds):
@@ -42,9 +59,9 @@ def paired(ours, floor, rounds=7, seconds=0.25):
     return {"ours": float(np.median(a)), "floor": float(np.median(b))}
 
 
-def measure(address, num_envs, stream=False):
-    env = cleanarena.make("paper-env-1", address=address, fidelity="grid", num_envs=num_envs,
-                          autoreset="next_step", stream=stream)
+def measure(address, num_envs, stream=False, encoding="float32"):
+    env = cleanarena.make(scenario(), address=address, fidelity="grid", num_envs=num_envs,
+                          autoreset="next_step", stream=stream, probs_encoding=encoding)
     env.reset(seed=0)
     session = env._session
     n = session.spec.num_actions - 1
@@ -73,9 +90,11 @@ def main():
     address = server.address
     entries = []
     try:
-        for num_envs, stream in ((1, False), (64, False), (64, True)):
-            r = measure(address, num_envs, stream)
-            name = ("python_single" if num_envs == 1 else f"python_vector_{num_envs}") + ("_stream" if stream else "")
+        for num_envs, stream, encoding in ((1, False, "float32"), (64, False, "float32"), (64, True, "float32"),
+                                           (64, False, "uint8")):
+            r = measure(address, num_envs, stream, encoding)
+            name = (("python_single" if num_envs == 1 else f"python_vector_{num_envs}") + ("_stream" if stream else "")
+                    + ("" if encoding == "float32" else "_" + encoding))
             steps = num_envs * 1e6 / r["ours"]
             entries.append({"name": name, "ours": r["ours"], "floor": r["floor"], "unit": "us",
                             "ratio": r["ours"] / r["floor"], "ours_items_per_second": steps})
