@@ -140,6 +140,10 @@ struct SimWorld::Impl {
   void SetArm(const Eigen::VectorXd& q);
   Eigen::Isometry3d ToolPoseB() const;
   void Tick(bool vacuum_on);
+  // no debris body awake (Execute's free-space segments need every body at rest)
+  bool AllDebrisAtRest() const;
+  // a tick of free space: the arm set to q (at rest there), the world not stepped, the clock on
+  void MoveArmFreely(const Eigen::VectorXd& q);
   void ApplyVacuum();
   void FindTouching();
   void UpdateDebrisStatus();
@@ -560,6 +564,22 @@ void SimWorld::Impl::FindTouching() {
   }
 }
 
+bool SimWorld::Impl::AllDebrisAtRest() const {
+  for (const Body& b : debris) {
+    if (b.status == DebrisStatus::kOnTable && b.body->isActive()) return false;
+  }
+  return true;
+}
+
+void SimWorld::Impl::MoveArmFreely(const Eigen::VectorXd& q) {
+  SetArm(q);
+  ++steps;
+  for (int i = 0; i < arm.num_joints(); ++i) {
+    const ArmJoint& j = arm.joints()[static_cast<size_t>(i)];
+    max_limit_violation = std::max({max_limit_violation, j.lower_rad - q[i], q[i] - j.upper_rad});
+  }
+}
+
 void SimWorld::Impl::Tick(bool vacuum_on) {
   if (vacuum_on) ApplyVacuum();
   const auto t0 = std::chrono::steady_clock::now();
@@ -623,9 +643,16 @@ robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path, const std::atom
     q = ik.q;
   }
   int64_t ticks = 0;
+  const Eigen::Isometry3d X_TB = w.X_BT.inverse();
+  const double clear_m = w.scenario.arm().approach_height_m() - 1e-6;
   for (const robot::Waypoint& wp : path.waypoints) {
     const Eigen::Vector3d p0 = w.p_cmd_B, p1 = wp.p_BTool + offset_B;
     const Eigen::Vector3d z0 = w.z_cmd_B, z1 = wp.z_BTool;
+    // free space: the vacuum off, the tool at least the approach height above the table all
+    // the segment long (a straight line between two such points), and every body at rest — no
+    // force reaches anything but the arm, so the arm follows its commanded path kinematically
+    // and the world is not stepped (the clock is): travel and retract are most of a clean's ticks
+    const bool free_space = !wp.vacuum_on && (X_TB * p0).z() >= clear_m && (X_TB * p1).z() >= clear_m && w.AllDebrisAtRest();
     // ticks for the segment; a length that is a whole number of ticks (a cell's sweep) must not
     // gain one from rounding noise in the path (a pose sent as a quaternion and back)
     const int n = std::max(1, static_cast<int>(std::ceil((p1 - p0).norm() / (wp.speed_mps * w.dt) - 1e-6)));
@@ -646,7 +673,11 @@ robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path, const std::atom
                                                             btScalar(1.0));
       }
       w.q_cmd = q_next;
-      w.Tick(wp.vacuum_on);
+      if (free_space) {
+        w.MoveArmFreely(q_next);
+      } else {
+        w.Tick(wp.vacuum_on);
+      }
       ++ticks;
     }
     w.p_cmd_B = p1;

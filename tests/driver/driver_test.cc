@@ -301,13 +301,15 @@ TEST(SimDriverTest, TheDriverHaltsWithinItsLeaseWhenTheClientGoesQuiet) {
   grpc::ClientContext info_ctx;
   v1::DriverInfo info;
   ASSERT_TRUE(stub->GetInfo(&info_ctx, v1::GetInfoRequest(), &info).ok());
-  // a long slow path across the table, sent raw: nothing renews the lease
+  // a long slow path across the table, sent raw: nothing renews the lease (2.5 cm above the
+  // table, under the approach height: stepped by the physics, not moved through as free space,
+  // which runs far faster than the robot's clock)
   v1::ExecutePathRequest req;
   req.set_path_id(1);
   req.set_epoch(info.epoch());
   for (int i = 0; i < 6; ++i) {
     robot::Waypoint w;
-    w.p_BTool = Eigen::Vector3d(0.5 + 0.02 * (i % 2), -0.1 + 0.04 * i, 0.80);
+    w.p_BTool = Eigen::Vector3d(0.5 + 0.02 * (i % 2), -0.1 + 0.04 * i, 0.775);
     w.speed_mps = 0.01;
     ToProto(w, req.add_waypoints());
   }

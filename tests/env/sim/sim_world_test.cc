@@ -93,6 +93,39 @@ TEST(SimWorldTest, ToolReachesEveryCellCentreInsideLimitsWithoutTouchingTheTable
   RecordProperty("worst_reach_error_mm", std::to_string(worst * 1000));
 }
 
+// Free space — the vacuum off, the tool above the approach height, every body at rest — is
+// moved through kinematically: the clock runs a tick per step of the path as before, the world
+// is not stepped (Bullet's time does not grow), and the tool ends where it was sent; a segment
+// that goes lower, or a world with a body in motion, is stepped.
+TEST(SimWorldTest, FreeSpaceIsMovedThroughWithoutSteppingTheWorld) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_arm()->set_motion_noise_m(0.0);
+  SimWorld w(s);
+  w.Reset(3);
+  const core::Vec2 c = w.grid().Centre(40);
+  auto above = [&](double z) {
+    robot::Waypoint p;
+    p.p_BTool = w.X_BT() * Eigen::Vector3d(c.x, c.y, z);
+    p.speed_mps = s.arm().travel_speed_mps();
+    return p;
+  };
+  robot::ToolPath travel;
+  travel.waypoints = {above(0.30), above(s.arm().approach_height_m())};
+  const double clock = w.time_s(), bullet = w.bullet_wall_s();
+  const ExecStatus st = w.Execute(travel);
+  ASSERT_TRUE(st.ok()) << st.message;
+  EXPECT_NEAR(w.time_s() - clock, st.seconds, 1e-9);
+  EXPECT_GT(st.seconds, 0.3) << "the arm's own time, as when stepped";
+  EXPECT_EQ(w.bullet_wall_s(), bullet) << "nothing but the arm moves: the world is not stepped";
+  EXPECT_LT((w.ToolPose().translation() - travel.waypoints.back().p_BTool).norm(), 1e-4);
+  robot::ToolPath down;
+  down.waypoints = {above(s.vacuum().working_height_m())};
+  ASSERT_TRUE(w.Execute(down).ok());
+  EXPECT_GT(w.bullet_wall_s(), bullet) << "below the approach height the world is stepped";
+  EXPECT_EQ(w.arm_table_contacts(), 0);
+  EXPECT_LT(w.max_limit_violation_rad(), 1e-3);
+}
+
 TEST(SimWorldTest, CleaningACellRemovesItsBeansAndLeavesFarCellsAlone) {
   SimWorld w(core::LoadScenario("paper-env-1"));
   int before = 0, after = 0;
