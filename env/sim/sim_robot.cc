@@ -257,13 +257,19 @@ robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
   // a CleaningEnv step (perf)
   float scaled[256];
   for (int v = 0; v < 256; ++v) scaled[v] = static_cast<float>(v * gain);
+  // the table (4 MB) is walked by a stride, so each draw is a cache miss unless asked for
+  // early: prefetched kAhead draws ahead (the same draws, in the same order)
+  constexpr size_t kAhead = 32;
+  const size_t ahead = (kAhead * stride) & mask;
   for (uint8_t& v : frame.rgb.data) {
+    __builtin_prefetch(&gaussian_[(at + ahead) & mask]);
     const float x = scaled[v] + sigma * gaussian_[at];
     at = (at + stride) & mask;
     v = static_cast<uint8_t>(std::min(std::max(x + 0.5f, 0.0f), 255.0f));
   }
   const float depth_sigma = static_cast<float>(cam.depth_noise_m());
   for (float& d : frame.depth.data) {
+    __builtin_prefetch(&gaussian_[(at + ahead) & mask]);
     if (d > 0.0f) d = std::max(0.0f, d + depth_sigma * gaussian_[at]);
     at = (at + stride) & mask;
   }
