@@ -22,20 +22,26 @@ inline core::Scenario StepScenario() {
 /// A walk over the default table's 135 cells.
 inline int NextCell(int i) { return (i * 37 + 11) % 135; }
 
-/// One env step per iteration along NextCell; an ended episode is reset untimed.
+/// One env step per iteration along NextCell; an ended episode is reset untimed. Counter
+/// sim_s_per_action: the robot's own seconds an action took (info.action_seconds; 0 for an env
+/// without a clock), which a faster simulation must not change.
 inline void StepEpisodes(benchmark::State& state, core::Env& env) {
   env.Reset(0);
   int i = 0;
   uint64_t episode = 0;
+  double sim_s = 0.0;
   for (auto _ : state) {
     if (!env.episode_running()) {
       state.PauseTiming();
       env.Reset(++episode);
       state.ResumeTiming();
     }
-    benchmark::DoNotOptimize(env.Step({NextCell(i++)}).reward);
+    const core::StepResult& r = env.Step({NextCell(i++)});
+    sim_s += r.info.action_seconds;
+    benchmark::DoNotOptimize(r.reward);
   }
   state.SetItemsProcessed(state.iterations());
+  state.counters["sim_s_per_action"] = benchmark::Counter(sim_s / static_cast<double>(state.iterations()), benchmark::Counter::kAvgThreads);
 }
 
 }  // namespace cleanarena::bench
