@@ -365,7 +365,7 @@ struct SceneRenderer::Impl {
   Mesh box, cylinder, sphere, disc, quad;
   GLuint fbo = 0, color_rb = 0, label_rb = 0, depth_rb = 0;
   int width = 0, height = 0;
-  std::vector<uint8_t> rgba;
+  std::vector<uint8_t> rgb_buffer;
   std::vector<float> depth_buffer;
   std::vector<uint8_t> label_buffer;
 
@@ -462,12 +462,12 @@ struct SceneRenderer::Impl {
 
   void ReadBack(const CameraModel& cam, RenderOutput& out) {
     const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
-    rgba.resize(pixels * 4);
+    rgb_buffer.resize(pixels * 3);
     depth_buffer.resize(pixels);
     label_buffer.resize(pixels);
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     glReadBuffer(GL_COLOR_ATTACHMENT0);
-    glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+    glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, rgb_buffer.data());
     glReadBuffer(GL_COLOR_ATTACHMENT1);
     glReadPixels(0, 0, width, height, GL_RED_INTEGER, GL_UNSIGNED_BYTE, label_buffer.data());
     glReadPixels(0, 0, width, height, GL_DEPTH_COMPONENT, GL_FLOAT, depth_buffer.data());
@@ -479,19 +479,20 @@ struct SceneRenderer::Impl {
     out.depth.data.resize(pixels);
     out.labels.data.resize(pixels);
     const double n = cam.near_m, f = cam.far_m;
+    // row by row, bottom-up to top-down (GL is bottom-up), each buffer in a loop of its own
+    // (plain copies and a branch-free depth loop the compiler vectorises; the same arithmetic)
+    const size_t w = static_cast<size_t>(width);
     for (int row = 0; row < height; ++row) {
-      const size_t src = static_cast<size_t>(height - 1 - row) * static_cast<size_t>(width);  // GL is bottom-up
-      const size_t dst = static_cast<size_t>(row) * static_cast<size_t>(width);
-      for (int col = 0; col < width; ++col) {
-        const size_t s = src + static_cast<size_t>(col), d = dst + static_cast<size_t>(col);
-        out.rgb.data[d * 3 + 0] = rgba[s * 4 + 0];
-        out.rgb.data[d * 3 + 1] = rgba[s * 4 + 1];
-        out.rgb.data[d * 3 + 2] = rgba[s * 4 + 2];
-        out.labels.data[d] = label_buffer[s];
-        const float z = depth_buffer[s];
-        // window depth -> distance along the optical axis
-        out.depth.data[d] = z >= 1.0f ? 0.0f
-                                      : static_cast<float>(2 * f * n / (f + n - (2.0 * z - 1.0) * (f - n)));
+      const size_t src = static_cast<size_t>(height - 1 - row) * w, dst = static_cast<size_t>(row) * w;
+      std::copy_n(&rgb_buffer[src * 3], w * 3, &out.rgb.data[dst * 3]);
+      std::copy_n(&label_buffer[src], w, &out.labels.data[dst]);
+      const float* zs = &depth_buffer[src];
+      float* depth = &out.depth.data[dst];
+      for (size_t col = 0; col < w; ++col) {
+        const float z = zs[col];
+        // window depth -> distance along the optical axis (0 where nothing was drawn)
+        const float metres = static_cast<float>(2 * f * n / (f + n - (2.0 * z - 1.0) * (f - n)));
+        depth[col] = z >= 1.0f ? 0.0f : metres;
       }
     }
   }
