@@ -3,6 +3,8 @@
 /// Running a helper program (the plot script) without a shell: the arguments reach it as they
 /// are, so a path with quotes or `$(...)` in it is a path, never a command.
 
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -12,5 +14,21 @@ namespace cleanarena::apps {
 /// when it could not be started or did not exit normally. With `quiet` its stdout goes to
 /// /dev/null; stderr stays the caller's.
 int RunProgram(const std::vector<std::string>& argv, bool quiet);
+
+/// Runs `fn` in a forked child of this (single-threaded) process whose address space is
+/// limited to `memory_bytes` and which is killed after `seconds`: "" when fn returned, else
+/// what happened — "threw: <what>", "was killed by signal 11 (Segmentation fault)", "did not
+/// finish within 60 s", "ran out of memory (...)". For parsing files a library may break on
+/// (docs/recording.md#untrusted-files): the caller goes on in-process only when the child came
+/// through, so a crafted file ends the child, never the caller.
+std::string RunIsolated(const std::function<void()>& fn, int64_t memory_bytes, int seconds);
+
+/// Limits for reading a recording whole in a child (RunIsolated): 4 GiB, 10 minutes.
+inline constexpr int64_t kIsolatedReadBytes = int64_t{4} << 30;
+inline constexpr int kIsolatedReadSeconds = 600;
+/// Reads a recording (record::OpenRecording) and every demo of it (record::ReadDemo), as a
+/// replay or a video would, ignoring what they throw (refusals the caller, reading it again,
+/// reports itself): what it can reveal in a child is a crash, a hang or a blow-up.
+void ReadRecordingWhole(const std::string& path);
 
 }  // namespace cleanarena::apps

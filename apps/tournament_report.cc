@@ -89,6 +89,13 @@ std::string Printable(const std::string& s) {
 }  // namespace
 
 int RunReplayCommand(const ReplayOptions& opt) {
+  // the file is read whole first in a child with limits: a crafted file can break libhdf5
+  // itself (docs/recording.md#untrusted-files), and then it ends the child, not this command
+  if (const std::string why = RunIsolated([&] { ReadRecordingWhole(opt.file); }, kIsolatedReadBytes, kIsolatedReadSeconds);
+      !why.empty()) {
+    std::fprintf(stderr, "replay: %s: reading it %s\n", opt.file.c_str(), Printable(why).c_str());
+    return 2;
+  }
   record::Recording rec;
   try {
     rec = record::OpenRecording(opt.file);

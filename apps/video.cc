@@ -1,4 +1,5 @@
 #include "apps/video.h"
+#include "apps/process.h"
 
 #include <unistd.h>
 
@@ -158,6 +159,12 @@ VideoResult WriteEpisodeVideo(const record::Trace& t, const std::string& path, i
 }
 
 int RunVideoCommand(const VideoOptions& opt) {
+  // read whole first in a child with limits (RunReplayCommand's reason)
+  if (const std::string why = RunIsolated([&] { ReadRecordingWhole(opt.file); }, kIsolatedReadBytes, kIsolatedReadSeconds);
+      !why.empty()) {
+    std::fprintf(stderr, "video: %s: reading it %s\n", opt.file.c_str(), why.c_str());
+    return 2;
+  }
   try {
     const record::Recording rec = record::OpenRecording(opt.file);
     if (opt.episode < 0 || static_cast<size_t>(opt.episode) >= rec.demos.size()) {

@@ -114,7 +114,7 @@ cleanarena_add_test(driver_test
   DEPS cleanarena_sim_driver cleanarena_sim_env cleanarena_agents
   TIMEOUT 300)
 cleanarena_add_test(apps_test
-  SOURCES apps/tournament_test.cc apps/png_test.cc apps/video_test.cc
+  SOURCES apps/tournament_test.cc apps/png_test.cc apps/video_test.cc apps/process_test.cc
   DEPS cleanarena_apps cleanarena_sim_env cleanarena_record
   TIMEOUT 300)
 # the video test decodes what it wrote with OpenCV's videoio (and leaves a PNG of the last frame)
