@@ -1,6 +1,7 @@
 #include "apps/process.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <stdexcept>
@@ -19,8 +20,7 @@ TEST(RunIsolatedTest, ACrashHangOrBlowUpEndsTheChildAndIsNamed) {
   const std::string crash = RunIsolated([] { std::abort(); }, kMemory, 10);
   EXPECT_NE(crash.find("was killed by signal 6"), std::string::npos) << crash;
   const std::string hang = RunIsolated([] {
-    for (volatile int i = 0;; ++i) {
-    }
+    for (;;) ::pause();  // until a signal: the deadline's
   }, kMemory, 1);
   EXPECT_EQ(hang, "did not finish within 1 s");
 #if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
