@@ -47,9 +47,9 @@ struct Server {
     o.reaper_period = std::chrono::milliseconds(0);
     o.worker_threads = 1;
     o.memory_budget_bytes = int64_t{512} << 20;
-    // a session whose calls are estimated to take more than this is refused: the inputs stay
-    // fast (a 10-env GridEnv of 200 x 200 cells of 1000 pixels took 28 s an input under ASan
-    // before the estimate counted pixels)
+    // a session whose calls are estimated to take more than this is refused, so that inputs
+    // stay fast (physics envs take 0.3 s each to build; an input that got six of them through
+    // an unknown fidelity value took 28 s under ASan: corpus unknown-fidelity-built-physics-in-process)
     o.max_step_cpu_s = 0.02;
     o.max_reply_bytes = int64_t{8} << 20;
     service = std::make_unique<EnvServiceImpl>(o);
