@@ -275,24 +275,34 @@ int TransitionLearner::Uncover(const core::StepResult& latest, const std::vector
   for (int a = 0; a < n; ++a) {
     if (choosable[static_cast<size_t>(a)]) most = std::max(most, gain[static_cast<size_t>(a)]);
   }
+  // what the camera would uncover from each cell the tool has been at (its view from there)
+  std::vector<int> tools;
+  std::vector<double> uncovers;
+  for (int t = 0; t < n; ++t) {
+    const std::vector<uint8_t>& seen = seen_from_[static_cast<size_t>(t)];
+    if (seen.empty()) continue;
+    double sum = 0.0;
+    for (int c = 0; c < n; ++c) {
+      if (seen[static_cast<size_t>(c)]) sum += unsure[static_cast<size_t>(c)];
+    }
+    tools.push_back(t);
+    uncovers.push_back(sum);
+  }
+  if (tools.empty()) return -1;
   int best = -1;
   double best_seen = 0.0, best_score = 0.0, best_value = 0.0;
   for (int a = 0; a < n; ++a) {
     if (!choosable[static_cast<size_t>(a)]) continue;
-    // what the camera saw with the tool there, or at the nearest cell the tool has been at
-    int from = -1;
+    // as the camera saw the table with the tool at the nearest cell the tool has been at
+    size_t from = 0;
     double nearest = std::numeric_limits<double>::infinity();
-    for (int t = 0; t < n; ++t) {
-      if (seen_from_[static_cast<size_t>(t)].empty()) continue;
-      const double d = spec().grid.Distance(a, t);
-      if (d < nearest) nearest = d, from = t;
+    for (size_t i = 0; i < tools.size(); ++i) {
+      const double d = spec().grid.Distance(a, tools[i]);
+      if (d < nearest) nearest = d, from = i;
     }
-    if (from < 0) return -1;
-    const std::vector<uint8_t>& seen = seen_from_[static_cast<size_t>(from)];
-    double uncovered = 0.0;
-    for (int c = 0; c < n; ++c) {
-      if (seen[static_cast<size_t>(c)] && c != a) uncovered += unsure[static_cast<size_t>(c)];
-    }
+    // less the cell itself, which the arm will stand over
+    const bool self = seen_from_[static_cast<size_t>(tools[from])][static_cast<size_t>(a)] != 0;
+    const double uncovered = uncovers[from] - (self ? unsure[static_cast<size_t>(a)] : 0.0);
     const double score = gain[static_cast<size_t>(a)] + uncovered;
     const double value = Value(latest.observation, a, gain[static_cast<size_t>(a)]);
     if (best < 0 || score > best_score || (score == best_score && value > best_value)) {
