@@ -275,7 +275,7 @@ def faults(bin_path, rounds):
     finally:
         channel.close()
         figures["server_exit"] = stop(proc)
-    figures["ok"] = (figures.get("aborted") == 4 * rounds and figures["others_failed_steps"] == 0 and
+    figures["ok"] = (figures.get("aborted") == len(figures["faults"]) * rounds and figures["others_failed_steps"] == 0 and
                      figures["workers_left"] == 0 and figures["server_exit"] == 0)
     return figures
 
