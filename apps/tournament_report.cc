@@ -151,7 +151,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [key, eps] : groups) {
     const auto& [scenario, agent] = key;
     std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay, unreachable;
-    int reached = 0, stopped = 0, stopped_clean = 0, stopped_promptly = 0, with_truth = 0;
+    int reached = 0, stopped = 0, stopped_clean = 0, stopped_clean_of_reachable = 0, stopped_promptly = 0, with_truth = 0;
     bool privileged = false;
     std::set<std::string> settings;
     size_t longest = 0;
@@ -177,6 +177,9 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
         const double d = (*e)["final_dirt_fraction"].get<double>();
         stop_dirt.push_back(d);
         stopped_clean += d <= 0.05;
+        // dirt no clean could reach (fallen, off the grid) is not the agent's to remove
+        const double out_of_reach = e->contains("final_unreachable_fraction") ? (*e)["final_unreachable_fraction"].get<double>() : 0.0;
+        stopped_clean_of_reachable += d - out_of_reach <= 0.05;
         const int stop_step = static_cast<int>((*e)["actions"].size());
         if (hit) {
           stop_delay.push_back(stop_step - t5);
@@ -212,6 +215,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
                         {"unreachable_fraction", EstimateJson(unreachable, 8)},
                         {"stopped_share", stopped / n},
                         {"stopped_clean_share", share(stopped_clean)},
+                        {"stopped_clean_of_reachable_share", share(stopped_clean_of_reachable)},
                         {"stopped_within_5_of_clean_share", share(stopped_promptly)},
                         {"stop_delay_actions", EstimateJson(stop_delay, 6)},
                         {"dirt_curve", {{"mean", curve_mean}, {"two_sigma", curve_2sd}}}};

@@ -81,6 +81,7 @@ TEST(TournamentTest, GridSummaryHasEveryField) {
         EXPECT_LE(s[field]["ci95"][0].get<double>(), s[field]["ci95"][1].get<double>());
       }
       EXPECT_TRUE(s.contains("reached_5pct_share"));
+      EXPECT_TRUE(s.contains("stopped_clean_of_reachable_share"));
       EXPECT_EQ(s["dirt_curve"]["mean"].size(), s["dirt_curve"]["two_sigma"].size());
     }
     EXPECT_EQ(summary["scenarios"][scenario]["transition-learner"]["mean_learned_transition"].size(), 9u);
@@ -293,6 +294,24 @@ TEST(TournamentTest, EditedLinesAreKeptButTheirEpisodesRunAgain) {
   std::ifstream in(opt.out + "/summary.json");
   EXPECT_EQ(nlohmann::json::parse(in)["scenarios"]["paper-env-1"]["random"]["episodes"], 3);
   fs::remove_all(dir);
+}
+
+// A stop whose only dirt above 5 % is unreachable (fallen off the table, off the grid) is clean of
+// what a clean could reach: stopped_clean_of_reachable_share counts it, stopped_clean_share not.
+TEST(TournamentTest, AStopWithOnlyUnreachableDirtLeftIsCleanOfWhatCleansReach) {
+  env::GridEnv env(core::LoadScenario("paper-env-1"));
+  agents::TransitionLearner learner;
+  const nlohmann::json base = report::EpisodeJson(agents::RunEpisode(env, learner, 1));
+  ASSERT_TRUE(base["stopped"].get<bool>());
+  std::vector<nlohmann::json> episodes(4, base);
+  for (size_t i = 0; i < episodes.size(); ++i) episodes[i]["seed"] = i;
+  episodes[1]["final_dirt_fraction"] = 0.07, episodes[1]["final_unreachable_fraction"] = 0.04;  // reachable 3 %
+  episodes[2]["final_dirt_fraction"] = 0.07, episodes[2]["final_unreachable_fraction"] = 0.01;  // reachable 6 %
+  episodes[3]["final_dirt_fraction"] = 0.02, episodes[3]["final_unreachable_fraction"] = 0.0;
+  episodes[0]["final_dirt_fraction"] = 0.0, episodes[0]["final_unreachable_fraction"] = 0.0;
+  const nlohmann::json s = Summarize(episodes)["paper-env-1"]["transition-learner"];
+  EXPECT_DOUBLE_EQ(s["stopped_clean_share"].get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(s["stopped_clean_of_reachable_share"].get<double>(), 0.75);
 }
 
 // --observation-noise: GridEnv's noise for every scenario of the run, recorded in its options
