@@ -1075,7 +1075,10 @@ void CallRacyHandlerFromTwoThreads() {
 TEST(TsanCanary, ARaceInAHandlerIsReportedDespiteTheSuppressions) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   const char* options = std::getenv("TSAN_OPTIONS");
-  const std::string with_halt = std::string(options ? options : "") + " halt_on_error=1";
+  // (report_mutex_bugs=0: libGLX unlocks an unlocked mutex at start-up — libglvnd's, loaded with
+  // the renderer — and with halt_on_error that report, which no suppression type matches, would
+  // end the child before the race; data races are still reported)
+  const std::string with_halt = std::string(options ? options : "") + " halt_on_error=1 report_mutex_bugs=0";
   setenv("TSAN_OPTIONS", with_halt.c_str(), 1);  // the death test's child reads it at start
   EXPECT_DEATH(CallRacyHandlerFromTwoThreads(), "ThreadSanitizer: data race.*GetState.*env_server_test.cc");
 }
