@@ -36,6 +36,8 @@ int RunProgram(const std::vector<std::string>& argv, bool quiet) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+namespace {
+
 void ReadRecordingWhole(const std::string& path) {
   record::Recording rec;
   try {
@@ -49,6 +51,12 @@ void ReadRecordingWhole(const std::string& path) {
     } catch (const std::exception&) {
     }
   }
+}
+
+}  // namespace
+
+std::string ReadRecordingIsolated(const std::string& path) {
+  return RunIsolated([&] { ReadRecordingWhole(path); }, int64_t{4} << 30, 600);
 }
 
 std::string RunIsolated(const std::function<void()>& fn, int64_t memory_bytes, int seconds) {

@@ -23,12 +23,10 @@ int RunProgram(const std::vector<std::string>& argv, bool quiet);
 /// through, so a crafted file ends the child, never the caller.
 std::string RunIsolated(const std::function<void()>& fn, int64_t memory_bytes, int seconds);
 
-/// Limits for reading a recording whole in a child (RunIsolated): 4 GiB, 10 minutes.
-inline constexpr int64_t kIsolatedReadBytes = int64_t{4} << 30;
-inline constexpr int kIsolatedReadSeconds = 600;
-/// Reads a recording (record::OpenRecording) and every demo of it (record::ReadDemo), as a
-/// replay or a video would, ignoring what they throw (refusals the caller, reading it again,
-/// reports itself): what it can reveal in a child is a crash, a hang or a blow-up.
-void ReadRecordingWhole(const std::string& path);
+/// Reads a recording and every demo of it (record::OpenRecording, ReadDemo) as a replay or a
+/// video would, in a child (RunIsolated: 4 GiB, 10 minutes), ignoring what they throw (refusals
+/// the caller, reading it again, reports itself): "" when the child came through, else how the
+/// read ended it — a crash, a hang or a blow-up inside the HDF5 library.
+std::string ReadRecordingIsolated(const std::string& path);
 
 }  // namespace cleanarena::apps

@@ -36,6 +36,12 @@
 namespace cleanarena::apps {
 namespace {
 
+// An episode's dirt left that no clean could reach (fallen off the table, off the grid): not the
+// agent's to remove. 0 for records without it.
+double UnreachableLeft(const nlohmann::json& e) {
+  return e.contains("final_unreachable_fraction") ? e["final_unreachable_fraction"].get<double>() : 0.0;
+}
+
 // null ("n/a") when there is nothing to estimate from (no episode had ground truth)
 nlohmann::json EstimateJson(const std::vector<double>& v, uint64_t seed) {
   if (v.empty()) return nullptr;
@@ -91,8 +97,7 @@ std::string Printable(const std::string& s) {
 int RunReplayCommand(const ReplayOptions& opt) {
   // the file is read whole first in a child with limits: a crafted file can break libhdf5
   // itself (docs/recording.md#untrusted-files), and then it ends the child, not this command
-  if (const std::string why = RunIsolated([&] { ReadRecordingWhole(opt.file); }, kIsolatedReadBytes, kIsolatedReadSeconds);
-      !why.empty()) {
+  if (const std::string why = ReadRecordingIsolated(opt.file); !why.empty()) {
     std::fprintf(stderr, "replay: %s: reading it %s\n", opt.file.c_str(), Printable(why).c_str());
     return 2;
   }
@@ -177,9 +182,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
         const double d = (*e)["final_dirt_fraction"].get<double>();
         stop_dirt.push_back(d);
         stopped_clean += d <= 0.05;
-        // dirt no clean could reach (fallen, off the grid) is not the agent's to remove
-        const double out_of_reach = e->contains("final_unreachable_fraction") ? (*e)["final_unreachable_fraction"].get<double>() : 0.0;
-        stopped_clean_of_reachable += d - out_of_reach <= 0.05;
+        stopped_clean_of_reachable += d - UnreachableLeft(*e) <= 0.05;
         const int stop_step = static_cast<int>((*e)["actions"].size());
         if (hit) {
           stop_delay.push_back(stop_step - t5);
@@ -311,8 +314,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
       if (ref != oracle.end() && ref->second > 0) ratio.push_back(t5 / ref->second);
       if ((*e)["stopped"].get<bool>()) {
         const double left = (*e)["final_dirt_fraction"].get<double>();
-        // dirt no clean could reach (fallen, off the grid) is not the agent's to remove
-        const double out_of_reach = e->contains("final_unreachable_fraction") ? (*e)["final_unreachable_fraction"].get<double>() : 0.0;
+        const double out_of_reach = UnreachableLeft(*e);
         early += left - out_of_reach > 0.05;
         early_unreachable += left > 0.05 && left - out_of_reach <= 0.05;
         correct += hit && left <= 0.05 && static_cast<int>(actions.size()) - t5 <= 5;

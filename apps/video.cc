@@ -160,8 +160,7 @@ VideoResult WriteEpisodeVideo(const record::Trace& t, const std::string& path, i
 
 int RunVideoCommand(const VideoOptions& opt) {
   // read whole first in a child with limits (RunReplayCommand's reason)
-  if (const std::string why = RunIsolated([&] { ReadRecordingWhole(opt.file); }, kIsolatedReadBytes, kIsolatedReadSeconds);
-      !why.empty()) {
+  if (const std::string why = ReadRecordingIsolated(opt.file); !why.empty()) {
     std::fprintf(stderr, "video: %s: reading it %s\n", opt.file.c_str(), why.c_str());
     return 2;
   }

@@ -144,6 +144,8 @@ struct SimWorld::Impl {
   bool AllDebrisAtRest() const;
   // a tick of free space: the arm set to q (at rest there), the world not stepped, the clock on
   void MoveArmFreely(const Eigen::VectorXd& q);
+  // max_limit_violation updated with the arm's joint positions now
+  void TrackJointLimits();
   void ApplyVacuum();
   void FindTouching();
   void UpdateDebrisStatus();
@@ -574,9 +576,14 @@ bool SimWorld::Impl::AllDebrisAtRest() const {
 void SimWorld::Impl::MoveArmFreely(const Eigen::VectorXd& q) {
   SetArm(q);
   ++steps;
+  TrackJointLimits();
+}
+
+void SimWorld::Impl::TrackJointLimits() {
   for (int i = 0; i < arm.num_joints(); ++i) {
     const ArmJoint& j = arm.joints()[static_cast<size_t>(i)];
-    max_limit_violation = std::max({max_limit_violation, j.lower_rad - q[i], q[i] - j.upper_rad});
+    const double q = mb->getJointPos(i);
+    max_limit_violation = std::max({max_limit_violation, j.lower_rad - q, q - j.upper_rad});
   }
 }
 
@@ -599,11 +606,7 @@ void SimWorld::Impl::Tick(bool vacuum_on) {
       if (m->getContactPoint(c).getDistance() < 0) ++arm_table_contacts;
     }
   }
-  for (int i = 0; i < arm.num_joints(); ++i) {
-    const ArmJoint& j = arm.joints()[static_cast<size_t>(i)];
-    const double q = mb->getJointPos(i);
-    max_limit_violation = std::max({max_limit_violation, j.lower_rad - q, q - j.upper_rad});
-  }
+  TrackJointLimits();
 }
 
 SimWorld::SimWorld(const core::Scenario& scenario) : impl_(std::make_unique<Impl>(scenario)) {
