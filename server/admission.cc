@@ -53,15 +53,24 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
       cost.breakdown = "a robot env with a " + std::to_string(s.camera().width_px()) + "x" +
                        std::to_string(s.camera().height_px()) + " camera";
       break;
-    default:  // PHYSICS
+    default: {  // PHYSICS
+      // a pile's bumps: ~0.5-0.6 KiB each (a compound child, its tree node), and a body among
+      // them touches more of them the closer they stand: Bullet's work per awake body measured
+      // 1.8x / 3.4x / 8.3x the flat top's at 12 / 6 / 3 mm spacing (sim_test, paper-env-1)
+      const int64_t bumps = core::PileBumps(s.table());
+      const double spacing = s.table().pile().spacing_m();
+      const double crowd = bumps > 0 ? 1.0 + 2.0 * (0.006 / spacing) * (0.006 / spacing) : 1.0;
       per_env = in_workers ? (int64_t{50} << 20) + 60 * pixels + (int64_t{80} << 10) * bodies
                            : (int64_t{12} << 20) + 50 * pixels + (int64_t{80} << 10) * bodies;
-      step_s = 0.010 + 35e-9 * static_cast<double>(pixels) + 1e-4 * static_cast<double>(bodies);
+      per_env += 1024 * bumps;
+      step_s = 0.010 + 35e-9 * static_cast<double>(pixels) + 1e-4 * crowd * static_cast<double>(bodies);
       cost.breakdown = std::to_string(num_envs) + " physics env(s)" + (in_workers ? " in worker processes" : "") + " of " +
                        MiB(per_env) + " (camera " +
                        std::to_string(s.camera().width_px()) + "x" + std::to_string(s.camera().height_px()) + ", " +
-                       std::to_string(bodies) + " debris bodies)";
+                       std::to_string(bodies) + " debris bodies" +
+                       (bumps > 0 ? ", a pile of " + std::to_string(bumps) + " bumps" : "") + ")";
       break;
+    }
   }
   cost.env_bytes = per_env;
   cost.memory_bytes = num_envs * per_env + 2 * cost.reply_bytes;

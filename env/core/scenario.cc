@@ -54,6 +54,13 @@ class Checker {
   std::vector<std::string> errors_;
 };
 
+// A value as an error message shows it (as FieldError does: shortest of 6 significant digits).
+std::string Shown(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
 std::string Index(const std::string& field, int i) {
   return field + "[" + std::to_string(i) + "]";
 }
@@ -89,6 +96,15 @@ void CheckClassIndex(Checker& c, const std::string& field, int value, int k) {
 }
 
 }  // namespace
+
+int64_t PileBumps(const v1::Table& table) {
+  const v1::Pile& pile = table.pile();
+  if (!(pile.height_m() > 0.0) || !(pile.spacing_m() > 0.0)) return 0;
+  const auto per = [&](double size) {
+    return static_cast<int64_t>(std::floor(std::clamp(size / pile.spacing_m(), 0.0, 1e7)));
+  };
+  return per(table.size_x_m()) * per(table.size_y_m());
+}
 
 double PlacementAcceptance(double center_x_m, double center_y_m, double spread_m, double size_x_m, double size_y_m) {
   auto inside = [&](double center, double half) {
@@ -316,6 +332,30 @@ void Check(Checker& c, const Scenario& s) {
     c.Range(field, v, -10.0, 10.0);  // metres, base frame: a camera in the room
   }
   c.Range("camera.blur_sd_px", cam.blur_sd_px(), 0.0, 3.0);
+
+  const v1::Pile& pile = s.table().pile();
+  c.Range("table.pile.height_m", pile.height_m(), 0.0, 0.005);
+  c.Range("table.pile.spacing_m", pile.spacing_m(), 0.002, 0.05);
+  c.Range("table.pile.radius_m", pile.radius_m(), 0.0, 0.02, true);
+  if (std::isfinite(pile.height_m()) && std::isfinite(pile.radius_m()) && pile.radius_m() < pile.height_m()) {
+    c.Fail("table.pile.radius_m", pile.radius_m(),
+           "must be at least table.pile.height_m = " + Shown(pile.height_m()) + " (a cap, not a ball off the top)");
+  }
+  if (pile.height_m() > 0.0 && pile.height_m() >= vac.working_height_m()) {
+    c.Fail("table.pile.height_m", pile.height_m(),
+           "must be below vacuum.working_height_m = " + Shown(vac.working_height_m()) + " (the mouth passes over it)");
+  }
+  if (std::isfinite(pile.spacing_m()) && pile.spacing_m() >= 0.002 && std::isfinite(table.size_x_m()) &&
+      std::isfinite(table.size_y_m()) && table.size_x_m() <= 3.0 && table.size_y_m() <= 3.0) {
+    const int64_t bumps = PileBumps(table);
+    if (bumps > kMaxPileBumps) {
+      std::ostringstream value;
+      value << pile.spacing_m() << " (" << bumps << " bumps on the " << table.size_x_m() << " x "
+            << table.size_y_m() << " m table)";
+      c.Fail("table.pile.spacing_m", value.str(),
+             "must leave at most " + std::to_string(kMaxPileBumps) + " bumps (a wider spacing or a lower pile)");
+    }
+  }
 
   const v1::Finish& finish = s.table().finish();
   c.Range("table.finish.gloss", finish.gloss(), 0.0, 1.0);

@@ -25,6 +25,12 @@ inline constexpr int kMaxDebris = 5000;
 inline constexpr int kMaxDebrisClusters = 256;
 inline constexpr int kMaxDebrisKinds = 32;
 inline constexpr int kMaxStains = 256;
+/// Most bumps a table's pile may have (table.pile; each is a static sphere in the physics world).
+inline constexpr int kMaxPileBumps = 20000;
+
+/// The bumps of a table's pile: one per cell of a spacing_m grid over the top (floor(size_x /
+/// spacing) x floor(size_y / spacing)); 0 for a flat top (height_m = 0).
+int64_t PileBumps(const v1::Table& table);
 
 /// The probability that one draw of a debris cluster (centre ± spread, normal per axis, m,
 /// table frame) lands on the table (size_x_m × size_y_m around its centre).

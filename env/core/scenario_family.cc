@@ -174,6 +174,7 @@ void CheckFamilyFields(const Family& f, std::vector<std::string>& errors) {
       {"cluster_spread_m", f.cluster_spread_m(), 0.0, 1.0},
       {"table_friction", f.table_friction(), 0.0, 10.0},
       {"table_adhesion_n", f.table_adhesion_n(), 0.0, 1.0},
+      {"table_pile_height_m", f.table_pile_height_m(), 0.0, 0.005},
       {"illumination_jitter", f.illumination_jitter(), 0.0, 0.5},
       {"observation_noise", f.observation_noise(), 0.0, 0.5},
       {"grid_stay", f.grid_stay(), 0.0, 1.0},
@@ -372,6 +373,12 @@ Scenario GenerateFromFamily(const Family& f, uint64_t seed) {
         }
       }
     }
+  }
+  // last, so that a family without it draws everything else as before
+  if (IsSet(f.table_pile_height_m())) {
+    v1::Pile* pile = table->mutable_pile();
+    pile->set_height_m(Draw(rng, f.table_pile_height_m(), 0.0));
+    pile->set_radius_m(std::max(pile->radius_m(), pile->height_m()));
   }
   ValidateScenario(s);
   return s;

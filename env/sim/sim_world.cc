@@ -27,6 +27,8 @@ namespace {
 
 constexpr uint64_t kDebrisStream = 11;  // DeriveSeed streams of a world's generators
 constexpr uint64_t kMotionStream = 12;
+constexpr uint64_t kPileStream = 13;
+constexpr double kTableThickness = 0.04;  // m: the table's box, its top face T's xy plane
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr double kMaxToolSpeed = 2.0;   // m/s, ToolPath validation
 constexpr double kReachTolerance = 1e-3;  // m: a waypoint the IK misses by more is unreachable
@@ -100,7 +102,12 @@ struct SimWorld::Impl {
   std::unique_ptr<btAxisSweep3> broadphase;
   std::unique_ptr<btMultiBodyConstraintSolver> solver;
   std::unique_ptr<btMultiBodyDynamicsWorld> world;
-  std::unique_ptr<btBoxShape> table_shape;
+  // the table's shape: its box, or (a pile) a compound of the box and the pile's bumps, made
+  // once (fixed to the table, the same every episode) and kept across Resets
+  std::unique_ptr<btBoxShape> table_box;
+  std::unique_ptr<btSphereShape> bump_shape;
+  std::unique_ptr<btCompoundShape> table_compound;
+  btCollisionShape* table_shape = nullptr;
   std::unique_ptr<btRigidBody> table;
   std::vector<std::unique_ptr<btCollisionShape>> kind_shapes;  // per debris kind
   std::vector<btVector3> kind_inertia;
@@ -136,6 +143,7 @@ struct SimWorld::Impl {
   ~Impl() { Teardown(); }
   void Teardown();
   void Build(uint64_t seed);
+  void BuildTableShape();
   void BuildArm();
   void SetArm(const Eigen::VectorXd& q);
   Eigen::Isometry3d ToolPoseB() const;
@@ -214,7 +222,6 @@ void SimWorld::Impl::Teardown() {
   kind_shapes.clear();
   kind_inertia.clear();
   table.reset();
-  table_shape.reset();
   world.reset();
   solver.reset();
   broadphase.reset();
@@ -250,15 +257,12 @@ void SimWorld::Impl::Build(uint64_t seed) {
   world->setGravity(btVector3(0, 0, btScalar(-9.81)));
   world->setForceUpdateAllAabbs(false);  // sleeping debris keeps its AABB: no work per step
 
-  // table: a static box whose top face is T's xy plane
+  // table: a static box whose top face is T's xy plane, with its pile's bumps if it has one
   const auto& ts = scenario.table();
-  constexpr double kTableThickness = 0.04;
-  table_shape = std::make_unique<btBoxShape>(
-      btVector3(btScalar(ts.size_x_m() / 2), btScalar(ts.size_y_m() / 2), btScalar(kTableThickness / 2)));
-  table_shape->setMargin(btScalar(0.0005));
+  if (table_shape == nullptr) BuildTableShape();
   Eigen::Isometry3d X_BTable = X_BT;
   X_BTable.translation() += X_BT.linear() * Eigen::Vector3d(0, 0, -kTableThickness / 2);
-  table = std::make_unique<btRigidBody>(0.0, nullptr, table_shape.get());
+  table = std::make_unique<btRigidBody>(0.0, nullptr, table_shape);
   table->setWorldTransform(Bt(X_BTable));
   SetMaterial(*table, ts.material());
   world->addRigidBody(table.get(), kGroupTable, kGroupDebris | kGroupArm);
@@ -302,7 +306,9 @@ void SimWorld::Impl::Build(uint64_t seed) {
                                                   kind_shapes[static_cast<size_t>(p.kind)].get(),
                                                   kind_inertia[static_cast<size_t>(p.kind)]);
     b.body = std::make_unique<btRigidBody>(info);
-    Eigen::Isometry3d X_TD = PlanarPose(p.p_T.x, p.p_T.y, kind.size_z_m() / 2 + 0.0005, p.yaw_rad);
+    // dropped from just above the pile's tops (on a flat top: 0.5 mm above it)
+    Eigen::Isometry3d X_TD =
+        PlanarPose(p.p_T.x, p.p_T.y, kind.size_z_m() / 2 + ts.pile().height_m() + 0.0005, p.yaw_rad);
     b.body->setWorldTransform(Bt(X_BT * X_TD));
     SetMaterial(*b.body, kind.material());
     b.body->setSleepingThresholds(btScalar(0.004), btScalar(0.1));
@@ -441,6 +447,38 @@ void SimWorld::Impl::BuildArm() {
     world->addMultiBodyConstraint(limit.get());
     limits.push_back(std::move(limit));
   }
+}
+
+void SimWorld::Impl::BuildTableShape() {
+  const auto& ts = scenario.table();
+  table_box = std::make_unique<btBoxShape>(
+      btVector3(btScalar(ts.size_x_m() / 2), btScalar(ts.size_y_m() / 2), btScalar(kTableThickness / 2)));
+  table_box->setMargin(btScalar(0.0005));
+  table_shape = table_box.get();
+  const int64_t bumps = core::PileBumps(ts);
+  if (bumps == 0) return;
+  // the pile: a sphere per bump, its centre below the top so that its cap stands h in [H/2, H]
+  // above it, moved off its grid point by up to a quarter spacing; the same bumps every episode
+  const v1::Pile& pile = ts.pile();
+  const double s = pile.spacing_m(), r = pile.radius_m(), H = pile.height_m();
+  const int nx = static_cast<int>(std::floor(ts.size_x_m() / s)), ny = static_cast<int>(std::floor(ts.size_y_m() / s));
+  bump_shape = std::make_unique<btSphereShape>(btScalar(r));
+  table_compound = std::make_unique<btCompoundShape>(true, static_cast<int>(bumps) + 1);
+  table_compound->addChildShape(btTransform::getIdentity(), table_box.get());
+  core::Rng rng(core::DeriveSeed(0, kPileStream));
+  const double x0 = -nx * s / 2, y0 = -ny * s / 2;  // the bumps' grid, centred on the top
+  for (int iy = 0; iy < ny; ++iy) {
+    for (int ix = 0; ix < nx; ++ix) {
+      const double x = x0 + (ix + 0.5) * s + rng.Uniform(-s / 4, s / 4);
+      const double y = y0 + (iy + 0.5) * s + rng.Uniform(-s / 4, s / 4);
+      const double h = rng.Uniform(H / 2, H);
+      btTransform X;
+      X.setIdentity();
+      X.setOrigin(btVector3(btScalar(x), btScalar(y), btScalar(kTableThickness / 2 + h - r)));
+      table_compound->addChildShape(X, bump_shape.get());
+    }
+  }
+  table_shape = table_compound.get();
 }
 
 void SimWorld::Impl::SetArm(const Eigen::VectorXd& q) {

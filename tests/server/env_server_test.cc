@@ -518,6 +518,14 @@ TEST(AdmissionTest, TheCostGrowsWithEnvsPixelsAndBodies) {
   s.mutable_camera()->set_width_px(s.camera().width_px() * 2);
   EXPECT_GT(EstimateCost(s, v1::PHYSICS, 1, true).reply_bytes, one.reply_bytes + 3 * 640 * 480);
   EXPECT_LT(EstimateCost(s, v1::GRID, 1, false).memory_bytes, one.memory_bytes / 100);
+  // a pile's bumps: a KiB each, and each body costs more among close bumps
+  core::Scenario piled = core::LoadScenario("paper-env-1");
+  piled.mutable_table()->mutable_pile()->set_height_m(0.002);
+  piled.mutable_table()->mutable_pile()->set_spacing_m(0.003);  // 110 x 170 bumps
+  const SessionCost pile = EstimateCost(piled, v1::PHYSICS, 1, false);
+  EXPECT_EQ(pile.memory_bytes - one.memory_bytes, 110 * 170 * 1024);
+  EXPECT_NEAR(pile.step_cpu_s - one.step_cpu_s, 8 * 1e-4 * 52, 1e-12);  // 9x the per-body term at 3 mm
+  EXPECT_NE(pile.breakdown.find("a pile of 18700 bumps"), std::string::npos) << pile.breakdown;
   // a GridEnv keeps a byte per pixel, and re-reads them all each step with EVERY_CELL: 40 000
   // cells of 1000 pixels hold 40 MB an env (measured 41 MiB) and take ~0.1 s a Reset
   core::Scenario grid = core::LoadScenario("paper-env-1");

@@ -214,6 +214,19 @@ INSTANTIATE_TEST_SUITE_P(
                 "table.finish.gloss = -0.1: must be in [0, 1]"},
         BadCase{"relief", [](Scenario& s) { s.mutable_table()->mutable_finish()->set_relief_size_m(0); },
                 "table.finish.relief_size_m = 0: must be in [0.0005, 0.05]"},
+        BadCase{"pile_height", [](Scenario& s) { s.mutable_table()->mutable_pile()->set_height_m(0.006); },
+                "table.pile.height_m = 0.006: must be in [0, 0.005]"},
+        BadCase{"pile_cap", [](Scenario& s) { s.mutable_table()->mutable_pile()->set_height_m(0.003); },
+                "table.pile.radius_m = 0.002: must be at least table.pile.height_m = 0.003"},
+        BadCase{"pile_under_mouth", [](Scenario& s) {
+                  s.mutable_table()->mutable_pile()->set_height_m(0.004);
+                  s.mutable_table()->mutable_pile()->set_radius_m(0.004);
+                  s.mutable_vacuum()->set_working_height_m(0.004);
+                }, "table.pile.height_m = 0.004: must be below vacuum.working_height_m = 0.004"},
+        BadCase{"pile_bumps", [](Scenario& s) {
+                  s.mutable_table()->mutable_pile()->set_height_m(0.001);
+                  s.mutable_table()->mutable_pile()->set_spacing_m(0.002);
+                }, "table.pile.spacing_m = 0.002 (42075 bumps on the 0.33 x 0.51 m table): must leave at most 20000 bumps"},
         BadCase{"light jitter", [](Scenario& s) { s.mutable_lighting()->set_direction_jitter_deg(90); },
                 "lighting.direction_jitter_deg = 90: must be in [0, 45]"},
         BadCase{"light from below", [](Scenario& s) { s.mutable_lighting()->set_direction_z(-1); },

@@ -219,6 +219,54 @@ TEST(SimWorldTest, AdhesionLeavesMoreBehindTheStrongerItIs) {
   RecordProperty("left_7.5_mN", std::to_string(left_strong));
 }
 
+// A pile (table.pile): fixed bumps standing up from the top. Beans lying between them have to be
+// lifted over them or pushed past them, so the same layout and path leave more beans behind the
+// higher the bumps stand — with no adhesion at all: what holds them is contact geometry.
+TEST(SimWorldTest, APileTrapsMoreBeansTheHigherItsBumpsStand) {
+  const core::Scenario flat = core::LoadScenario("paper-env-1");
+  ASSERT_EQ(flat.debris_kinds(0).material().adhesion_n(), 0.0);
+  ASSERT_EQ(flat.table().material().adhesion_n(), 0.0);
+  auto with = [&](double height_m) {
+    core::Scenario s = flat;
+    s.mutable_table()->mutable_pile()->set_height_m(height_m);
+    core::ValidateScenario(s);
+    return s;
+  };
+  // each cleans the cell the flat table's layout has dirtiest (the pile settles beans a little
+  // differently, the path stays the same)
+  const auto [left_flat, left_low] = LeftAfterTheSamePath(flat, with(0.001), 6);
+  const auto [left_flat_again, left_high] = LeftAfterTheSamePath(flat, with(0.002), 6);
+  EXPECT_EQ(left_flat, left_flat_again);
+  const auto [left_a, left_b] = LeftAfterTheSamePath(with(0.001), with(0.001), 3);
+  EXPECT_EQ(left_a, left_b);  // two worlds of one pile: the same bumps, the same outcome
+  EXPECT_GT(left_low, left_flat);
+  EXPECT_GT(left_high, left_low);
+  EXPECT_GE(left_high, left_flat + 10);
+  RecordProperty("left_flat", std::to_string(left_flat));
+  RecordProperty("left_1mm", std::to_string(left_low));
+  RecordProperty("left_2mm", std::to_string(left_high));
+}
+
+// Debris settles onto the pile, not into the table: every centre above the top, none higher
+// than lying on the tallest bumps, and at rest.
+TEST(SimWorldTest, DebrisSettlesOnThePileNotThroughIt) {
+  core::Scenario s = core::LoadScenario("mixed-debris");
+  s.mutable_table()->mutable_pile()->set_height_m(0.003);
+  s.mutable_table()->mutable_pile()->set_radius_m(0.003);
+  core::ValidateScenario(s);
+  SimWorld w(s);
+  w.Reset(0);
+  const Eigen::Isometry3d X_TB = w.X_BT().inverse();
+  for (const DebrisState& d : w.Debris()) {
+    ASSERT_EQ(d.status, DebrisStatus::kOnTable);
+    const Eigen::Vector3d p_T = X_TB * d.X_BD.translation();
+    const auto& kind = s.debris_kinds(d.kind);
+    const double largest = std::max({kind.size_x_m(), kind.size_y_m(), kind.size_z_m()});
+    EXPECT_GT(p_T.z(), 0.0) << "below the table top: through the pile";
+    EXPECT_LT(p_T.z(), 0.003 + largest / 2 + 0.001) << "not resting on the pile";
+  }
+}
+
 // A pair's adhesion is the body's plus the table's: the table's pile holding with 6 mN is the
 // same world as beans holding with 6 mN, bit for bit.
 TEST(SimWorldTest, TheTablesAdhesionAddsToTheBodys) {
