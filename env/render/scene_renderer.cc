@@ -209,6 +209,9 @@ struct Instance {
 struct Mesh {
   GLuint vao = 0, vbo = 0, instance_vbo = 0;
   GLsizei vertices = 0;
+  // a closed surface wound counter-clockwise seen from outside: its back faces are always
+  // behind its front faces, so they are culled (the same frame, fewer triangles rasterised)
+  bool closed = false;
   std::vector<Instance> instances;  // this frame's
 };
 
@@ -291,6 +294,14 @@ Triangles UnitQuad() {  // [-0.5, 0.5]^2, facing +z
   return t;
 }
 
+void Cull(const Mesh& m, bool cull_back_faces) {
+  if (m.closed && cull_back_faces) {
+    glEnable(GL_CULL_FACE);
+  } else {
+    glDisable(GL_CULL_FACE);
+  }
+}
+
 Mesh Upload(const Triangles& t) {
   Mesh m;
   glGenVertexArrays(1, &m.vao);
@@ -343,6 +354,7 @@ Eigen::Matrix4f Projection(const CameraModel& cam) {
 
 struct SceneRenderer::Impl {
   EglContext context;
+  bool cull_back_faces = true;  // set_cull_back_faces
   struct Program {
     GLuint id = 0;
     GLint vp = -1, light = -1, ambient = -1, diffuse = -1, eye = -1, use_shadows = -1, light_vp = -1, shadow_map = -1;
@@ -440,6 +452,9 @@ struct SceneRenderer::Impl {
     glEnable(GL_POLYGON_OFFSET_FILL);
     glPolygonOffset(2.0f, 4.0f);  // against self-shadowing (acne) of the lit faces
     glDepthFunc(GL_LESS);
+    // every face, as the light sees it: culling the faces turned from the light would move the
+    // shadow's edges by a pixel here and there (the offset above is a face's own)
+    glDisable(GL_CULL_FACE);
     for (size_t i = 0; i < count; ++i) {
       Mesh* m = meshes[i];
       if (m->instances.empty()) continue;
@@ -507,12 +522,15 @@ SceneRenderer::SceneRenderer() : impl_(std::make_unique<Impl>()) {
   r.box = Upload(UnitBox());
   r.cylinder = Upload(UnitCylinder());
   r.sphere = Upload(UnitSphere());
+  r.box.closed = r.cylinder.closed = r.sphere.closed = true;
   r.disc = Upload(UnitDisc());
   r.quad = Upload(UnitQuad());
   r.context.Release();  // the first frame may be rendered on another thread (a server's pool)
 }
 
 SceneRenderer::~SceneRenderer() = default;
+
+void SceneRenderer::set_cull_back_faces(bool cull) { impl_->cull_back_faces = cull; }
 
 const std::string& SceneRenderer::renderer_name() const { return impl_->context.renderer(); }
 const std::string& SceneRenderer::platform() const { return impl_->context.platform(); }
@@ -531,7 +549,8 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   const EglContext::Current current(r.context);
   r.Resize(camera.intrinsics.width, camera.intrinsics.height);
   glEnable(GL_DEPTH_TEST);
-  glDisable(GL_CULL_FACE);
+  glCullFace(GL_BACK);
+  glFrontFace(GL_CCW);
   Mesh* meshes[] = {&r.box, &r.cylinder, &r.sphere, &r.disc, &r.quad};
   for (Mesh* m : meshes) m->instances.clear();
   auto add = [](Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale, const Primitive& p) {
@@ -616,6 +635,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   glDepthFunc(GL_LEQUAL);
   for (Mesh* m : meshes) {
     if (m->instances.empty()) continue;
+    Cull(*m, r.cull_back_faces);
     glBindVertexArray(m->vao);
     glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
   }

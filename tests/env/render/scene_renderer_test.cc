@@ -209,6 +209,39 @@ TEST(SceneRendererTest, ARoughFinishShadesItsGrainsByTheLightsDirection) {
 // The simulated camera: a scenario's light direction jitter changes the frames' shading from
 // one capture to the next (and draws from the camera noise only when set: the default keeps
 // its frames); the blur lowers an edge's contrast and keeps the mean.
+// Culling the closed meshes' back faces changes no pixel: the arm over the table and retracted,
+// beans (capsules) and paper bits (boxes), plain and lit with shadows and a glossy top.
+TEST(SceneRendererTest, CullingBackFacesChangesNoPixel) {
+  SceneRenderer culled, drawn;
+  drawn.set_cull_back_faces(false);
+  int frames = 0;
+  for (const char* name : {"paper-env-1", "mixed-debris"}) {
+    sim::SimRobot robot(core::LoadScenario(name));
+    robot.ResetWorld(1);
+    for (bool retracted : {false, true}) {
+      if (retracted) {
+        ASSERT_TRUE(robot.Retract().ok());
+      }
+      for (bool lit : {false, true}) {
+        Scene scene = sim::MakeScene(robot.world());
+        if (lit) {
+          scene.light.shadows = true;
+          scene.primitives[0].gloss = 0.3f;
+        }
+        RenderOutput a, b;
+        culled.Render(scene, robot.camera(), a);
+        drawn.Render(scene, robot.camera(), b);
+        SCOPED_TRACE(std::string(name) + (retracted ? " retracted" : " arm over the table") + (lit ? ", lit" : ""));
+        EXPECT_TRUE(a.rgb.data == b.rgb.data);
+        EXPECT_TRUE(a.depth.data == b.depth.data);
+        EXPECT_TRUE(a.labels.data == b.labels.data);
+        ++frames;
+      }
+    }
+  }
+  EXPECT_EQ(frames, 8);
+}
+
 TEST(SceneRendererTest, TheSimulatedCameraJittersTheLightAndBlurs) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_camera()->set_pixel_noise(0);
