@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <type_traits>
 
 #include "env/core/check.h"
 #include "env/core/scene.h"
@@ -189,36 +190,38 @@ void GridEnv::PaintTruth() {
 template <int K>
 void GridEnv::ReobserveK(uint16_t* joint, int32_t* transitions) {
   constexpr int groups = K * K;  // group g = (true class g / k, previous observed class g % k)
-  int cum[groups];  // pixels of groups 0..g not chosen to flip (inclusive prefix)
-  int next[groups];
-  int running = 0;
-  for (int g = 0; g < groups; ++g) {
-    running += joint[g];
-    cum[g] = running;
-    next[g] = 0;
-  }
-  // which pixels flip: Binomial(m, noise) of them, a uniform subset drawn without
-  // replacement over the groups; each flips to a uniform one of the k-1 other classes.
-  // Branch-free group search: a step's cost is its random draws, not mispredictions.
-  const int flips = samplers_[static_cast<size_t>(noise_sampler_)].Sample(rng_, m_);
-  for (int f = 0; f < flips; ++f) {
-    uint32_t pick, shift;
-    rng_.UniformInt2(static_cast<uint32_t>(m_ - f), K - 1, pick, shift);
-    int g = 0;
-    for (int h = 0; h < groups; ++h) g += static_cast<int>(pick) >= cum[h];
-    for (int h = 0; h < groups; ++h) cum[h] -= h >= g;
-    const int t = g / K, o = g % K;
-    const int seen = static_cast<int>(shift) + (static_cast<int>(shift) >= t);
-    ++next[t * K + seen];
-    if (transitions) ++transitions[o * K + seen];
-  }
-  int below = 0;
-  for (int g = 0; g < groups; ++g) {
-    const int stay = cum[g] - below;  // pixels of group g that keep their true class's label
-    below = cum[g];
-    const int t = g / K, o = g % K;
-    next[t * K + t] += stay;
-    if (transitions) transitions[o * K + t] += stay;
+  int next[groups] = {};
+  const core::BinomialSampler& noise = samplers_[static_cast<size_t>(noise_sampler_)];
+  // Each pixel's label flips on its own with probability noise, so the flips among `count`
+  // pixels of true class t are Binomial(count, noise), independently of any other pixels';
+  // each flipped pixel reads a uniform one of the k-1 other classes. `o`: the pixels' previous
+  // label, whose move to the new one is counted in `transitions` when `track` is true.
+  auto reread = [&](auto track, int t, int o, int count) {
+    const int flips = noise.Sample(rng_, count);
+    next[t * K + t] += count - flips;
+    if constexpr (track) transitions[o * K + t] += count - flips;
+    auto flip = [&](uint32_t shift) {
+      const int seen = static_cast<int>(shift) + (static_cast<int>(shift) >= t);
+      ++next[t * K + seen];
+      if constexpr (track) ++transitions[o * K + seen];
+    };
+    for (int f = 0; f < flips; f += 2) {  // two flipped pixels' classes from one 64-bit draw
+      uint32_t first, second;
+      rng_.UniformInt2(K - 1, K - 1, first, second);
+      flip(first);
+      if (f + 1 < flips) flip(second);
+    }
+  };
+  if (transitions == nullptr) {  // a true class's pixels at once, whatever they read before
+    for (int t = 0; t < K; ++t) {
+      int count = 0;
+      for (int o = 0; o < K; ++o) count += joint[t * K + o];
+      if (count > 0) reread(std::false_type{}, t, -1, count);
+    }
+  } else {  // group by group (most cells hold one to three)
+    for (int g = 0; g < groups; ++g) {
+      if (joint[g] > 0) reread(std::true_type{}, g / K, g % K, joint[g]);
+    }
   }
   for (int g = 0; g < groups; ++g) joint[g] = static_cast<uint16_t>(next[g]);
 }

@@ -18,10 +18,11 @@
 ///
 /// Speed. A cell is held as counts of pixels per (true class, observed class), and every
 /// change is sampled as counts, never pixel by pixel: true transitions as binomials (by
-/// table-driven inversion) per group, observation noise as one Binomial(m, noise) number of
-/// flips placed by drawing that many pixels without replacement over the groups. A step
-/// costs O(k² + expected flips) plus the update of one cell of the observation (of every
-/// cell, O(n·(k² + expected flips)), with EVERY_CELL).
+/// table-driven inversion) per group, observation noise as a Binomial(pixels, noise) number of
+/// flips per group (pixels flip independently) — per true class where the previous labels
+/// need not be paired with the new ones (every cell but the acted one) — each flip to a
+/// uniform other class. A step costs O(k² + expected flips) plus the update of one cell of the
+/// observation (of every cell, O(n·(k² + expected flips)), with EVERY_CELL).
 
 #include <cstdint>
 #include <vector>

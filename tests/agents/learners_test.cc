@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <set>
@@ -458,24 +459,36 @@ TEST(NearestDirtOracleTest, CleansTheNearestDirtyCellAndStopsWhenClean) {
 }
 
 // The privileged reference bounds the measure the tables report: on every shipped scenario no
-// built-in agent reaches <= 5 % dirt in fewer actions on average over 10 seeds (GridEnv).
+// built-in agent reaches <= 5 % dirt in fewer actions than the oracle, beyond chance, over 10
+// seeds (GridEnv): the oracle is greedy on the truth, not optimal, so a learner may come out
+// ahead on a few seeds — the mean of the paired per-seed differences must stay above -2 of its
+// standard errors.
 TEST(OracleTest, NoBuiltInAgentReachesFivePercentInFewerActions) {
+  constexpr int kSeeds = 10;
   for (const std::string& name : core::ListScenarios()) {
     env::GridEnv env(core::LoadScenario(name));
-    std::map<std::string, double> mean_to5;
+    std::map<std::string, std::vector<double>> to5_per_seed;
     for (const std::string& agent_name : KnownAgents()) {
-      double sum = 0.0;
-      for (uint64_t seed = 0; seed < 10; ++seed) {
+      for (uint64_t seed = 0; seed < kSeeds; ++seed) {
         auto agent = MakeAgent(agent_name);
         const EpisodeRecord r = RunEpisode(env, *agent, seed);
         const int to5 = ActionsToDirtFraction(r, 0.05);
-        sum += to5 < 0 ? r.max_actions + 1 : to5;
+        to5_per_seed[agent_name].push_back(to5 < 0 ? r.max_actions + 1 : to5);
       }
-      mean_to5[agent_name] = sum / 10;
-      RecordProperty(name + "/" + agent_name, std::to_string(mean_to5[agent_name]));
     }
-    for (const auto& [agent_name, to5] : mean_to5) {
-      EXPECT_GE(to5, mean_to5["oracle"]) << name << ": " << agent_name << " beats the oracle";
+    const std::vector<double>& oracle = to5_per_seed["oracle"];
+    for (const auto& [agent_name, to5] : to5_per_seed) {
+      double sum = 0.0, sq = 0.0;
+      for (int i = 0; i < kSeeds; ++i) {
+        const double d = to5[static_cast<size_t>(i)] - oracle[static_cast<size_t>(i)];
+        sum += d;
+        sq += d * d;
+      }
+      const double mean = sum / kSeeds;
+      const double se = std::sqrt(std::max(0.0, sq / kSeeds - mean * mean) / (kSeeds - 1));
+      RecordProperty(name + "/" + agent_name + " - oracle", std::to_string(mean));
+      EXPECT_GE(mean, -2.0 * se) << name << ": " << agent_name << " beats the oracle by " << -mean
+                                 << " actions (standard error " << se << ")";
     }
   }
 }

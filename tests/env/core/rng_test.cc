@@ -78,6 +78,24 @@ TEST_P(BinomialTest, MatchesMeanAndVariance) {
 INSTANTIATE_TEST_SUITE_P(Probabilities, BinomialTest,
                          ::testing::Values(0.01, 0.03, 0.12, 0.5, 0.8, 0.97));
 
+// Every value's frequency against the exact pmf, within 5 sd, small and large n and p on both
+// sides of 1/2 (sampled as failures).
+TEST(BinomialSamplerTest, EachValueIsDrawnWithItsProbability) {
+  for (const auto& [p, n] : std::vector<std::pair<double, int>>{{0.3, 5}, {0.3, 20}, {0.03, 100}, {0.6, 40}, {0.02, 700}}) {
+    BinomialSampler sampler(p, std::max(n, 600));
+    Rng rng(static_cast<uint64_t>(n));
+    const int draws = 200000;
+    std::vector<int> seen(static_cast<size_t>(n) + 1, 0);
+    for (int i = 0; i < draws; ++i) ++seen[static_cast<size_t>(sampler.Sample(rng, n))];
+    for (int x = 0; x <= n; ++x) {
+      const double pmf = std::exp(std::lgamma(n + 1.0) - std::lgamma(x + 1.0) - std::lgamma(n - x + 1.0) +
+                                  x * std::log(p) + (n - x) * std::log1p(-p));
+      const double expected = draws * pmf, sd = std::sqrt(draws * pmf * (1 - pmf));
+      EXPECT_NEAR(seen[static_cast<size_t>(x)], expected, 5 * sd + 1.0) << "p " << p << " n " << n << " x " << x;
+    }
+  }
+}
+
 TEST(BinomialSamplerTest, EdgesAreExact) {
   Rng rng(5);
   BinomialSampler never(0.0, 50), always(1.0, 50);
