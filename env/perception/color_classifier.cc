@@ -61,6 +61,76 @@ cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double
   return em;
 }
 
+// One Gaussian of a colour mixture (Lab, ΔE units).
+struct Component {
+  double weight = 0.0;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Identity();
+};
+
+std::vector<Component> Components(const cv::ml::EM& em) {
+  const cv::Mat means = em.getMeans(), weights = em.getWeights();
+  std::vector<cv::Mat> covs;
+  em.getCovs(covs);
+  std::vector<Component> out(covs.size());
+  for (size_t j = 0; j < out.size(); ++j) {
+    const int i = static_cast<int>(j);
+    out[j].weight = weights.at<double>(i);
+    out[j].mean = Eigen::Vector3d(means.at<double>(i, 0), means.at<double>(i, 1), means.at<double>(i, 2));
+    for (int r = 0; r < 3; ++r) {
+      for (int q = 0; q < 3; ++q) out[j].cov(r, q) = covs[j].at<double>(r, q);
+    }
+  }
+  return out;
+}
+
+// The Bhattacharyya coefficient of two Gaussians, in [0, 1]: 1 for the same one, about 0 for
+// colours a classifier tells apart without error.
+double Overlap(const Component& a, const Component& b) {
+  const Eigen::Matrix3d S = 0.5 * (a.cov + b.cov);
+  const Eigen::Vector3d d = a.mean - b.mean;
+  const double distance = 0.125 * d.dot(S.ldlt().solve(d)) +
+                          0.5 * std::log(S.determinant() / std::sqrt(a.cov.determinant() * b.cov.determinant()));
+  return std::exp(-distance);
+}
+
+// Two classes a classifier cannot keep apart are one surface fitted twice — a white table whose
+// noisy channels saturate at 255 is not one Gaussian, and a k-class fit spends two classes on it
+// and merges two real ones (beans into a green patch).
+constexpr double kSameSurfaceOverlap = 0.5;
+
+// Merges the two most overlapping components (moment-matched) until `k` remain.
+void MergeTo(std::vector<Component>& c, size_t k) {
+  while (c.size() > k) {
+    size_t a = 0, b = 1;
+    double most = -1.0;
+    for (size_t i = 0; i < c.size(); ++i) {
+      for (size_t j = i + 1; j < c.size(); ++j) {
+        if (const double o = Overlap(c[i], c[j]); o > most) most = o, a = i, b = j;
+      }
+    }
+    Component m;
+    m.weight = c[a].weight + c[b].weight;
+    m.mean = (c[a].weight * c[a].mean + c[b].weight * c[b].mean) / m.weight;
+    m.cov.setZero();
+    for (const Component* x : {&c[a], &c[b]}) {
+      const Eigen::Vector3d d = x->mean - m.mean;
+      m.cov += x->weight * (x->cov + d * d.transpose());
+    }
+    m.cov /= m.weight;
+    c[a] = m;
+    c.erase(c.begin() + static_cast<std::ptrdiff_t>(b));
+  }
+}
+
+double MostOverlap(const std::vector<Component>& c) {
+  double most = 0.0;
+  for (size_t i = 0; i < c.size(); ++i) {
+    for (size_t j = i + 1; j < c.size(); ++j) most = std::max(most, Overlap(c[i], c[j]));
+  }
+  return most;
+}
+
 void CheckSamples(const std::vector<uint8_t>& rgb, int k) {
   if (k < 1 || k > 16) throw std::invalid_argument(core::FieldError("k", k, "must be in [1, 16]"));
   if (rgb.size() % 3 != 0) {
@@ -86,28 +156,30 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   CheckSamples(rgb, k);
   std::vector<uint8_t> picked;
   const cv::Mat samples = Subsample(rgb, max_samples, seed, picked);
-  const cv::Ptr<cv::ml::EM> em = TrainEm(samples, k, seed, nullptr);
-  const cv::Mat means = em->getMeans();
-  const cv::Mat weights = em->getWeights();
-  std::vector<cv::Mat> covs;
-  em->getCovs(covs);
+  std::vector<Component> fitted = Components(*TrainEm(samples, k, seed, nullptr));
+  // two of the k classes one surface: fit more components and merge the ones that overlap,
+  // until no two classes left overlap that much (or three more did not part them)
+  for (int extra = 1; extra <= 3 && k > 1 && MostOverlap(fitted) > kSameSurfaceOverlap; ++extra) {
+    if (samples.rows < 10 * (k + extra)) break;
+    std::vector<Component> more = Components(*TrainEm(samples, k + extra, seed, nullptr));
+    MergeTo(more, static_cast<size_t>(k));
+    if (MostOverlap(more) < MostOverlap(fitted)) fitted = std::move(more);
+  }
 
   // order classes by weight, commonest first
   std::vector<int> order(static_cast<size_t>(k));
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(),
-                   [&](int a, int b) { return weights.at<double>(a) > weights.at<double>(b); });
+                   [&](int a, int b) { return fitted[static_cast<size_t>(a)].weight > fitted[static_cast<size_t>(b)].weight; });
   ColorClassifier c;
   std::vector<Eigen::Matrix3d> inv_cov, cov;
   std::vector<double> log_norm;
   for (int j : order) {
-    c.weights_.push_back(weights.at<double>(j));
-    const Eigen::Vector3d mu(means.at<double>(j, 0), means.at<double>(j, 1), means.at<double>(j, 2));
+    const Component& fit = fitted[static_cast<size_t>(j)];
+    c.weights_.push_back(fit.weight);
+    const Eigen::Vector3d mu = fit.mean;
     c.mean_lab_.push_back(mu);
-    Eigen::Matrix3d S;
-    for (int r = 0; r < 3; ++r) {
-      for (int q = 0; q < 3; ++q) S(r, q) = covs[static_cast<size_t>(j)].at<double>(r, q);
-    }
+    Eigen::Matrix3d S = fit.cov;
     // a class is never tighter than the camera keeps a colour from frame to frame (the sensor
     // noise and the light's flicker, a few ΔE): fitted on one frame, a class of a uniform
     // surface has the noise's spread alone, and its next frame's pixels a few sd away lost to
@@ -115,7 +187,7 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
     S += kMinClassSd * kMinClassSd * Eigen::Matrix3d::Identity();
     cov.push_back(S);
     inv_cov.push_back(S.inverse());
-    log_norm.push_back(std::log(weights.at<double>(j)) - 0.5 * std::log(S.determinant()));
+    log_norm.push_back(std::log(fit.weight) - 0.5 * std::log(S.determinant()));
     // the mean colour back in sRGB
     cv::Mat lab(1, 1, CV_32FC3, cv::Scalar(mu.x(), mu.y(), mu.z())), back;
     cv::cvtColor(lab, back, cv::COLOR_Lab2RGB);

@@ -193,6 +193,31 @@ TEST(ColorClassifierTest, SeparatesDistinctColoursAndSelectsKByBic) {
   EXPECT_EQ(ColorClassifier::SelectK(px, 1, 5, 7), 3);
 }
 
+// A noisy camera (sd 16 of 255 per channel) over a white table: its channels saturate at 255,
+// so the table's colours are not one Gaussian, and a three-class EM fit spends two classes on
+// the table and merges the rare beans into the green patch. Two fitted classes that overlap
+// that much are one surface: the fit takes more components and merges the overlapping ones, and
+// the table, the patch and the beans are each a class of their own.
+TEST(ColorClassifierTest, ANoisyCamerasSaturatedTableIsOneClassAndTheBeansTheirOwn) {
+  core::Rng rng(3);
+  std::vector<uint8_t> px;
+  const uint8_t table[3] = {235, 235, 230}, patch[3] = {89, 158, 77}, bean[3] = {92, 56, 31};
+  for (int i = 0; i < 20000; ++i) {
+    const int which = i % 50;  // 2 % beans, 8 % patch, 90 % table, as paper-env-1 is seen
+    const uint8_t* c = which == 0 ? bean : which <= 4 ? patch : table;
+    for (int ch = 0; ch < 3; ++ch) px.push_back(static_cast<uint8_t>(std::clamp(std::lround(c[ch] + 16.0 * rng.Normal()), 0L, 255L)));
+  }
+  const ColorClassifier c = ColorClassifier::Fit(px, 3, 7);
+  const int t = c.Classify(table[0], table[1], table[2]), p = c.Classify(patch[0], patch[1], patch[2]),
+            b = c.Classify(bean[0], bean[1], bean[2]);
+  EXPECT_NE(t, p);
+  EXPECT_NE(t, b);
+  EXPECT_NE(p, b) << "the beans merged into the patch";
+  EXPECT_NEAR(c.weight(t), 0.9, 0.03);
+  EXPECT_EQ(c.Classify(255, 255, 255), t) << "a saturated table pixel is the table";
+  EXPECT_EQ(c.Classify(255, 240, 255), t);
+}
+
 // A surface under less light (a shadow: about half, the ambient alone) or more keeps its class:
 // each class is judged at the colour relit by the likeliest light strength. White in a shadow
 // is grey, and nearer the brown beans than the white in Lab; it is still the table. A colour
