@@ -1,7 +1,9 @@
 // The Bullet world's costs against their floors, measured in the same run:
 //  physics_step_N: one 240 Hz step of the world with N awake debris (arm included) vs a bare
 //    btDiscreteDynamicsWorld holding the same table and debris bodies (same shapes, poses,
-//    materials, broadphase bounds, solver iterations), also awake.
+//    materials, broadphase bounds, solver iterations), also awake; its counter
+//    x_its_own_bullet: the step against its own stepSimulation inside it (the arm's
+//    multibody included), what the world's bookkeeping adds.
 //  clean_cell_200: one "clean cell" action end to end (IK per tick, motors, vacuum, capture)
 //    with 200 debris; its floor is the time Bullet's own stepSimulation took inside those
 //    same actions, i.e. the bare stepping of the same bodies for the same simulated time.
@@ -10,6 +12,7 @@
 #include <btBulletDynamicsCommon.h>
 
 #include <algorithm>
+#include <chrono>
 #include <memory>
 #include <vector>
 
@@ -41,8 +44,14 @@ void PhysicsStepOurs(benchmark::State& state, int debris) {
   sim::SimWorld w(WithDebris(debris, /*sleep=*/false));
   w.Reset(0);
   const double dt = w.scenario().physics().time_step_s();
+  const double bullet0 = w.bullet_wall_s();
+  const auto t0 = std::chrono::steady_clock::now();
   for (auto _ : state) w.StepIdle(dt);
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   state.SetItemsProcessed(state.iterations());
+  // the same world's own stepSimulation (the arm included, which the floor's world lacks):
+  // what the world's bookkeeping around it costs, as a ratio
+  state.counters["x_its_own_bullet"] = total / (w.bullet_wall_s() - bullet0);
 }
 
 // A bare Bullet world with the same table and debris as SimWorld after Reset(0).
