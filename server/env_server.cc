@@ -382,17 +382,21 @@ struct EnvServiceImpl::Impl {
   }
 
   // Locks the session for a call. A call that cannot have it before its deadline (another call
-  // of the session is running) or whose client has gone meanwhile is not run at all.
+  // of the session is running) or whose client has gone while it waited is not run at all.
+  // Whether the client has gone is asked only after a wait: ServerContext::IsCancelled polls the
+  // call's completion queue, 33 µs a call on this VM — most of a GridEnv step's serving cost.
   static Status Lock(grpc::ServerContext* ctx, Session& s, std::unique_lock<std::timed_mutex>& lock) {
-    lock = std::unique_lock(s.mutex, std::defer_lock);
-    const auto deadline = ctx->deadline();
-    if (deadline == std::chrono::system_clock::time_point::max()) {
-      lock.lock();
-    } else if (!lock.try_lock_until(deadline)) {
-      return Status(StatusCode::DEADLINE_EXCEEDED,
-                    "the session was busy with another call until this call's deadline: not run");
+    lock = std::unique_lock(s.mutex, std::try_to_lock);
+    if (!lock.owns_lock()) {
+      const auto deadline = ctx->deadline();
+      if (deadline == std::chrono::system_clock::time_point::max()) {
+        lock.lock();
+      } else if (!lock.try_lock_until(deadline)) {
+        return Status(StatusCode::DEADLINE_EXCEEDED,
+                      "the session was busy with another call until this call's deadline: not run");
+      }
+      if (ctx->IsCancelled()) return Status(StatusCode::CANCELLED, "the client cancelled the call: not run");
     }
-    if (ctx->IsCancelled()) return Status(StatusCode::CANCELLED, "the client cancelled the call: not run");
     if (!s.lost.empty()) return Status(StatusCode::ABORTED, s.lost);
     return Status::OK;
   }

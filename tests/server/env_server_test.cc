@@ -694,6 +694,45 @@ TEST_F(EnvServerTest, PhysicsVectorSessionStepsInParallelAndSendsImages) {
   EXPECT_NE(img0, img1);
 }
 
+// A call queued behind a long one of the same session whose client cancels it meanwhile is not
+// run (the server asks whether the client is still there only after such a wait).
+TEST_F(EnvServerTest, ACallCancelledWhileWaitingForTheSessionIsNotRun) {
+  Start();
+  grpc::ClientContext ctx;
+  v1::CreateSessionRequest req;
+  req.set_scenario_name("paper-env-1");
+  req.set_fidelity(v1::PHYSICS);
+  v1::CreateSessionResponse created;
+  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
+  const std::string id = created.session_id();
+  ASSERT_TRUE(Reset(id).ok());
+  std::thread slow([&] { EXPECT_TRUE(Reset(id).ok()); });
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!service_->SessionBusy(id) && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  ASSERT_TRUE(service_->SessionBusy(id)) << "the slow reset never started";
+  grpc::ClientContext cancelled;
+  v1::StepRequest step;
+  step.set_session_id(id);
+  step.add_actions(60);
+  grpc::StatusCode code = grpc::StatusCode::OK;
+  std::thread waiting([&] {
+    v1::StepResponse ignored;
+    code = stub_->Step(&cancelled, step, &ignored).error_code();
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  cancelled.TryCancel();
+  waiting.join();
+  EXPECT_EQ(code, grpc::StatusCode::CANCELLED);
+  ASSERT_TRUE(service_->SessionBusy(id)) << "the reset ended before the cancel: the step did not wait";
+  slow.join();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the server's handler saw the cancel
+  v1::StepResponse r;
+  ASSERT_TRUE(Step(id, {61}, &r).ok());
+  EXPECT_EQ(At<int32_t>(r.results().actions_taken(), 0), 1) << "the cancelled step ran";
+}
+
 // A call queued behind a long one of the same session is not run once its deadline has passed.
 TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
   Start();
