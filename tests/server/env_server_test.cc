@@ -80,6 +80,27 @@ class EnvServerTest : public ::testing::Test {
     EXPECT_TRUE(st.ok() || st.error_code() == grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
     return st;
   }
+
+  // A physics session of paper-env-1, reset once, now busy with a second reset on `slow` (a
+  // physics reset — world, settling, camera, EM fit — takes a few hundred ms; it is waited for
+  // to start, not guessed with a sleep: a loaded machine starts the thread late). "" if it
+  // never started.
+  std::string BusyPhysicsSession(std::thread& slow) {
+    grpc::ClientContext ctx;
+    v1::CreateSessionRequest req;
+    req.set_scenario_name("paper-env-1");
+    req.set_fidelity(v1::PHYSICS);
+    v1::CreateSessionResponse created;
+    if (!stub_->CreateSession(&ctx, req, &created).ok()) return "";
+    const std::string id = created.session_id();
+    if (!Reset(id).ok()) return "";
+    slow = std::thread([this, id] { EXPECT_TRUE(Reset(id).ok()); });
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (!service_->SessionBusy(id) && std::chrono::steady_clock::now() < give_up) {
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    return service_->SessionBusy(id) ? id : "";
+  }
   // still serving: a fresh call succeeds
   bool Healthy() {
     grpc::ClientContext ctx;
@@ -698,20 +719,10 @@ TEST_F(EnvServerTest, PhysicsVectorSessionStepsInParallelAndSendsImages) {
 // run (the server asks whether the client is still there only after such a wait).
 TEST_F(EnvServerTest, ACallCancelledWhileWaitingForTheSessionIsNotRun) {
   Start();
-  grpc::ClientContext ctx;
-  v1::CreateSessionRequest req;
-  req.set_scenario_name("paper-env-1");
-  req.set_fidelity(v1::PHYSICS);
-  v1::CreateSessionResponse created;
-  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
-  const std::string id = created.session_id();
-  ASSERT_TRUE(Reset(id).ok());
-  std::thread slow([&] { EXPECT_TRUE(Reset(id).ok()); });
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (!service_->SessionBusy(id) && std::chrono::steady_clock::now() < give_up) {
-    std::this_thread::sleep_for(std::chrono::microseconds(200));
-  }
-  ASSERT_TRUE(service_->SessionBusy(id)) << "the slow reset never started";
+  std::thread slow;
+  const std::string id = BusyPhysicsSession(slow);
+  if (slow.joinable() && id.empty()) slow.join();
+  ASSERT_FALSE(id.empty()) << "the slow reset never started";
   grpc::ClientContext cancelled;
   v1::StepRequest step;
   step.set_session_id(id);
@@ -736,23 +747,10 @@ TEST_F(EnvServerTest, ACallCancelledWhileWaitingForTheSessionIsNotRun) {
 // A call queued behind a long one of the same session is not run once its deadline has passed.
 TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
   Start();
-  grpc::ClientContext ctx;
-  v1::CreateSessionRequest req;
-  req.set_scenario_name("paper-env-1");
-  req.set_fidelity(v1::PHYSICS);
-  v1::CreateSessionResponse created;
-  ASSERT_TRUE(stub_->CreateSession(&ctx, req, &created).ok());
-  const std::string id = created.session_id();
-  ASSERT_TRUE(Reset(id).ok());
-  // a physics reset (world, settling, camera, EM fit) takes a few hundred ms; the hurried step
-  // is sent once the server runs it (not after a guessed sleep: a loaded machine starts the
-  // thread late)
-  std::thread slow([&] { EXPECT_TRUE(Reset(id).ok()); });
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  while (!service_->SessionBusy(id) && std::chrono::steady_clock::now() < give_up) {
-    std::this_thread::sleep_for(std::chrono::microseconds(200));
-  }
-  ASSERT_TRUE(service_->SessionBusy(id)) << "the slow reset never started";
+  std::thread slow;
+  const std::string id = BusyPhysicsSession(slow);
+  if (slow.joinable() && id.empty()) slow.join();
+  ASSERT_FALSE(id.empty()) << "the slow reset never started";
   grpc::ClientContext hurried;
   hurried.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(50));
   v1::StepRequest step;
