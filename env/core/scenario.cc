@@ -100,8 +100,9 @@ void CheckClassIndex(Checker& c, const std::string& field, int value, int k) {
 int64_t PileBumps(const v1::Table& table) {
   const v1::Pile& pile = table.pile();
   if (!(pile.height_m() > 0.0) || !(pile.spacing_m() > 0.0)) return 0;
-  const auto per = [&](double size) {
-    return static_cast<int64_t>(std::floor(std::clamp(size / pile.spacing_m(), 0.0, 1e7)));
+  const auto per = [&](double size) -> int64_t {  // NaN (an unvalidated size) counts none
+    const double n = std::floor(size / pile.spacing_m());
+    return n >= 0.0 && n <= 1e7 ? static_cast<int64_t>(n) : n > 1e7 ? int64_t{10'000'000} : 0;
   };
   return per(table.size_x_m()) * per(table.size_y_m());
 }

@@ -82,6 +82,19 @@ TEST(ScenarioTest, SyntaxErrorsGiveLineAndColumn) {
   }
 }
 
+// A pile's bumps: one per whole spacing cell along each side; none for a flat top, and none
+// counted from a size that is not a number (PileBumps runs in validation, before it is refused).
+TEST(ScenarioTest, APilesBumpsAreOnePerSpacingCell) {
+  v1::Table t = LoadScenario("paper-env-1").table();  // 0.33 x 0.51 m
+  EXPECT_EQ(PileBumps(t), 0);
+  t.mutable_pile()->set_height_m(0.002);
+  EXPECT_EQ(PileBumps(t), 55 * 85);  // the default 6 mm spacing
+  t.mutable_pile()->set_spacing_m(0.01);
+  EXPECT_EQ(PileBumps(t), 33 * 51);
+  t.set_size_x_m(std::nan(""));
+  EXPECT_EQ(PileBumps(t), 0);
+}
+
 TEST(ScenarioTest, TrueTransitionDefaultsToCleanableDirt) {
   Scenario s = LoadScenario("paper-env-1");
   s.mutable_grid_fidelity()->clear_true_transition();
