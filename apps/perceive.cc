@@ -84,11 +84,7 @@ int RunPerceive(const PerceiveOptions& opt) {
   const perception::TableEstimate table = perception::DetectTable(frame);
   const core::CellGrid grid = core::MakeCellGrid(scenario);
   const perception::CellStateEstimator estimator(frame, table, grid);
-  std::vector<uint8_t> samples;
-  for (const auto& pixels : estimator.cell_pixels()) {
-    for (int32_t i : pixels) samples.insert(samples.end(), &frame.rgb.data[static_cast<size_t>(i) * 3],
-                                            &frame.rgb.data[static_cast<size_t>(i) * 3] + 3);
-  }
+  const std::vector<uint8_t> samples = estimator.CellColours(frame);
   const int k = scenario.mdp().num_classes();
   const auto t2 = Clock::now();
   const perception::ColorClassifier classes = perception::ColorClassifier::Fit(samples, k, opt.seed);

@@ -40,11 +40,7 @@ void PartsFloor(benchmark::State& state, bool retract) {
   robot.Retract();
   const robot::RgbdFrame first = robot.Capture();
   const perception::CellStateEstimator estimator(first, perception::DetectTable(first), core::MakeCellGrid(s));
-  std::vector<uint8_t> samples;
-  for (const auto& pixels : estimator.cell_pixels()) {
-    for (int32_t p : pixels) samples.insert(samples.end(), &first.rgb.data[p * 3u], &first.rgb.data[p * 3u] + 3);
-  }
-  const perception::ColorClassifier classes = perception::ColorClassifier::Fit(samples, 3, 0);
+  const perception::ColorClassifier classes = perception::ColorClassifier::Fit(estimator.CellColours(first), 3, 0);
   const robot::CleaningMotion motion = robot::MakeCleaningMotion(s);
   perception::CellObservation obs;
   int i = 0, in_episode = 0;

@@ -98,9 +98,7 @@ struct Perception {
     const core::Scenario& s = Robot().world().scenario();
     estimator = std::make_unique<perception::CellStateEstimator>(frame, perception::DetectTable(frame),
                                                                  core::MakeCellGrid(s));
-    for (const auto& pixels : estimator->cell_pixels()) {
-      for (int32_t i : pixels) samples.insert(samples.end(), &frame.rgb.data[i * 3u], &frame.rgb.data[i * 3u] + 3);
-    }
+    samples = estimator->CellColours(frame);
     classes = std::make_unique<perception::ColorClassifier>(
         perception::ColorClassifier::Fit(samples, s.mdp().num_classes(), 0));
   }

@@ -259,13 +259,7 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   }
   e.estimator = std::make_unique<perception::CellStateEstimator>(frame, *table, e.grid);
   e.robot.SetTable(e.estimator->table().X_BT, e.estimator->table().size_x_m, e.estimator->table().size_y_m);
-  std::vector<uint8_t> samples;
-  for (const auto& pixels : e.estimator->cell_pixels()) {
-    for (int32_t i : pixels) {
-      const uint8_t* px = &frame.rgb.data[static_cast<size_t>(i) * 3];
-      samples.insert(samples.end(), px, px + 3);
-    }
-  }
+  const std::vector<uint8_t> samples = e.estimator->CellColours(frame);
   // the camera sees the grid's cells: too few of their pixels is the scene's state, not a bad argument
   if (samples.size() / 3 < static_cast<size_t>(10 * e.k)) {
     throw core::FailedPrecondition("perception at reset: the camera sees " + std::to_string(samples.size() / 3) +

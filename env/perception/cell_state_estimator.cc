@@ -85,6 +85,17 @@ void CellStateEstimator::Estimate(const robot::RgbdFrame& frame, const ColorClas
   }
 }
 
+std::vector<uint8_t> CellStateEstimator::CellColours(const robot::RgbdFrame& frame) const {
+  std::vector<uint8_t> samples;
+  for (const auto& pixels : cell_pixels_) {
+    for (int32_t i : pixels) {
+      const uint8_t* px = &frame.rgb.data[static_cast<size_t>(i) * 3];
+      samples.insert(samples.end(), px, px + 3);
+    }
+  }
+  return samples;
+}
+
 void CellStateEstimator::CountTransitions(const CellObservation& before, const CellObservation& after, int cell,
                                           int k, std::vector<int32_t>& counts) const {
   counts.assign(static_cast<size_t>(k) * k, 0);

@@ -46,6 +46,9 @@ class CellStateEstimator {
 
   /// The grid pixels of each cell (row-major pixel indices).
   const std::vector<std::vector<int32_t>>& cell_pixels() const { return cell_pixels_; }
+  /// The colours (interleaved sRGB) of every grid pixel of a frame, cell by cell: the samples the
+  /// colour classes are fitted on (ColorClassifier::Fit).
+  std::vector<uint8_t> CellColours(const robot::RgbdFrame& frame) const;
   /// Pixel -> cell, -1 off the grid.
   const std::vector<int32_t>& pixel_cell() const { return pixel_cell_; }
   const TableEstimate& table() const { return table_; }

@@ -64,11 +64,7 @@ Pipeline Build(const robot::RgbdFrame& frame, const core::Scenario& s) {
   Pipeline p;
   p.table = DetectTable(frame);
   p.estimator = std::make_unique<CellStateEstimator>(frame, p.table, core::MakeCellGrid(s));
-  std::vector<uint8_t> samples;
-  for (const auto& pixels : p.estimator->cell_pixels()) {
-    for (int32_t i : pixels) samples.insert(samples.end(), &frame.rgb.data[i * 3u], &frame.rgb.data[i * 3u] + 3);
-  }
-  p.classes = std::make_unique<ColorClassifier>(ColorClassifier::Fit(samples, s.mdp().num_classes(), 0));
+  p.classes = std::make_unique<ColorClassifier>(ColorClassifier::Fit(p.estimator->CellColours(frame), s.mdp().num_classes(), 0));
   return p;
 }
 
