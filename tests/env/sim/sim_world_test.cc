@@ -229,19 +229,22 @@ TEST(SimWorldTest, APileTrapsMoreBeansTheHigherItsBumpsStand) {
   auto with = [&](double height_m) {
     core::Scenario s = flat;
     s.mutable_table()->mutable_pile()->set_height_m(height_m);
+    s.mutable_table()->mutable_pile()->set_radius_m(std::max(0.002, height_m));
     core::ValidateScenario(s);
     return s;
   };
   // each cleans the cell the flat table's layout has dirtiest (the pile settles beans a little
   // differently, the path stays the same)
-  const auto [left_flat, left_low] = LeftAfterTheSamePath(flat, with(0.001), 6);
-  const auto [left_flat_again, left_high] = LeftAfterTheSamePath(flat, with(0.002), 6);
+  const auto [left_flat, left_low] = LeftAfterTheSamePath(flat, with(0.001), 10);
+  const auto [left_flat_again, left_high] = LeftAfterTheSamePath(flat, with(0.002), 10);
   EXPECT_EQ(left_flat, left_flat_again);
   const auto [left_a, left_b] = LeftAfterTheSamePath(with(0.001), with(0.001), 3);
   EXPECT_EQ(left_a, left_b);  // two worlds of one pile: the same bumps, the same outcome
-  EXPECT_GT(left_low, left_flat);
-  EXPECT_GT(left_high, left_low);
-  EXPECT_GE(left_high, left_flat + 10);
+  // over ten seeds' one clean each (520 beans): 335 / 356 / 364 left here; a higher pile holds
+  // more, though less so past the first millimetre (3 mm: 363)
+  EXPECT_GE(left_low, left_flat + 10);
+  EXPECT_GE(left_high, left_low);
+  EXPECT_GE(left_high, left_flat + 20);
   RecordProperty("left_flat", std::to_string(left_flat));
   RecordProperty("left_1mm", std::to_string(left_low));
   RecordProperty("left_2mm", std::to_string(left_high));
