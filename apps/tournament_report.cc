@@ -278,6 +278,28 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
   return out;
 }
 
+namespace {
+
+// Whether the episode re-cleaned one cell 5 or more times in a row for nothing: where the truth
+// is known, a run after which the dirt was what it was before it (a run that took the last
+// sticky bean in its fifth clean is work, not a failure); without it, any such run.
+bool StuckRecleaning(const nlohmann::json& e) {
+  const auto& actions = e["actions"];
+  const bool truth = !e.contains("truth_available") || e["truth_available"].get<bool>();
+  const nlohmann::json* dirt = e.contains("dirt_fraction") ? &e["dirt_fraction"] : nullptr;
+  const bool curve = truth && dirt != nullptr && dirt->size() == actions.size() + 1;
+  size_t start = 0;
+  for (size_t i = 1; i <= actions.size(); ++i) {
+    if (i < actions.size() && actions[i] == actions[start]) continue;
+    // the run [start, i) of one cell
+    if (i - start >= 5 && (!curve || (*dirt)[i].get<double>() >= (*dirt)[start].get<double>())) return true;
+    start = i;
+  }
+  return false;
+}
+
+}  // namespace
+
 nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
   // the oracle's actions to <= 5 % per (scenario, seed): the reference each episode is paired with
   std::map<std::pair<std::string, uint64_t>, double> oracle;
@@ -297,13 +319,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
     for (const auto* e : eps) {
       scenarios.insert((*e)["scenario"].get<std::string>());
       privileged = privileged || (*e)["privileged"].get<bool>();
-      const auto& actions = (*e)["actions"];
-      int run = 0, longest = 0;
-      for (size_t i = 0; i < actions.size(); ++i) {
-        run = i > 0 && actions[i] == actions[i - 1] ? run + 1 : 1;
-        longest = std::max(longest, run);
-      }
-      stuck += longest >= 5;
+      stuck += StuckRecleaning(*e);
       never += (*e)["truncated"].get<bool>();
       if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;
       ++with_truth;
@@ -317,7 +333,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
         const double out_of_reach = UnreachableLeft(*e);
         early += left - out_of_reach > 0.05;
         early_unreachable += left > 0.05 && left - out_of_reach <= 0.05;
-        correct += hit && left <= 0.05 && static_cast<int>(actions.size()) - t5 <= 5;
+        correct += hit && left <= 0.05 && static_cast<int>((*e)["actions"].size()) - t5 <= 5;
       }
     }
     const auto share = [&](int count) { return with_truth > 0 ? nlohmann::json(static_cast<double>(count) / with_truth) : nlohmann::json(); };

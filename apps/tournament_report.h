@@ -56,7 +56,8 @@ int RunReplayCommand(const ReplayOptions& opt);
 /// summary.json's per-agent statistics over a family's episodes (all of `episodes`): actions to
 /// <= 5 %, their ratio to the oracle's on the same scenario and seed, the correct-stop share and
 /// the failures — stopped with more than 5 % left, never stopped (truncated), stuck re-cleaning
-/// (the same cell 5 or more times in a row).
+/// (the same cell 5 or more times in a row that removed nothing, where the truth is known; any
+/// such run where it is not).
 nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes);
 /// summary.json's per-scenario, per-agent statistics from episodes.jsonl lines.
 nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes);

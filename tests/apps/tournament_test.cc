@@ -314,6 +314,33 @@ TEST(TournamentTest, AStopWithOnlyUnreachableDirtLeftIsCleanOfWhatCleansReach) {
   EXPECT_DOUBLE_EQ(s["stopped_clean_of_reachable_share"].get<double>(), 0.75);
 }
 
+// Stuck re-cleaning: five cleans of one cell in a row that took nothing — not five that took the
+// cell's last sticky bean in the fifth; with no truth to judge by, any five in a row.
+TEST(TournamentTest, StuckRecleaningIsARunOfOneCellThatRemovedNothing) {
+  env::GridEnv env(core::LoadScenario("paper-env-1"));
+  agents::TransitionLearner learner;
+  nlohmann::json e = report::EpisodeJson(agents::RunEpisode(env, learner, 1));
+  e["scenario"] = "f-1";
+  e["final_dirt_fraction"] = 0.0, e["final_unreachable_fraction"] = 0.0;
+  e["actions"] = {3, 7, 7, 7, 7, 7, 9};
+  // dirt_fraction[t]: before action t (and after the last)
+  e["dirt_fraction"] = {1.0, 0.2, 0.2, 0.2, 0.2, 0.2, 0.1, 0.0};  // the fifth clean of 7 took some
+  auto stuck = [](const nlohmann::json& ep) {
+    nlohmann::json o = ep;
+    o["agent"] = "oracle";
+    return SummarizeFamily({ep, o})["transition-learner"]["failures"]["stuck_recleaning"].get<int>();
+  };
+  EXPECT_EQ(stuck(e), 0);
+  e["dirt_fraction"] = {1.0, 0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.0};  // all five took nothing
+  EXPECT_EQ(stuck(e), 1);
+  e["actions"] = {3, 7, 7, 7, 7, 9, 9};  // four in a row is not stuck
+  EXPECT_EQ(stuck(e), 0);
+  e["actions"] = {3, 7, 7, 7, 7, 7, 9};
+  e["dirt_fraction"] = {1.0, 0.2, 0.2, 0.2, 0.2, 0.2, 0.1, 0.0};
+  e["truth_available"] = false;  // a real robot's episode: no dirt to judge by
+  EXPECT_EQ(stuck(e), 1);
+}
+
 // --observation-noise: GridEnv's noise for every scenario of the run, recorded in its options
 // (a run without it is another run), and refused for physics, whose noise is the renderer's.
 TEST(TournamentTest, ANoiseOverrideIsItsOwnRunAndOnlyForGridEnv) {
