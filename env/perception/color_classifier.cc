@@ -159,11 +159,12 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   std::vector<Component> fitted = Components(*TrainEm(samples, k, seed, nullptr));
   // two of the k classes one surface: fit more components and merge the ones that overlap,
   // until no two classes left overlap that much (or three more did not part them)
-  for (int extra = 1; extra <= 3 && k > 1 && MostOverlap(fitted) > kSameSurfaceOverlap; ++extra) {
+  double overlap = MostOverlap(fitted);
+  for (int extra = 1; extra <= 3 && k > 1 && overlap > kSameSurfaceOverlap; ++extra) {
     if (samples.rows < 10 * (k + extra)) break;
     std::vector<Component> more = Components(*TrainEm(samples, k + extra, seed, nullptr));
     MergeTo(more, static_cast<size_t>(k));
-    if (MostOverlap(more) < MostOverlap(fitted)) fitted = std::move(more);
+    if (const double o = MostOverlap(more); o < overlap) fitted = std::move(more), overlap = o;
   }
 
   // order classes by weight, commonest first

@@ -107,7 +107,6 @@ struct SimWorld::Impl {
   std::unique_ptr<btBoxShape> table_box;
   std::unique_ptr<btSphereShape> bump_shape;
   std::unique_ptr<btCompoundShape> table_compound;
-  btCollisionShape* table_shape = nullptr;
   std::unique_ptr<btRigidBody> table;
   std::vector<std::unique_ptr<btCollisionShape>> kind_shapes;  // per debris kind
   std::vector<btVector3> kind_inertia;
@@ -259,9 +258,10 @@ void SimWorld::Impl::Build(uint64_t seed) {
 
   // table: a static box whose top face is T's xy plane, with its pile's bumps if it has one
   const auto& ts = scenario.table();
-  if (table_shape == nullptr) BuildTableShape();
+  if (!table_box) BuildTableShape();
   Eigen::Isometry3d X_BTable = X_BT;
   X_BTable.translation() += X_BT.linear() * Eigen::Vector3d(0, 0, -kTableThickness / 2);
+  btCollisionShape* const table_shape = table_compound ? static_cast<btCollisionShape*>(table_compound.get()) : table_box.get();
   table = std::make_unique<btRigidBody>(0.0, nullptr, table_shape);
   table->setWorldTransform(Bt(X_BTable));
   SetMaterial(*table, ts.material());
@@ -454,7 +454,6 @@ void SimWorld::Impl::BuildTableShape() {
   table_box = std::make_unique<btBoxShape>(
       btVector3(btScalar(ts.size_x_m() / 2), btScalar(ts.size_y_m() / 2), btScalar(kTableThickness / 2)));
   table_box->setMargin(btScalar(0.0005));
-  table_shape = table_box.get();
   const int64_t bumps = core::PileBumps(ts);
   if (bumps == 0) return;
   // the pile: a sphere per bump, its centre below the top so that its cap stands h in [H/2, H]
@@ -478,7 +477,6 @@ void SimWorld::Impl::BuildTableShape() {
       table_compound->addChildShape(X, bump_shape.get());
     }
   }
-  table_shape = table_compound.get();
 }
 
 void SimWorld::Impl::SetArm(const Eigen::VectorXd& q) {

@@ -84,7 +84,7 @@ class EnvServerTest : public ::testing::Test {
   // A physics session of paper-env-1, reset once, now busy with a second reset on `slow` (a
   // physics reset — world, settling, camera, EM fit — takes a few hundred ms; it is waited for
   // to start, not guessed with a sleep: a loaded machine starts the thread late). "" if it
-  // never started.
+  // never started (`slow` then joined).
   std::string BusyPhysicsSession(std::thread& slow) {
     grpc::ClientContext ctx;
     v1::CreateSessionRequest req;
@@ -99,7 +99,9 @@ class EnvServerTest : public ::testing::Test {
     while (!service_->SessionBusy(id) && std::chrono::steady_clock::now() < give_up) {
       std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
-    return service_->SessionBusy(id) ? id : "";
+    if (service_->SessionBusy(id)) return id;
+    slow.join();
+    return "";
   }
   // still serving: a fresh call succeeds
   bool Healthy() {
@@ -721,7 +723,6 @@ TEST_F(EnvServerTest, ACallCancelledWhileWaitingForTheSessionIsNotRun) {
   Start();
   std::thread slow;
   const std::string id = BusyPhysicsSession(slow);
-  if (slow.joinable() && id.empty()) slow.join();
   ASSERT_FALSE(id.empty()) << "the slow reset never started";
   grpc::ClientContext cancelled;
   v1::StepRequest step;
@@ -749,7 +750,6 @@ TEST_F(EnvServerTest, ACallThatMissesItsDeadlineWaitingForTheSessionIsNotRun) {
   Start();
   std::thread slow;
   const std::string id = BusyPhysicsSession(slow);
-  if (slow.joinable() && id.empty()) slow.join();
   ASSERT_FALSE(id.empty()) << "the slow reset never started";
   grpc::ClientContext hurried;
   hurried.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(50));
