@@ -176,7 +176,8 @@ void DirtBelief::Observe(int acted, const core::Observation& obs) {
     } else {  // no clean since: the newest reading of the same state; the last one kept
       CellReading& r = h.back();
       if (r.neighbour_cleans[0] + r.neighbour_cleans[1] > 0) {  // what the cleans around it did
-        reaches_.push_back({r.probs, std::vector<float>(row, row + k), r.neighbour_cleans[0], r.neighbour_cleans[1]});
+        reaches_.push_back({static_cast<uint32_t>(c), r.probs, std::vector<float>(row, row + k), r.neighbour_cleans[0],
+                            r.neighbour_cleans[1]});
         r.neighbour_cleans[0] = r.neighbour_cleans[1] = 0;
       }
       for (size_t j = 0; j < k; ++j) {
@@ -238,62 +239,159 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // (PoissonNoiseRate), so that the dirty cells, which show more, do not count — the share of
   // cells showing none alone, (1 - f)^pixels, counts them as noise too and overstates f by
   // their share, which makes real slivers read as noise; the mean of the lower half of the
-  // readings, as a normal's, overstated it by a fifth at 6 % noise. Classes most cells show
-  // (the table) get no floor, and cleaning does not remove them.
+  // readings, as a normal's, overstated it by a fifth at 6 % noise. Classes most of the
+  // fitted cells show (their surface) get no floor, and cleaning does not remove them.
   // (each cell's first state with its readings at their weights, given the share of fresh
   // noise; first with the newest readings alone, then — once that share is known — with all)
-  out.floor.assign(k, 0.0);
+  //
+  // Noise is not the same on every surface: a noisy camera reads a few percent of a green
+  // patch's pixels as the brown of the beans and hardly any of the white table's. Each pixel
+  // of surface s reads as class j with its own rate f_sj, so a cell's floor of j is the mix
+  // Σ_s x_s f_sj over the shares x_s of the surfaces in its first reading (the classes a clean
+  // does not remove: removal below half the largest), in eighths. f_sj of the classes a clean
+  // removes is fitted on the cells that show more of surface s than of any other (a small patch
+  // has few cells that show it alone: its fit includes its borders, and so is lower than its
+  // own rate), where kMinSurfaceCells do; elsewhere — a surface of fewer cells, the surfaces' own
+  // classes (what a cell shows of another surface is its mix along a border, not noise), a cell
+  // covered in dirt before the model knows what a clean removes — the whole table's floors
+  // (Expectation::floor). fit 0 is the whole table, the others one surface each; the cells'
+  // noise models are the distinct mixes.
+  std::vector<std::vector<size_t>> fit_members(1);
+  for (size_t c = 0; c < n; ++c) fit_members[0].push_back(c);
+  std::vector<size_t> fit_of_class(k, 0);  // the fit of each surface class (0: the whole table's)
+  std::vector<uint32_t> noise_of(n, 0);    // each cell's noise model
+  std::vector<std::vector<uint8_t>> mixes(1);  // per model: eighths per class (model 0: the whole table's)
+  {
+    std::vector<std::vector<double>> share(n);
+    std::vector<std::vector<size_t>> mostly(k);
+    for (size_t c = 0; c < n; ++c) {
+      const std::vector<float>& p = history_[c].front().probs;
+      double surfaces = 0.0;
+      for (size_t j = 0; j < k; ++j) surfaces += model.removal[j] < 0.5 * u_max ? p[j] : 0.0;
+      if (!(surfaces > 0.0)) continue;
+      share[c].assign(k, 0.0);
+      size_t most = k;
+      for (size_t j = 0; j < k; ++j) {
+        if (model.removal[j] >= 0.5 * u_max) continue;
+        share[c][j] = p[j] / surfaces;
+        if (most == k || share[c][j] > share[c][most]) most = j;
+      }
+      mostly[most].push_back(c);
+    }
+    for (size_t j = 0; j < k; ++j) {
+      if (static_cast<int>(mostly[j].size()) < kMinSurfaceCells) continue;
+      fit_of_class[j] = fit_members.size();
+      fit_members.push_back(std::move(mostly[j]));
+    }
+    if (fit_members.size() > 1) {  // with no surface of its own, every cell is the whole table
+      for (size_t c = 0; c < n; ++c) {
+        if (share[c].empty()) continue;
+        // eighths, the largest share taking what rounding leaves
+        std::vector<uint8_t> eighths(k, 0);
+        int total = 0;
+        size_t largest = 0;
+        for (size_t j = 0; j < k; ++j) {
+          eighths[j] = static_cast<uint8_t>(std::lround(8.0 * share[c][j]));
+          total += eighths[j];
+          if (share[c][j] > share[c][largest]) largest = j;
+        }
+        eighths[largest] = static_cast<uint8_t>(eighths[largest] + 8 - total);
+        const auto at = std::find(mixes.begin() + 1, mixes.end(), eighths);
+        noise_of[c] = static_cast<uint32_t>(at - mixes.begin());
+        if (at == mixes.end()) mixes.push_back(std::move(eighths));
+      }
+    }
+  }
+  const size_t F = fit_members.size(), G = mixes.size();
+  std::vector<std::vector<double>> fitted(F, std::vector<double>(k, 0.0));
+  std::vector<std::vector<double>> floors(G, std::vector<double>(k, 0.0));
+  // the models' floors from the fits: the mix of its surfaces' for the classes a clean removes
+  auto compose = [&] {
+    floors[0] = fitted[0];
+    for (size_t g = 1; g < G; ++g) {
+      for (size_t j = 0; j < k; ++j) {
+        if (model.removal[j] < 0.5 * u_max) {
+          floors[g][j] = fitted[0][j];
+          continue;
+        }
+        double f = 0.0;
+        for (size_t s = 0; s < k; ++s) f += mixes[g][s] / 8.0 * fitted[fit_of_class[s]][j];
+        floors[g][j] = f;
+      }
+    }
+  };
   std::vector<std::pair<float, double>> values;
   auto fit_floors = [&](double fresh) {
-    for (size_t j = 0; j < k; ++j) {
-      values.clear();
-      double total = 0.0;
-      for (size_t c = 0; c < n; ++c) {
-        const CellReading& r = history_[c].front();
-        values.emplace_back(r.probs[j], 1.0);
-        const double w = EarlierWeight(r.readings, fresh);
-        if (w > 0.0) {
-          for (const auto& [probs, times] : r.earlier) values.emplace_back(probs[j], w * times);
+    for (size_t g = 0; g < F; ++g) {
+      for (size_t j = 0; j < k; ++j) {
+        if (g > 0 && model.removal[j] < 0.5 * u_max) continue;  // the whole table's (compose)
+        values.clear();
+        double total = 0.0;
+        for (size_t c : fit_members[g]) {
+          const CellReading& r = history_[c].front();
+          values.emplace_back(r.probs[j], 1.0);
+          const double w = EarlierWeight(r.readings, fresh);
+          if (w > 0.0) {
+            for (const auto& [probs, times] : r.earlier) values.emplace_back(probs[j], w * times);
+          }
         }
-      }
-      std::sort(values.begin(), values.end());
-      for (const auto& v : values) total += v.second;
-      // the weighted lower and upper medians
-      auto median = [&](bool upper) {
-        double below = 0.0;
+        std::sort(values.begin(), values.end());
+        for (const auto& v : values) total += v.second;
+        // the weighted lower and upper quantiles at share q
+        auto quantile = [&](double q, bool upper) {
+          double below = 0.0;
+          for (const auto& [v, w] : values) {
+            below += w;
+            if (upper ? below > q * total : below >= q * total) return v;
+          }
+          return values.back().first;
+        };
+        double& f = fitted[g][j];
+        f = 0.0;
+        if (quantile(0.5, false) >= 0.5f) continue;  // most cells show it
+        // a first guess of λ: from the share showing none while it is a fair count, else the
+        // median (a Poisson's lies about a third above its mean) — on a surface, whose cells
+        // may be mostly dirty (a patch under a cluster of beans), the lower third's (a
+        // Poisson's lies about 0.43 sd below its mean): dirty cells above it do not raise it
+        double none = 0.0;
         for (const auto& [v, w] : values) {
-          below += w;
-          if (upper ? below > 0.5 * total : below >= 0.5 * total) return v;
+          if (v >= static_cast<float>(0.5 / model.pixels)) break;
+          none += w;
         }
-        return values.back().first;
-      };
-      out.floor[j] = 0.0;
-      if (median(false) >= 0.5f) continue;  // most cells show it
-      // a first guess of λ: from the share showing none while it is a fair count, else the
-      // median (a Poisson's lies about a third above its mean)
-      double none = 0.0;
-      for (const auto& [v, w] : values) {
-        if (v >= static_cast<float>(0.5 / model.pixels)) break;
-        none += w;
+        double lambda0 = -std::log(std::max(none, 1e-300) / total);
+        if (none < 0.05 * total) {
+          if (g == 0) {
+            lambda0 = std::max(0.5, std::round(quantile(0.5, true) * model.pixels) - 1.0 / 3.0);
+          } else {
+            const double third = std::round(quantile(1.0 / 3.0, true) * model.pixels);
+            lambda0 = std::max(0.5, third + 0.43 * std::sqrt(third));
+          }
+        }
+        f = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
       }
-      const double lambda0 = none >= 0.05 * total ? -std::log(none / total)
-                                                  : std::max(0.5, std::round(median(true) * model.pixels) - 1.0 / 3.0);
-      out.floor[j] = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
     }
   };
   fit_floors(0.0);
-  // which cells' first readings stand out of the noise (3 sd, never under half a pixel); and
-  // the neighbourhood groups they make (below)
+  compose();
+  // which cells' first readings stand out of the noise of their surface (3 sd, never under
+  // half a pixel); and the neighbourhood groups they make (below)
   const double quantum = 0.5 * u_max / model.pixels;
+  auto noise_offset = [&](size_t g) {
+    double offset = 0.0;
+    for (size_t j = 0; j < k; ++j) offset += model.removal[j] * floors[g][j];
+    return offset;
+  };
   std::vector<uint8_t> stands_out(n);
   {
-    double offset = 0.0, var = 0.0;
-    for (size_t j = 0; j < k; ++j) {
-      offset += model.removal[j] * out.floor[j];
-      var += model.removal[j] * model.removal[j] * out.floor[j] * (1.0 - out.floor[j]) / model.pixels;
+    std::vector<double> cut(G);
+    for (size_t g = 0; g < G; ++g) {
+      double var = 0.0;
+      for (size_t j = 0; j < k; ++j) {
+        var += model.removal[j] * model.removal[j] * floors[g][j] * (1.0 - floors[g][j]) / model.pixels;
+      }
+      cut[g] = noise_offset(g) + 3.0 * std::max(std::sqrt(var), quantum);
     }
-    const double sd = std::max(std::sqrt(var), quantum);
-    for (size_t c = 0; c < n; ++c) stands_out[c] = model.Reading(history_[c].front().probs) > offset + 3.0 * sd;
+    for (size_t c = 0; c < n; ++c) stands_out[c] = model.Reading(history_[c].front().probs) > cut[noise_of[c]];
     group_.assign(n, kFar);
     for (size_t c = 0; c < n; ++c) {
       const int row = static_cast<int>(c) / cols_, col = static_cast<int>(c) % cols_;
@@ -312,34 +410,39 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // between consecutive readings of the quiet cells, both inside the noise, against what
   // independent Poisson noise gives there (Expectation::fresh_share)
   {
-    // per class: the truncation T_j and the variance of a Poisson(λ_j) truncated there
-    std::vector<int> cut(k, -1);
-    std::vector<double> truncated_variance(k, 0.0);
-    for (size_t j = 0; j < k; ++j) {
-      const double lambda = out.floor[j] * model.pixels;
-      if (!(lambda >= 0.5)) continue;  // no noise worth averaging in this class
-      cut[j] = std::max(1, static_cast<int>(std::floor(lambda + 2.0 * std::sqrt(lambda))));
-      double p = std::exp(-lambda), mass = 0.0, m1 = 0.0, m2 = 0.0;
-      for (int x = 0; x <= cut[j]; ++x) {
-        mass += p, m1 += p * x, m2 += p * x * x;
-        p *= lambda / (x + 1);
+    // per surface and class: the truncation T_j and the variance of a Poisson(λ_j) truncated there
+    std::vector<int> cut(G * k, -1);
+    std::vector<double> truncated_variance(G * k, 0.0);
+    for (size_t g = 0; g < G; ++g) {
+      for (size_t j = 0; j < k; ++j) {
+        const double lambda = floors[g][j] * model.pixels;
+        if (!(lambda >= 0.5)) continue;  // no noise worth averaging in this class
+        const int T = std::max(1, static_cast<int>(std::floor(lambda + 2.0 * std::sqrt(lambda))));
+        cut[g * k + j] = T;
+        double p = std::exp(-lambda), mass = 0.0, m1 = 0.0, m2 = 0.0;
+        for (int x = 0; x <= T; ++x) {
+          mass += p, m1 += p * x, m2 += p * x * x;
+          p *= lambda / (x + 1);
+        }
+        const double mean = m1 / mass;
+        truncated_variance[g * k + j] = m2 / mass - mean * mean;
       }
-      const double mean = m1 / mass;
-      truncated_variance[j] = m2 / mass - mean * mean;
     }
     double seen = 0.0, independent = 0.0;
     for (const Reread& r : rereads_) {
-      if (cut[r.cls] < 0 || stands_out[r.cell]) continue;
+      const size_t at = noise_of[r.cell] * k + r.cls;
+      if (cut[at] < 0 || stands_out[r.cell]) continue;
       const double before = r.before * model.pixels, after = r.after * model.pixels;
-      if (std::round(before) > cut[r.cls] || std::round(after) > cut[r.cls]) continue;  // a real change
+      if (std::round(before) > cut[at] || std::round(after) > cut[at]) continue;  // a real change
       seen += (after - before) * (after - before);
-      independent += 2.0 * truncated_variance[r.cls];
+      independent += 2.0 * truncated_variance[at];
     }
     out.fresh_share = independent > 0.0 ? std::clamp(seen / independent, 0.0, 1.0) : 0.0;
   }
   // fresh frames: the floors from every reading (one frame's cells fix λ to a few tenths of a
   // pixel, which summed over the table's clean cells is more than the stop's margin)
-  if (out.fresh_share > 0.0) fit_floors(out.fresh_share);
+  if (out.fresh_share > 0.0) fit_floors(out.fresh_share), compose();
+  out.floor = floors[0];
 
   // noise: a pixel not of class j reads as j with probability f_j and adds ρ_j / pixels to z.
   // Summed over a cell's pixels that is a sum of rare events: Poisson, not normal — a normal
@@ -348,68 +451,81 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // and variance scaled by `step`: noise = step · N, N ~ Poisson(λ). That holds for the
   // classes whose pixel counts as at least half a pixel of the most removable one (the
   // quantum a reading resolves); the others (a class a clean hardly removes, which a cell may
-  // hold a lot of) add a continuous amount, normal with their binomial variance.
-  double offset = 0.0, floors = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
-  for (size_t j = 0; j < k; ++j) {
-    const double rho = model.removal[j], f = out.floor[j];
-    offset += rho * f;
-    floors += f;
-    var += rho * rho * f * (1.0 - f) / model.pixels;
-    if (rho >= 0.5 * u_max) {
-      counted += rho * f;
-      second += rho * rho * f / model.pixels;
-    } else {
-      blur += rho * rho * f * (1.0 - f) / model.pixels;
+  // hold a lot of) add a continuous amount, normal with their binomial variance. One such
+  // model per surface (noise group).
+  struct Noise {
+    double offset = 0.0, sd = 0.0, gain = 1.0, step = 0.0, lambda = 0.0, shift = 0.0;
+    std::vector<double> spread;  // [B]
+    std::unordered_map<double, std::vector<double>> memo;  // likelihood per reading z
+  };
+  std::vector<Noise> noise(G);
+  std::vector<double> noise_scale(B);
+  for (size_t i = 0; i < B; ++i) noise_scale[i] = std::max(0.0, 1.0 - u[i] / u_max);  // the pixels that are not dirt
+  for (size_t g = 0; g < G; ++g) {
+    Noise& nz = noise[g];
+    double floor_sum = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
+    for (size_t j = 0; j < k; ++j) {
+      const double rho = model.removal[j], f = floors[g][j];
+      nz.offset += rho * f;
+      floor_sum += f;
+      var += rho * rho * f * (1.0 - f) / model.pixels;
+      if (rho >= 0.5 * u_max) {
+        counted += rho * f;
+        second += rho * rho * f / model.pixels;
+      } else {
+        blur += rho * rho * f * (1.0 - f) / model.pixels;
+      }
+    }
+    nz.sd = std::sqrt(var);
+    nz.gain = std::max(0.05, 1.0 - floor_sum);
+    nz.step = counted > 0.0 ? second / counted : 0.0;        // z of one noise count
+    nz.lambda = nz.step > 0.0 ? counted / nz.step : 0.0;     // noise counts on a clean cell
+    nz.shift = nz.offset - counted;                          // the continuous part's mean
+    // a reading is quantised to whole pixels: never sharper than half a pixel of dirt; and the
+    // dirt pixels themselves are read as dirt with probability `gain` (binomial)
+    nz.spread.resize(B);
+    for (size_t i = 0; i < B; ++i) {
+      nz.spread[i] = std::sqrt(quantum * quantum + blur + u[i] * u_max * nz.gain * (1.0 - nz.gain) / model.pixels);
     }
   }
-  out.sd = std::sqrt(var);
-  const double gain = std::max(0.05, 1.0 - floors);
-  const double step = counted > 0.0 ? second / counted : 0.0;  // z of one noise count
-  const double lambda = step > 0.0 ? counted / step : 0.0;     // noise counts on a clean cell
-  const double shift = offset - counted;                       // the continuous part's mean
-  // a reading is quantised to whole pixels: never sharper than half a pixel of dirt; and the
-  // dirt pixels themselves are read as dirt with probability `gain` (binomial)
-  std::vector<double> spread(B), noise_scale(B);
-  for (size_t i = 0; i < B; ++i) {
-    spread[i] = std::sqrt(quantum * quantum + blur + u[i] * u_max * gain * (1.0 - gain) / model.pixels);
-    noise_scale[i] = std::max(0.0, 1.0 - u[i] / u_max);  // the pixels that are not dirt
-  }
+  out.sd = noise[0].sd;
   // P(z | u_i) = Σ_n Poisson(n; λ_i) · N(z; gain·u_i + shift_i + step·n, spread_i²), relative to its
   // largest value over the bins, so that a reading far from every bin (a model change, a
   // reading the model cannot explain) still ranks the bins instead of underflowing to zero.
-  // Readings are whole pixel counts, so few distinct z occur: each is computed once.
-  std::unordered_map<double, std::vector<double>> memo;
-  auto likelihood = [&](std::span<const float> probs, std::vector<double>& l) {
+  // Readings are whole pixel counts, so few distinct z occur: each is computed once per surface.
+  auto likelihood = [&](size_t g, std::span<const float> probs, std::vector<double>& l) {
+    Noise& nz = noise[g];
     const double z = model.Reading(probs);
-    auto [it, fresh] = memo.try_emplace(z);
+    auto [it, fresh] = nz.memo.try_emplace(z);
     if (!fresh) {
       l = it->second;
       return;
     }
     std::vector<double> logs(B), terms;
     for (size_t i = 0; i < B; ++i) {
-      const double lam = lambda * noise_scale[i];
-      const double mean = gain * u[i] + shift * noise_scale[i];
+      const double lam = nz.lambda * noise_scale[i];
+      const double mean = nz.gain * u[i] + nz.shift * noise_scale[i];
+      const double spread = nz.spread[i];
       if (!(lam > 0.0)) {
-        const double r = (z - mean) / spread[i];
-        logs[i] = -0.5 * r * r - std::log(spread[i]);
+        const double r = (z - mean) / spread;
+        logs[i] = -0.5 * r * r - std::log(spread);
         continue;
       }
       // the terms around the n that explains z, in logs (log-sum-exp)
-      const double n_hat = std::max(0.0, (z - mean) / step);
+      const double n_hat = std::max(0.0, (z - mean) / nz.step);
       const int lo = std::max(0, static_cast<int>(n_hat - 6.0 * std::sqrt(n_hat + lam) - 8.0));
       const int hi = static_cast<int>(n_hat + 6.0 * std::sqrt(n_hat + lam) + 8.0);
       double most = -std::numeric_limits<double>::infinity();
       terms.resize(static_cast<size_t>(hi - lo + 1));
       for (int nn = lo; nn <= hi; ++nn) {
-        const double r = (z - mean - step * nn) / spread[i];
+        const double r = (z - mean - nz.step * nn) / spread;
         const double t = nn * std::log(lam) - lam - std::lgamma(nn + 1.0) - 0.5 * r * r;
         terms[static_cast<size_t>(nn - lo)] = t;
         most = std::max(most, t);
       }
       double sum = 0.0;
       for (double t : terms) sum += std::exp(t - most);
-      logs[i] = most + std::log(sum) - std::log(spread[i]);
+      logs[i] = most + std::log(sum) - std::log(spread);
     }
     const double best = *std::max_element(logs.begin(), logs.end());
     l.resize(B);
@@ -421,8 +537,9 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // share of them that is new information (Expectation::fresh_share), in logs, relative to
   // its largest value
   std::vector<double> single, state_logs(B);
-  auto state_likelihood = [&](const CellReading& r, std::vector<double>& l) {
-    likelihood(r.probs, l);
+  auto state_likelihood = [&](size_t c, const CellReading& r, std::vector<double>& l) {
+    const size_t g = noise_of[c];
+    likelihood(g, r.probs, l);
     const double weight = EarlierWeight(r.readings, out.fresh_share);
     if (r.earlier.empty() || !(weight > 0.0)) return;
     // (a bin one reading rules out entirely keeps a trace, so that readings that disagree
@@ -430,7 +547,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     constexpr double kTiny = 1e-300;
     for (size_t i = 0; i < B; ++i) state_logs[i] = std::log(std::max(l[i], kTiny));
     for (const auto& [probs, times] : r.earlier) {
-      likelihood(probs, single);
+      likelihood(g, probs, single);
       for (size_t i = 0; i < B; ++i) state_logs[i] += weight * times * std::log(std::max(single[i], kTiny));
     }
     const double best = *std::max_element(state_logs.begin(), state_logs.end());
@@ -487,16 +604,16 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // a clean's reach into the cells around it (Expectation::reach): from the cells read just
   // before and after one neighbour's clean, whose first reading stands out of the noise
   {
-    const double cut = offset + 3.0 * std::max(out.sd, quantum);
     for (int side = 0; side < 2; ++side) {
       double kept = 0.0, held = 0.0;
       int pairs = 0;
       for (const Reach& e : reaches_) {
         if (e.edge != (side == 0 ? 1 : 0) || e.corner != (side == 0 ? 0 : 1)) continue;
+        const Noise& nz = noise[noise_of[e.cell]];
         const double before = model.Reading(e.before);
-        if (!(before > cut)) continue;
-        kept += std::max(0.0, model.Reading(e.after) - offset);
-        held += before - offset;
+        if (!(before > nz.offset + 3.0 * std::max(nz.sd, quantum))) continue;
+        kept += std::max(0.0, model.Reading(e.after) - nz.offset);
+        held += before - nz.offset;
         ++pairs;
       }
       if (pairs == 0) continue;
@@ -535,7 +652,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   std::vector<std::vector<double>> first(n), evidence(n);
   std::vector<double> l, back(B), next(B);
   for (size_t c = 0; c < n; ++c) {
-    state_likelihood(history_[c].front(), first[c]);
+    state_likelihood(c, history_[c].front(), first[c]);
     // the evidence of all of the cell's readings about its dirt at reset, P(readings | u_0):
     // backwards through the cleans (the cells cleaned since, re-read, tell the prior most),
     // without the come-back mixing (it is the prior being fitted); cleans not seen yet add
@@ -555,7 +672,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
         }
       }
       if (r > 0) {
-        state_likelihood(h[r], l);
+        state_likelihood(c, h[r], l);
       }
       const std::vector<double>& lr = r > 0 ? l : first[c];
       double most = 0.0;
@@ -609,7 +726,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     bool first_reading = true;
     for (const CellReading& r : history_[c]) {
       const bool front = &r == &history_[c].front();
-      if (!front) state_likelihood(r, l);
+      if (!front) state_likelihood(c, r, l);
       const std::vector<double>& lr = front ? first[c] : l;  // the prior's fit computed the first
       for (size_t i = 0; i < B; ++i) belief[i] *= lr[i];
       Normalise(belief, prior);
@@ -637,7 +754,8 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     double e = m.e, e2 = m.e2;
     const double at_reset = m.at_reset;
     // what this cell's own cleans did: dirt its cleans leave in place is not dirt a clean removes
-    const Efficacy efficacy = CellEfficacy(model, history_[c], offset, stay, out.sd);
+    const Noise& nz = noise[noise_of[c]];
+    const Efficacy efficacy = CellEfficacy(model, history_[c], nz.offset, stay, nz.sd);
     out.efficacy[c] = efficacy.mean;
     out.efficacy_sd[c] = efficacy.sd;
     out.unscaled[c] = e;

@@ -17,7 +17,10 @@
 /// noise shows on a cell without dirt). The floors come from the first observation, seen
 /// without acting: most cells of a table hold no dirt, and the cells that show few pixels of
 /// j fit a Poisson truncated above them, so that the dirty cells do not count. A class most
-/// cells show (the table itself) has no floor: it is not what a clean removes.
+/// cells show (the table itself) has no floor: it is not what a clean removes. The floors of
+/// the classes a clean removes are fitted per surface (a class a clean does not remove), on the
+/// cells that show most of it, and a cell's floor is the mix of its surfaces': a noisy camera
+/// reads a green patch's pixels as dirt far more often than a white table's.
 ///
 /// The posterior of each cell's u lives on a grid of bins of whole dirt pixels (a cell holds
 /// a whole number of them, and a reading counts whole pixels), geometric beyond 31:
@@ -75,6 +78,9 @@ class DirtBelief {
  public:
   /// Bins of the posterior grid over [0, u_max] (denser near 0, where the decisions are).
   static constexpr int kBins = 96;
+  /// Cells showing more of one surface than of any other that it needs for noise floors of its
+  /// own (fewer: the whole table's).
+  static constexpr int kMinSurfaceCells = 8;
   /// Prior mass mixed into a cell's posterior by each clean.
   static constexpr double kComeBack = 0.02;
 
@@ -115,8 +121,8 @@ class DirtBelief {
     /// as wide as the joint one.
     double Upper(double z) const;
     double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
-    std::vector<double> floor;  // [k] f_j, from the first readings
-    double sd = 0.0;            // sd of z on a clean cell
+    std::vector<double> floor;  // [k] f_j over the whole table, from the first readings
+    double sd = 0.0;            // sd of z on a clean cell, likewise
     /// The share in [0, 1] of the noise that is drawn anew between two readings of a cell no
     /// clean touched: the squared changes of the noise classes' counts between readings that
     /// both lie in the noise (at most T_j pixels, the floor's truncation) on the cells whose
@@ -182,6 +188,7 @@ class DirtBelief {
   // the readings of a cell just before and after neighbour cleans (no clean of its own between):
   // what the cleans of the cells around it did to it (Expectation::reach)
   struct Reach {
+    uint32_t cell;
     std::vector<float> before, after;
     int edge, corner;  // the neighbour cleans between
   };

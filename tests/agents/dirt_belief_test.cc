@@ -191,6 +191,46 @@ TEST(DirtBeliefTest, AClassACleanHardlyRemovesIsNotCountedAsDirtPixels) {
   EXPECT_NEAR(e.now[55], 0.99 * 0.4, 0.01);
 }
 
+// A noisy camera reads a green patch's pixels as dirt far more often than a white table's:
+// k = 3 (table, patch, dirt), the three left columns patch, the rest table, no dirt anywhere
+// but cell 55. The patch cells show Poisson(10)-like counts of dirt pixels, the table cells a
+// pixel in five. With one floor for the whole table (fitted to the table cells, most of them)
+// every patch cell would hold ten pixels of dirt; the patch has its own, and a cell half patch
+// half table the mix of the two.
+TEST(DirtBeliefTest, EachSurfaceHasItsOwnNoiseFloor) {
+  constexpr int k = 3;
+  constexpr int kPatchCounts[] = {6, 7, 8, 8, 9, 9, 10, 10, 10, 11, 11, 12, 12, 13, 14};  // mean 10
+  std::vector<float> probs(static_cast<size_t>(k * kN), 0.0f);
+  auto set = [&](int c, float table, float patch, float dirt) {
+    probs[static_cast<size_t>(k * c)] = table;
+    probs[static_cast<size_t>(k * c + 1)] = patch;
+    probs[static_cast<size_t>(k * c + 2)] = dirt;
+  };
+  for (int c = 0; c < kN; ++c) {
+    if (c % kCols < 3) {
+      const float dirt = 0.01f * static_cast<float>(kPatchCounts[(c * 7) % 15]);
+      set(c, 0.0f, 1.0f - dirt, dirt);
+    } else {
+      const float dirt = c % 5 == 0 ? 0.01f : 0.0f;
+      set(c, 1.0f - dirt, 0.0f, dirt);
+    }
+  }
+  set(55, 0.88f, 0.0f, 0.12f);   // twelve pixels of dirt on the table: dirt
+  set(30, 0.0f, 0.88f, 0.12f);   // twelve on the patch: its noise
+  set(33, 0.47f, 0.47f, 0.06f);  // half patch, half table, six: about the mix's noise (5.1)
+  DirtBelief belief;
+  belief.Reset(probs, k, kRows, kCols);
+  const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}};
+  const auto e = belief.Update(model);
+  const double pixel = 0.9 / 100.0;
+  EXPECT_NEAR(e.now[55], 0.9 * 0.12, 2.0 * pixel) << "the table's noise is a pixel in five";
+  EXPECT_LT(e.now[30], 3.0 * pixel) << "twelve pixels on the patch are mostly its noise";
+  EXPECT_LT(e.now[33], 3.0 * pixel) << "six on a cell half patch: the mix's noise";
+  double patch = 0.0;
+  for (int c = 0; c < kN; ++c) patch += c % kCols < 3 ? e.now[c] : 0.0;
+  EXPECT_LT(patch, 0.25 * e.now[55]) << "thirty patch cells of noise: a quarter of the dirty cell at most";
+}
+
 TEST(DirtBeliefTest, ACleanIsPredictedUntilItsOutcomeIsSeen) {
   Readings r(0.0f);
   r.Set(55, 0.4f);
