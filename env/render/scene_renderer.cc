@@ -7,9 +7,11 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <cmath>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -207,8 +209,8 @@ struct Instance {
 };
 
 struct Mesh {
-  GLuint vao = 0, vbo = 0, instance_vbo = 0;
-  GLsizei vertices = 0;
+  GLuint vao = 0, vbo = 0, ibo = 0, instance_vbo = 0;
+  GLsizei indices = 0;  // three per triangle, into the mesh's distinct vertices
   // a closed surface wound counter-clockwise seen from outside: its back faces are always
   // behind its front faces, so they are culled (the same frame, fewer triangles rasterised)
   bool closed = false;
@@ -302,18 +304,45 @@ void Cull(const Mesh& m, bool cull_back_faces) {
   }
 }
 
+// The triangles as distinct vertices (bit for bit: the same floats, so each corner is shaded as
+// before) and an index per corner, in the same order: llvmpipe shades a vertex the triangles
+// share once instead of once per corner (a sphere's 240 corners are 54 vertices), and the
+// triangles, their order and their corners' values are unchanged — the same pixels.
+struct Indexed {
+  std::vector<float> vertices;  // interleaved position + normal
+  std::vector<uint32_t> indices;
+};
+Indexed Index(const Triangles& t) {
+  Indexed out;
+  std::map<std::array<uint32_t, 6>, uint32_t> seen;
+  for (size_t at = 0; at + 6 <= t.size(); at += 6) {
+    std::array<uint32_t, 6> bits;
+    std::memcpy(bits.data(), &t[at], sizeof(bits));
+    const auto [it, fresh] = seen.try_emplace(bits, static_cast<uint32_t>(out.vertices.size() / 6));
+    if (fresh) out.vertices.insert(out.vertices.end(), t.begin() + static_cast<std::ptrdiff_t>(at), t.begin() + static_cast<std::ptrdiff_t>(at + 6));
+    out.indices.push_back(it->second);
+  }
+  return out;
+}
+
 Mesh Upload(const Triangles& t) {
   Mesh m;
+  const Indexed indexed = Index(t);
   glGenVertexArrays(1, &m.vao);
   glGenBuffers(1, &m.vbo);
   glBindVertexArray(m.vao);
   glBindBuffer(GL_ARRAY_BUFFER, m.vbo);
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(t.size() * sizeof(float)), t.data(), GL_STATIC_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(indexed.vertices.size() * sizeof(float)), indexed.vertices.data(),
+               GL_STATIC_DRAW);
+  glGenBuffers(1, &m.ibo);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, m.ibo);  // part of the vertex array's state
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indexed.indices.size() * sizeof(uint32_t)),
+               indexed.indices.data(), GL_STATIC_DRAW);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
   glEnableVertexAttribArray(1);
-  m.vertices = static_cast<GLsizei>(t.size() / 6);
+  m.indices = static_cast<GLsizei>(indexed.indices.size());
   glGenBuffers(1, &m.instance_vbo);
   glBindBuffer(GL_ARRAY_BUFFER, m.instance_vbo);
   for (int c = 0; c < 4; ++c) {
@@ -459,7 +488,7 @@ struct SceneRenderer::Impl {
       Mesh* m = meshes[i];
       if (m->instances.empty()) continue;
       glBindVertexArray(m->vao);
-      glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
+      glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
     }
     glDisable(GL_POLYGON_OFFSET_FILL);
   }
@@ -637,7 +666,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
     if (m->instances.empty()) continue;
     Cull(*m, r.cull_back_faces);
     glBindVertexArray(m->vao);
-    glDrawArraysInstanced(GL_TRIANGLES, 0, m->vertices, static_cast<GLsizei>(m->instances.size()));
+    glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
   }
   r.ReadBack(camera, out);
 }
