@@ -200,16 +200,36 @@ void GridEnv::ReobserveK(uint16_t* joint, int32_t* transitions) {
     const int flips = noise.Sample(rng_, count);
     next[t * K + t] += count - flips;
     if constexpr (track) transitions[o * K + t] += count - flips;
-    auto flip = [&](uint32_t shift) {
-      const int seen = static_cast<int>(shift) + (static_cast<int>(shift) >= t);
-      ++next[t * K + seen];
-      if constexpr (track) ++transitions[o * K + seen];
-    };
-    for (int f = 0; f < flips; f += 2) {  // two flipped pixels' classes from one 64-bit draw
-      uint32_t first, second;
-      rng_.UniformInt2(K - 1, K - 1, first, second);
-      flip(first);
-      if (f + 1 < flips) flip(second);
+    if constexpr (K == 2) {  // one other class: every flipped pixel reads it
+      next[t * K + 1 - t] += flips;
+      if constexpr (track) transitions[o * K + 1 - t] += flips;
+    } else if constexpr (K == 3) {
+      // two other classes, each flipped pixel one of them by a fair bit: how many read the
+      // second is the number of ones among `flips` random bits (64 per draw)
+      for (int left = flips; left > 0; left -= 64) {
+        const int bits = left < 64 ? left : 64;
+        const uint64_t draw = rng_.NextU64();
+        const int second = core::CountOnes(bits == 64 ? draw : draw & ((uint64_t{1} << bits) - 1));
+        const int seen_first = 0 + (0 >= t), seen_second = 1 + (1 >= t);
+        next[t * K + seen_first] += bits - second;
+        next[t * K + seen_second] += second;
+        if constexpr (track) {
+          transitions[o * K + seen_first] += bits - second;
+          transitions[o * K + seen_second] += second;
+        }
+      }
+    } else {
+      auto flip = [&](uint32_t shift) {
+        const int seen = static_cast<int>(shift) + (static_cast<int>(shift) >= t);
+        ++next[t * K + seen];
+        if constexpr (track) ++transitions[o * K + seen];
+      };
+      for (int f = 0; f < flips; f += 2) {  // two flipped pixels' classes from one 64-bit draw
+        uint32_t first, second;
+        rng_.UniformInt2(K - 1, K - 1, first, second);
+        flip(first);
+        if (f + 1 < flips) flip(second);
+      }
     }
   };
   if (transitions == nullptr) {  // a true class's pixels at once, whatever they read before

@@ -1,6 +1,8 @@
 #include "env/core/rng.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 #include <stdexcept>
 
 #include "env/core/check.h"
@@ -55,6 +57,20 @@ double Rng::Normal() {
   return u * std::sqrt(-2.0 * std::log(s) / s);
 }
 
+int BinomialSampler::Invert(Rng& rng, int n) const {
+  int x = 0;
+  if (small_p_ > 0.0 && n > 0) {
+    double u = rng.Uniform01();
+    double f = q_pow_[static_cast<size_t>(n)];
+    while (u >= f && x < n) {
+      u -= f;
+      f *= static_cast<double>(n - x) * step_[static_cast<size_t>(x)];
+      ++x;
+    }
+  }
+  return flipped_ ? n - x : x;
+}
+
 BinomialSampler::BinomialSampler(double p, int max_n) : p_(p) {
   if (!(p >= 0.0 && p <= 1.0)) throw std::invalid_argument(FieldError("p", p, "must be in [0, 1]"));
   if (max_n < 0 || max_n > 100000) {
@@ -76,6 +92,32 @@ BinomialSampler::BinomialSampler(double p, int max_n) : p_(p) {
     throw std::invalid_argument(FieldError("max_n", max_n, "too large for p = " +
                                            std::to_string(p) + ": (1 - p)^max_n underflows"));
   }
+  // the alias table of Binomial(max_n, small_p) (Vose): each column x holds 1/(max_n + 1) of
+  // the mass, pmf(x) · (max_n + 1) of it x's own, the rest one other value's
+  if (max_n > kAliasMaxN || !(small_p_ > 0.0)) return;
+  const size_t N = static_cast<size_t>(max_n) + 1;
+  std::vector<double> scaled(N);
+  double f = q_pow_.back();
+  for (size_t x = 0; x < N; ++x) {
+    scaled[x] = f * static_cast<double>(N);
+    if (x + 1 < N) f *= static_cast<double>(max_n - static_cast<int>(x)) * step_[x];
+  }
+  alias_.assign(N, Alias{~uint64_t{0}, 0});
+  std::vector<size_t> small, large;
+  for (size_t x = 0; x < N; ++x) (scaled[x] < 1.0 ? small : large).push_back(x);
+  while (!small.empty() && !large.empty()) {
+    const size_t s = small.back(), l = large.back();
+    small.pop_back();
+    alias_[s] = {static_cast<uint64_t>(std::ldexp(std::max(0.0, scaled[s]), 64)), static_cast<int32_t>(l)};
+    scaled[l] -= 1.0 - scaled[s];
+    if (scaled[l] < 1.0) {
+      large.pop_back();
+      small.push_back(l);
+    }
+  }
+  // what is left holds a whole column (to rounding): always itself
+  for (size_t x : large) alias_[x] = {~uint64_t{0}, static_cast<int32_t>(x)};
+  for (size_t x : small) alias_[x] = {~uint64_t{0}, static_cast<int32_t>(x)};
 }
 
 }  // namespace cleanarena::core

@@ -74,10 +74,23 @@ class Rng {
   uint64_t s_[4];
 };
 
+/// The number of ones in x (std::popcount compiles to a library call without -mpopcnt).
+constexpr int CountOnes(uint64_t x) {
+  x = x - ((x >> 1) & 0x5555555555555555ULL);
+  x = (x & 0x3333333333333333ULL) + ((x >> 2) & 0x3333333333333333ULL);
+  x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0fULL;
+  return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
+}
+
 /// Exact Binomial(n, p) sampling for a fixed p and n <= max_n, by inversion from a table of
-/// (1 - p)^n: expected cost n * min(p, 1 - p) + 1 multiply-adds, no pow/log per sample.
+/// (1 - p)^n: expected cost n * min(p, 1 - p) + 1 multiply-adds, no pow/log per sample. For
+/// n = max_n (a whole cell's pixels, the count most draws have) with max_n <= kAliasMaxN, from
+/// an alias table (Walker/Vose) instead: one 64-bit draw and one lookup.
 class BinomialSampler {
  public:
+  /// max_n up to which n = max_n draws use the alias table (its size: 16 bytes per value).
+  static constexpr int kAliasMaxN = 4096;
+
   /// p in [0, 1], max_n in [0, 100000].
   BinomialSampler(double p, int max_n);
 
@@ -87,18 +100,16 @@ class BinomialSampler {
   /// A draw from Binomial(n, p); n in [0, max_n].
   int Sample(Rng& rng, int n) const {
     CLEANARENA_CHECK(n >= 0 && n <= max_n());
-    int x = 0;
-    if (small_p_ > 0.0 && n > 0) {
-      // inversion: walk the pmf f(x) = C(n, x) p^x q^(n-x) until the cumulative sum passes u
-      double u = rng.Uniform01();
-      double f = q_pow_[static_cast<size_t>(n)];
-      while (u >= f && x < n) {
-        u -= f;
-        f *= static_cast<double>(n - x) * step_[static_cast<size_t>(x)];
-        ++x;
-      }
+    if (n == max_n() && !alias_.empty()) {
+      // column c uniform in [0, max_n], from the high half of u * (max_n + 1); the low half
+      // (uniform given c, to within (max_n + 1) / 2^64) against the column's threshold
+      __extension__ typedef unsigned __int128 U128;
+      const U128 m = static_cast<U128>(rng.NextU64()) * alias_.size();
+      const Alias& a = alias_[static_cast<size_t>(m >> 64)];
+      const int x = static_cast<uint64_t>(m) < a.threshold ? static_cast<int>(m >> 64) : a.other;
+      return flipped_ ? n - x : x;
     }
-    return flipped_ ? n - x : x;
+    return Invert(rng, n);
   }
 
  private:
@@ -108,6 +119,13 @@ class BinomialSampler {
   bool flipped_;              // p > 0.5: sample failures
   std::vector<double> q_pow_; // (1 - small_p)^n for n in [0, max_n]
   std::vector<double> step_;  // ratio / (x + 1) for x in [0, max_n): the pmf recurrence
+  // inversion: walk the pmf f(x) = C(n, x) p^x q^(n-x) until the cumulative sum passes u
+  int Invert(Rng& rng, int n) const;
+  struct Alias {
+    uint64_t threshold;  // column x is x below it (of 2^64), `other` above
+    int32_t other;
+  };
+  std::vector<Alias> alias_;  // [max_n + 1] for Binomial(max_n, small_p); empty beyond kAliasMaxN
 };
 
 }  // namespace cleanarena::core

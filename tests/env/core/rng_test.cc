@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <tuple>
+#include <vector>
 #include <stdexcept>
 
 namespace cleanarena::core {
@@ -80,10 +82,14 @@ INSTANTIATE_TEST_SUITE_P(Probabilities, BinomialTest,
 
 // Every value's frequency against the exact pmf, within 5 sd, small and large n and p on both
 // sides of 1/2 (sampled as failures).
+// Both ways of drawing: inversion (n below max_n) and the alias table (n = max_n, up to
+// kAliasMaxN).
 TEST(BinomialSamplerTest, EachValueIsDrawnWithItsProbability) {
-  for (const auto& [p, n] : std::vector<std::pair<double, int>>{{0.3, 5}, {0.3, 20}, {0.03, 100}, {0.6, 40}, {0.02, 700}}) {
-    BinomialSampler sampler(p, std::max(n, 600));
-    Rng rng(static_cast<uint64_t>(n));
+  for (const auto& [p, n, max_n] : std::vector<std::tuple<double, int, int>>{
+           {0.3, 5, 600}, {0.3, 20, 600}, {0.03, 100, 600}, {0.6, 40, 600}, {0.02, 700, 800},  // inversion
+           {0.3, 5, 5}, {0.3, 20, 20}, {0.03, 100, 100}, {0.6, 40, 40}, {0.02, 700, 700}, {0.5, 1, 1}}) {  // alias
+    BinomialSampler sampler(p, max_n);
+    Rng rng(static_cast<uint64_t>(n + max_n));
     const int draws = 200000;
     std::vector<int> seen(static_cast<size_t>(n) + 1, 0);
     for (int i = 0; i < draws; ++i) ++seen[static_cast<size_t>(sampler.Sample(rng, n))];
@@ -91,7 +97,7 @@ TEST(BinomialSamplerTest, EachValueIsDrawnWithItsProbability) {
       const double pmf = std::exp(std::lgamma(n + 1.0) - std::lgamma(x + 1.0) - std::lgamma(n - x + 1.0) +
                                   x * std::log(p) + (n - x) * std::log1p(-p));
       const double expected = draws * pmf, sd = std::sqrt(draws * pmf * (1 - pmf));
-      EXPECT_NEAR(seen[static_cast<size_t>(x)], expected, 5 * sd + 1.0) << "p " << p << " n " << n << " x " << x;
+      EXPECT_NEAR(seen[static_cast<size_t>(x)], expected, 5 * sd + 1.0) << "p " << p << " n " << n << " of " << max_n << " x " << x;
     }
   }
 }
