@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <stdexcept>
+#include <vector>
 
 namespace cleanarena::server {
 namespace {
@@ -38,7 +39,17 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
       // all re-drawn each step; a Reset paints and draws every pixel
       const v1::GridFidelity& g = s.grid_fidelity();
       const int64_t m = g.pixels_per_cell();
-      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64) + n * m;
+      // and its binomial samplers, 32 bytes per pixel count in [0, m] each (two tables of doubles
+      // and the alias table: env/core/rng.h): one for the noise and one per transition-row stage
+      // but the last of each row
+      const std::vector<double> t = core::TrueTransition(s);
+      int64_t samplers = 1;
+      for (int64_t i = 0; i < k; ++i) {
+        int64_t nonzero = 0;
+        for (int64_t j = 0; j < k; ++j) nonzero += t[static_cast<size_t>(i * k + j)] > 0.0;
+        samplers += std::max<int64_t>(0, nonzero - 1);
+      }
+      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64) + n * m + samplers * 32 * (m + 1);
       const double cells = static_cast<double>(n), noise = g.observation_noise();
       const double step = g.reobserve() == v1::GridFidelity::EVERY_CELL ? cells * (35e-9 + 10e-9 * static_cast<double>(m) * noise)
                                                                          : 1e-7 + 5e-9 * cells;
