@@ -286,16 +286,19 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     if (fit_members.size() > 1) {  // with no surface of its own, every cell is the whole table
       for (size_t c = 0; c < n; ++c) {
         if (share[c].empty()) continue;
-        // eighths, the largest share taking what rounding leaves
+        // eighths, rounded cumulatively: never negative, eight in all
         std::vector<uint8_t> eighths(k, 0);
-        int total = 0;
-        size_t largest = 0;
+        double cumulative = 0.0;
+        long below = 0;
+        size_t last = 0;  // the last surface the cell shows: it takes what rounding left
         for (size_t j = 0; j < k; ++j) {
-          eighths[j] = static_cast<uint8_t>(std::lround(8.0 * share[c][j]));
-          total += eighths[j];
-          if (share[c][j] > share[c][largest]) largest = j;
+          cumulative += share[c][j];
+          const long upto = std::min(8L, std::lround(8.0 * cumulative));
+          eighths[j] = static_cast<uint8_t>(std::max(0L, upto - below));
+          below = std::max(below, upto);
+          if (share[c][j] > 0.0) last = j;
         }
-        eighths[largest] = static_cast<uint8_t>(eighths[largest] + 8 - total);
+        eighths[last] = static_cast<uint8_t>(eighths[last] + 8 - below);
         const auto at = std::find(mixes.begin() + 1, mixes.end(), eighths);
         noise_of[c] = static_cast<uint32_t>(at - mixes.begin());
         if (at == mixes.end()) mixes.push_back(std::move(eighths));
