@@ -231,6 +231,33 @@ TEST(DirtBeliefTest, EachSurfaceHasItsOwnNoiseFloor) {
   EXPECT_LT(patch, 0.25 * e.now[55]) << "thirty patch cells of noise: a quarter of the dirty cell at most";
 }
 
+// A cell's surface mix is counted in eighths that sum to eight, whatever its shares: here
+// five shares of 3/16 and one of 1/16, each exactly halfway between two eighths (rounded one by
+// one they would make eleven). k = 8: seven surfaces, surface 1 noisy (ten dirt pixels a cell),
+// the others quiet; the mixed cell holds half its pixels of dirt and is read so.
+TEST(DirtBeliefTest, ACellsSurfaceMixIsEightEighths) {
+  constexpr int k = 8, kDirt = 7;
+  std::vector<float> probs(static_cast<size_t>(k * kN), 0.0f);
+  for (int c = 0; c < kN; ++c) {
+    const int surface = c % 7;
+    const float dirt = surface == 1 ? 0.01f * static_cast<float>(8 + c % 5) : (c % 5 == 0 ? 0.01f : 0.0f);
+    probs[static_cast<size_t>(k * c + surface)] = 1.0f - dirt;
+    probs[static_cast<size_t>(k * c + kDirt)] = dirt;
+  }
+  const int mixed = 55;
+  std::fill_n(&probs[static_cast<size_t>(k * mixed)], k, 0.0f);
+  probs[static_cast<size_t>(k * mixed)] = 0.5f * 0.0625f;
+  for (int s = 1; s <= 5; ++s) probs[static_cast<size_t>(k * mixed + s)] = 0.5f * 0.1875f;
+  probs[static_cast<size_t>(k * mixed + kDirt)] = 0.5f;
+  DirtBelief belief;
+  belief.Reset(probs, k, kRows, kCols);
+  ReadingModel model{.removal = std::vector<double>(k, 0.0), .pixels = 100.0, .removal_variance = {}};
+  model.removal[kDirt] = 0.9;
+  const auto e = belief.Update(model);
+  // its floor: an eighth of surface 1's ten pixels, a pixel and a quarter
+  EXPECT_NEAR(e.now[mixed], 0.9 * (0.5 - 0.0125), 0.03);
+}
+
 TEST(DirtBeliefTest, ACleanIsPredictedUntilItsOutcomeIsSeen) {
   Readings r(0.0f);
   r.Set(55, 0.4f);
