@@ -102,6 +102,9 @@ TEST(BinomialSamplerTest, EachValueIsDrawnWithItsProbability) {
   }
 }
 
+static_assert(CountOnes(0) == 0 && CountOnes(~uint64_t{0}) == 64 && CountOnes(0b1011) == 3 &&
+              CountOnes(uint64_t{1} << 63) == 1 && CountOnes(0x00ff00ff00ff00ffULL) == 32);
+
 TEST(BinomialSamplerTest, EdgesAreExact) {
   Rng rng(5);
   BinomialSampler never(0.0, 50), always(1.0, 50);
