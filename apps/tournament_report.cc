@@ -314,7 +314,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [agent, eps] : by_agent) {
     std::vector<double> to5, ratio;
     std::set<std::string> scenarios;
-    int correct = 0, early = 0, early_unreachable = 0, never = 0, stuck = 0, with_truth = 0;
+    int correct = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0, with_truth = 0;
     bool privileged = false;
     for (const auto* e : eps) {
       scenarios.insert((*e)["scenario"].get<std::string>());
@@ -333,7 +333,9 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
         const double out_of_reach = UnreachableLeft(*e);
         early += left - out_of_reach > 0.05;
         early_unreachable += left > 0.05 && left - out_of_reach <= 0.05;
-        correct += hit && left <= 0.05 && static_cast<int>((*e)["actions"].size()) - t5 <= 5;
+        const bool prompt = static_cast<int>((*e)["actions"].size()) - t5 <= 5;
+        correct += hit && left <= 0.05 && prompt;
+        late += hit && left <= 0.05 && !prompt;
       }
     }
     const auto share = [&](int count) { return with_truth > 0 ? nlohmann::json(static_cast<double>(count) / with_truth) : nlohmann::json(); };
@@ -346,6 +348,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
                   {"failures",
                    {{"stopped_with_dirt_left", early},
                     {"stopped_with_only_unreachable_dirt_left", early_unreachable},
+                    {"stopped_late", late},
                     {"never_stopped", never},
                     {"stuck_recleaning", stuck}}}};
   }
@@ -533,8 +536,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // the table on the terminal: per scenario, or for a family per agent over its scenarios
   if (family) {
     std::printf("family %s, %s split, %d scenarios x %d seeds\n", family->name().c_str(), opt.split.c_str(), opt.family_scenarios, opt.seeds);
-    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
-                "unreach", "never", "stuck");
+    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
+                "unreach", "late", "never", "stuck");
     for (const auto& [agent, s] : summary["family"]["agents"].items()) {
       char to5[40] = "n/a", ratio[40] = "n/a", ok[16] = "n/a";
       if (!s["actions_to_5pct"].is_null()) {
@@ -547,9 +550,10 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                       s["ratio_to_oracle"]["ci95"][0].get<double>(), s["ratio_to_oracle"]["ci95"][1].get<double>());
       }
       const auto& f = s["failures"];
-      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
+      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
                   s["episodes"].get<int>(), to5, ratio, ok, f["stopped_with_dirt_left"].get<int>(),
-                  f["stopped_with_only_unreachable_dirt_left"].get<int>(), f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>());
+                  f["stopped_with_only_unreachable_dirt_left"].get<int>(), f["stopped_late"].get<int>(),
+                  f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>());
     }
   }
   if (!family) {

@@ -551,7 +551,7 @@ int RunSessionWorker(int fd) {
           if (fault.kind == "alloc") throw std::bad_alloc();
           if (fault.kind == "grow") {  // a leak the worker survives: kept, every page touched
             static std::vector<char> kept;
-            kept.assign(size_t{512} << 20, 1);
+            kept.assign(size_t{256} << 20, 1);  // with its own ~72 MiB at 640x480, over twice its admitted 72 MiB
           }
         }
         result = &env->Step({cell});

@@ -43,7 +43,7 @@ struct WorkerOptions {
   int64_t memory_limit_bytes = 0;
   /// Test hook (a server started with --allow-test-faults, loopback only): "" or KIND@STEP with
   /// KIND crash (abort), hang (never answers), nan (a NaN reward), alloc (std::bad_alloc), grow
-  /// (the worker takes and touches 512 MiB it keeps, and answers as usual) at the worker's
+  /// (the worker takes and touches 256 MiB it keeps, and answers as usual) at the worker's
   /// STEP-th Step call (1-based).
   std::string test_fault;
 };

@@ -175,6 +175,7 @@ void CheckFamilyFields(const Family& f, std::vector<std::string>& errors) {
       {"table_friction", f.table_friction(), 0.0, 10.0},
       {"table_adhesion_n", f.table_adhesion_n(), 0.0, 1.0},
       {"table_pile_height_m", f.table_pile_height_m(), 0.0, 0.005},
+      {"camera_pixel_noise", f.camera_pixel_noise(), 0.0, 64.0},
       {"illumination_jitter", f.illumination_jitter(), 0.0, 0.5},
       {"observation_noise", f.observation_noise(), 0.0, 0.5},
       {"grid_stay", f.grid_stay(), 0.0, 1.0},
@@ -379,6 +380,9 @@ Scenario GenerateFromFamily(const Family& f, uint64_t seed) {
     v1::Pile* pile = table->mutable_pile();
     pile->set_height_m(Draw(rng, f.table_pile_height_m(), 0.0));
     pile->set_radius_m(std::max(pile->radius_m(), pile->height_m()));
+  }
+  if (IsSet(f.camera_pixel_noise())) {  // after the pile, likewise
+    s.mutable_camera()->set_pixel_noise(Draw(rng, f.camera_pixel_noise(), s.camera().pixel_noise()));
   }
   ValidateScenario(s);
   return s;

@@ -131,6 +131,27 @@ double MostOverlap(const std::vector<Component>& c) {
   return most;
 }
 
+// The samples the classes are fitted on: those with no channel clipped at 0 or 255, while they
+// are most of them. A surface whose channel lies within the sensor's noise of 255 shows a share
+// of its pixels at 255 exactly: not a Gaussian's tail but a spike, which EM fits as a compact
+// class of its own (one of the k), and two real classes merge (a bright green table at noise
+// 12: its clipped quarter a class, the beans inside the stains'). Its unclipped pixels are one
+// Gaussian, cut; the clipped ones are classified with the rest (the nearest class).
+cv::Mat Fittable(const cv::Mat& samples, const std::vector<uint8_t>& rgb, int k) {
+  std::vector<int> keep;
+  for (int i = 0; i < samples.rows; ++i) {
+    const uint8_t* px = &rgb[static_cast<size_t>(i) * 3];
+    if (std::none_of(px, px + 3, [](uint8_t v) { return v == 0 || v == 255; })) keep.push_back(i);
+  }
+  if (keep.size() == static_cast<size_t>(samples.rows) || 2 * keep.size() < static_cast<size_t>(samples.rows) ||
+      keep.size() < static_cast<size_t>(10 * (k + 3))) {
+    return samples;
+  }
+  cv::Mat out(static_cast<int>(keep.size()), samples.cols, samples.type());
+  for (size_t i = 0; i < keep.size(); ++i) samples.row(keep[i]).copyTo(out.row(static_cast<int>(i)));
+  return out;
+}
+
 void CheckSamples(const std::vector<uint8_t>& rgb, int k) {
   if (k < 1 || k > 16) throw std::invalid_argument(core::FieldError("k", k, "must be in [1, 16]"));
   if (rgb.size() % 3 != 0) {
@@ -155,7 +176,7 @@ Eigen::Vector3d ColorClassifier::ToLab(const Eigen::Vector3f& rgb) {
 ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uint64_t seed, int max_samples) {
   CheckSamples(rgb, k);
   std::vector<uint8_t> picked;
-  const cv::Mat samples = Subsample(rgb, max_samples, seed, picked);
+  const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, k);
   std::vector<Component> fitted = Components(*TrainEm(samples, k, seed, nullptr));
   // two of the k classes one surface: fit more components and merge the ones that overlap,
   // until no two classes left overlap that much (or three more did not part them)
@@ -296,7 +317,7 @@ int ColorClassifier::SelectK(const std::vector<uint8_t>& rgb, int k_min, int k_m
   }
   CheckSamples(rgb, k_max);
   std::vector<uint8_t> picked;
-  const cv::Mat samples = Subsample(rgb, max_samples, seed, picked);
+  const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, k_max);
   const double n = samples.rows;
   int best_k = k_min;
   double best_bic = std::numeric_limits<double>::infinity();

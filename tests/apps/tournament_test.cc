@@ -144,8 +144,18 @@ TEST(TournamentTest, AFamilysSplitIsSummarizedPerAgent) {
   const auto& learner = family["agents"]["transition-learner"];
   EXPECT_GT(learner["ratio_to_oracle"]["mean"].get<double>(), 1.0);
   EXPECT_EQ(family["agents"]["random"]["failures"]["never_stopped"].get<int>(), random_truncated);
-  for (const char* f : {"stopped_with_dirt_left", "never_stopped", "stuck_recleaning"}) {
+  for (const char* f : {"stopped_with_dirt_left", "stopped_with_only_unreachable_dirt_left", "stopped_late", "never_stopped",
+                        "stuck_recleaning"}) {
     EXPECT_TRUE(learner["failures"][f].is_number_integer()) << f;
+  }
+  // every episode with the truth is a correct stop or one of the ways to stop wrongly or not at all
+  for (const auto& [agent, a] : family["agents"].items()) {
+    const auto& f = a["failures"];
+    const double episodes = a["episodes"].get<double>();
+    const double accounted = a["stopped_within_5_of_clean_share"].get<double>() * episodes + f["stopped_with_dirt_left"].get<int>() +
+                             f["stopped_with_only_unreachable_dirt_left"].get<int>() + f["stopped_late"].get<int>() +
+                             f["never_stopped"].get<int>();
+    EXPECT_NEAR(accounted, episodes, 1e-9) << agent;
   }
   // and per scenario as always
   EXPECT_EQ(summary["scenarios"].size(), 4u);

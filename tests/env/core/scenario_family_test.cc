@@ -121,7 +121,7 @@ TEST(ScenarioFamilyTest, DrawsStayInTheirIntervalsAndCoverThem) {
   const Scenario base = LoadScenario(f.base());
   int stain_darker_than_dirt = 0, dirt_lighter_than_table = 0;
   std::set<int> stain_counts;
-  double smallest_scale = 10, largest_scale = 0;
+  double smallest_scale = 10, largest_scale = 0, smallest_noise = 64, largest_noise = 0;
   for (uint64_t seed = 0; seed < 200; ++seed) {
     const Scenario s = GenerateFromFamily(f, seed);
     const std::string at = "seed " + std::to_string(seed);
@@ -158,6 +158,8 @@ TEST(ScenarioFamilyTest, DrawsStayInTheirIntervalsAndCoverThem) {
     }
     ExpectWithin(s.table().material().friction(), f.table_friction(), at + " friction");
     ExpectWithin(s.grid_fidelity().observation_noise(), f.observation_noise(), at + " noise");
+    ExpectWithin(s.camera().pixel_noise(), f.camera_pixel_noise(), at + " camera noise");
+    smallest_noise = std::min(smallest_noise, s.camera().pixel_noise()), largest_noise = std::max(largest_noise, s.camera().pixel_noise());
     ExpectWithin(s.grid_fidelity().true_transition(2).p(2), f.grid_stay(), at + " grid stay");
     double row = 0.0;
     for (double p : s.grid_fidelity().true_transition(2).p()) row += p;
@@ -168,6 +170,8 @@ TEST(ScenarioFamilyTest, DrawsStayInTheirIntervalsAndCoverThem) {
   EXPECT_GE(stain_counts.size(), 5u) << "every count of stains drawn";
   EXPECT_LT(smallest_scale, 0.7);
   EXPECT_GT(largest_scale, 1.3);
+  EXPECT_LT(smallest_noise, 2.0);
+  EXPECT_GT(largest_noise, 15.0);
 }
 
 TEST(ScenarioFamilyTest, ABadFamilyIsRefusedNamingEachField) {
@@ -183,12 +187,14 @@ TEST(ScenarioFamilyTest, ABadFamilyIsRefusedNamingEachField) {
   Family f = good;
   f.mutable_table_size_x_m()->set_min(0.5);  // above its max
   f.mutable_debris_adhesion_n()->set_max(3.0);
+  f.mutable_camera_pixel_noise()->set_max(80.0);
   f.clear_test_seeds();
   f.set_test_seeds(0);
   f.set_base("no-such-table");
   const std::string why = refused(f);
   EXPECT_NE(why.find("table_size_x_m = [0.5, 0.36]: min must be <= max"), std::string::npos) << why;
   EXPECT_NE(why.find("debris_adhesion_n = [0, 3]: must lie in [0, 1]"), std::string::npos) << why;
+  EXPECT_NE(why.find("camera_pixel_noise = [1, 80]: must lie in [0, 64]"), std::string::npos) << why;
   EXPECT_NE(why.find("test_seeds = 0: must be in [1, 1000000]"), std::string::npos) << why;
   EXPECT_NE(why.find("base = \"no-such-table\": no such scenario"), std::string::npos) << why;
   f = good;

@@ -1,6 +1,7 @@
 // Table detection, colour classes and cell states on simulated frames (the paper's four steps).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
@@ -8,9 +9,11 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <stdexcept>
+#include <vector>
 
 #include "apps/perceive.h"
 #include "env/core/scenario.h"
+#include "env/core/scenario_family.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
 #include "env/perception/table_detector.h"
@@ -212,6 +215,40 @@ TEST(ColorClassifierTest, ANoisyCamerasSaturatedTableIsOneClassAndTheBeansTheirO
   EXPECT_NEAR(c.weight(t), 0.9, 0.03);
   EXPECT_EQ(c.Classify(255, 255, 255), t) << "a saturated table pixel is the table";
   EXPECT_EQ(c.Classify(255, 240, 255), t);
+}
+
+// A table one channel of which lies within the camera's noise of 255 (the family's
+// paper-tables-802: a light green table at pixel noise 11.6): a share of its pixels sit at 255
+// exactly — a spike, not a Gaussian's tail — which EM fitted as a class of its own, and the
+// beans merged into the stains' class (the learner cleaned nothing in 200 actions). The classes
+// are fitted on the unclipped pixels: each fitted class is mostly pixels of its own true class.
+TEST(ColorClassifierTest, AClippedChannelIsNotAClassOfItsOwn) {
+  const core::Scenario s = core::GenerateFromFamily(core::LoadFamily("paper-tables"), 802);
+  ASSERT_GT(s.camera().pixel_noise(), 11.0);
+  sim::SimRobot robot(s);
+  ASSERT_TRUE(robot.Retract().ok());
+  const robot::RgbdFrame frame = robot.Capture();
+  const Pipeline p = Build(frame, s);
+  const auto& labels = robot.last_render().labels.data;
+  const int k = s.mdp().num_classes();
+  std::vector<std::vector<int>> seen(static_cast<size_t>(k), std::vector<int>(static_cast<size_t>(k), 0));  // [fitted][true]
+  int clipped = 0;
+  for (const auto& pixels : p.estimator->cell_pixels()) {
+    for (int32_t i : pixels) {
+      const uint8_t* px = &frame.rgb.data[static_cast<size_t>(i) * 3];
+      const int truth = labels[static_cast<size_t>(i)] - 1;
+      if (truth < 0 || truth >= k) continue;
+      clipped += px[0] == 255 || px[1] == 255 || px[2] == 255;
+      ++seen[static_cast<size_t>(p.classes->Classify(px[0], px[1], px[2]))][static_cast<size_t>(truth)];
+    }
+  }
+  EXPECT_GT(clipped, 5000) << "the table's pixels clip";
+  std::set<int> majority;
+  for (int j = 0; j < k; ++j) {
+    const auto& row = seen[static_cast<size_t>(j)];
+    majority.insert(static_cast<int>(std::max_element(row.begin(), row.end()) - row.begin()));
+  }
+  EXPECT_EQ(majority.size(), static_cast<size_t>(k)) << "two fitted classes are one surface, and two surfaces one class";
 }
 
 // A surface under less light (a shadow: about half, the ambient alone) or more keeps its class:
