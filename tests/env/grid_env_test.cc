@@ -359,6 +359,43 @@ TEST(GridEnvTest, EveryCellReobservedDrawsTheUntouchedCellsNoiseAnew) {
   EXPECT_EQ(again.class_probs, fresh.class_probs) << "same seed, same trajectory";
 }
 
+// What a clean cell reads: each of its m pixels on its own as one of the k - 1 other classes
+// with probability noise / (k - 1) each — per other class Binomial(m, noise / 2) at k = 3, the
+// two negatively correlated (a multinomial's -m (noise/2)^2). Over 150 fresh frames of
+// paper-env-1's table-only cells (the alias table draws a whole cell's flips, the ones of a
+// random word split them) the sample mean, variance and covariance are the multinomial's.
+TEST(GridEnvTest, ACleanCellReadsMultinomialNoise) {
+  Scenario s = core::LoadScenario("paper-env-1");
+  constexpr double kNoise = 0.05;
+  s.mutable_grid_fidelity()->set_observation_noise(kNoise);
+  s.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::EVERY_CELL);
+  s.mutable_mdp()->set_max_actions(1000);
+  GridEnv env(s);
+  const int m = s.grid_fidelity().pixels_per_cell();
+  env.Reset(3);
+  std::vector<int> clean;
+  for (int c = 0; c < env.spec().num_cells(); ++c) {
+    if (env.TruePixels(c, 0) == m) clean.push_back(c);
+  }
+  ASSERT_GT(clean.size(), 60u);
+  double n = 0, sum[2] = {0, 0}, sq[2] = {0, 0}, cross = 0;
+  for (int step = 0; step < 150; ++step) {
+    const StepResult& r = env.Step({clean[0]});  // a clean cell: nothing moves, every cell re-read
+    for (size_t i = 1; i < clean.size(); ++i) {
+      const size_t c = static_cast<size_t>(clean[i]);
+      const double a = std::round(r.observation.class_probs[c * 3 + 1] * m), b = std::round(r.observation.class_probs[c * 3 + 2] * m);
+      n += 1, sum[0] += a, sum[1] += b, sq[0] += a * a, sq[1] += b * b, cross += a * b;
+    }
+  }
+  const double p = kNoise / 2, mean = m * p, var = m * p * (1 - p), cov = -m * p * p;
+  for (int j = 0; j < 2; ++j) {
+    const double mu = sum[j] / n;
+    EXPECT_NEAR(mu, mean, 5 * std::sqrt(var / n)) << "class " << j + 1;
+    EXPECT_NEAR(sq[j] / n - mu * mu, var, 5 * var * std::sqrt(2 / n)) << "class " << j + 1;
+  }
+  EXPECT_NEAR(cross / n - (sum[0] / n) * (sum[1] / n), cov, 5 * var / std::sqrt(n));
+}
+
 TEST(GridEnvTest, RejectsAnInvalidScenario) {
   Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_grid_fidelity()->set_pixels_per_cell(0);
