@@ -376,25 +376,64 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   };
   fit_floors(0.0);
   compose();
+  const double quantum = 0.5 * u_max / model.pixels;
+  // noise: a pixel not of class j reads as j with probability f_j and adds ρ_j / pixels to z.
+  // Summed over a cell's pixels that is a sum of rare events: Poisson, not normal — a normal
+  // of the same sd has too thin a right tail, and reads the few cells that show 4–6 noise
+  // pixels as dirt. Over several classes of different ρ_j, a Poisson count N of matching mean
+  // and variance scaled by `step`: noise = step · N, N ~ Poisson(λ). That holds for the
+  // classes whose pixel counts as at least half a pixel of the most removable one (the
+  // quantum a reading resolves); the others (a class a clean hardly removes, which a cell may
+  // hold a lot of) add a continuous amount, normal with their binomial variance. One such
+  // model per surface (noise group).
+  struct Noise {
+    double offset = 0.0, sd = 0.0, gain = 1.0, step = 0.0, lambda = 0.0, shift = 0.0;
+    std::vector<double> spread;  // [B]
+    std::unordered_map<double, std::vector<double>> memo;  // likelihood per reading z
+  };
+  std::vector<Noise> noise;
+  std::vector<double> noise_scale(B);
+  for (size_t i = 0; i < B; ++i) noise_scale[i] = std::max(0.0, 1.0 - u[i] / u_max);  // the pixels that are not dirt
+  // (from the floors as they are: again once the second fit has moved them)
+  auto build_noise = [&] {
+    noise.assign(G, Noise{});
+    for (size_t g = 0; g < G; ++g) {
+      Noise& nz = noise[g];
+      double floor_sum = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
+      for (size_t j = 0; j < k; ++j) {
+        const double rho = model.removal[j], f = floors[g][j];
+        nz.offset += rho * f;
+        floor_sum += f;
+        var += rho * rho * f * (1.0 - f) / model.pixels;
+        if (rho >= 0.5 * u_max) {
+          counted += rho * f;
+          second += rho * rho * f / model.pixels;
+        } else {
+          blur += rho * rho * f * (1.0 - f) / model.pixels;
+        }
+      }
+      nz.sd = std::sqrt(var);
+      nz.gain = std::max(0.05, 1.0 - floor_sum);
+      nz.step = counted > 0.0 ? second / counted : 0.0;        // z of one noise count
+      nz.lambda = nz.step > 0.0 ? counted / nz.step : 0.0;     // noise counts on a clean cell
+      nz.shift = nz.offset - counted;                          // the continuous part's mean
+      // a reading is quantised to whole pixels: never sharper than half a pixel of dirt; and the
+      // dirt pixels themselves are read as dirt with probability `gain` (binomial)
+      nz.spread.resize(B);
+      for (size_t i = 0; i < B; ++i) {
+        nz.spread[i] = std::sqrt(quantum * quantum + blur + u[i] * u_max * nz.gain * (1.0 - nz.gain) / model.pixels);
+      }
+    }
+  };
+  build_noise();
   // which cells' first readings stand out of the noise of their surface (3 sd, never under
   // half a pixel); and the neighbourhood groups they make (below)
-  const double quantum = 0.5 * u_max / model.pixels;
-  auto noise_offset = [&](size_t g) {
-    double offset = 0.0;
-    for (size_t j = 0; j < k; ++j) offset += model.removal[j] * floors[g][j];
-    return offset;
-  };
   std::vector<uint8_t> stands_out(n);
   {
-    std::vector<double> cut(G);
-    for (size_t g = 0; g < G; ++g) {
-      double var = 0.0;
-      for (size_t j = 0; j < k; ++j) {
-        var += model.removal[j] * model.removal[j] * floors[g][j] * (1.0 - floors[g][j]) / model.pixels;
-      }
-      cut[g] = noise_offset(g) + 3.0 * std::max(std::sqrt(var), quantum);
+    for (size_t c = 0; c < n; ++c) {
+      const Noise& nz = noise[noise_of[c]];
+      stands_out[c] = model.Reading(history_[c].front().probs) > nz.offset + 3.0 * std::max(nz.sd, quantum);
     }
-    for (size_t c = 0; c < n; ++c) stands_out[c] = model.Reading(history_[c].front().probs) > cut[noise_of[c]];
     group_.assign(n, kFar);
     for (size_t c = 0; c < n; ++c) {
       const int row = static_cast<int>(c) / cols_, col = static_cast<int>(c) % cols_;
@@ -444,53 +483,9 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   }
   // fresh frames: the floors from every reading (one frame's cells fix λ to a few tenths of a
   // pixel, which summed over the table's clean cells is more than the stop's margin)
-  if (out.fresh_share > 0.0) fit_floors(out.fresh_share), compose();
+  if (out.fresh_share > 0.0) fit_floors(out.fresh_share), compose(), build_noise();
   out.floor = floors[0];
 
-  // noise: a pixel not of class j reads as j with probability f_j and adds ρ_j / pixels to z.
-  // Summed over a cell's pixels that is a sum of rare events: Poisson, not normal — a normal
-  // of the same sd has too thin a right tail, and reads the few cells that show 4–6 noise
-  // pixels as dirt. Over several classes of different ρ_j, a Poisson count N of matching mean
-  // and variance scaled by `step`: noise = step · N, N ~ Poisson(λ). That holds for the
-  // classes whose pixel counts as at least half a pixel of the most removable one (the
-  // quantum a reading resolves); the others (a class a clean hardly removes, which a cell may
-  // hold a lot of) add a continuous amount, normal with their binomial variance. One such
-  // model per surface (noise group).
-  struct Noise {
-    double offset = 0.0, sd = 0.0, gain = 1.0, step = 0.0, lambda = 0.0, shift = 0.0;
-    std::vector<double> spread;  // [B]
-    std::unordered_map<double, std::vector<double>> memo;  // likelihood per reading z
-  };
-  std::vector<Noise> noise(G);
-  std::vector<double> noise_scale(B);
-  for (size_t i = 0; i < B; ++i) noise_scale[i] = std::max(0.0, 1.0 - u[i] / u_max);  // the pixels that are not dirt
-  for (size_t g = 0; g < G; ++g) {
-    Noise& nz = noise[g];
-    double floor_sum = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
-    for (size_t j = 0; j < k; ++j) {
-      const double rho = model.removal[j], f = floors[g][j];
-      nz.offset += rho * f;
-      floor_sum += f;
-      var += rho * rho * f * (1.0 - f) / model.pixels;
-      if (rho >= 0.5 * u_max) {
-        counted += rho * f;
-        second += rho * rho * f / model.pixels;
-      } else {
-        blur += rho * rho * f * (1.0 - f) / model.pixels;
-      }
-    }
-    nz.sd = std::sqrt(var);
-    nz.gain = std::max(0.05, 1.0 - floor_sum);
-    nz.step = counted > 0.0 ? second / counted : 0.0;        // z of one noise count
-    nz.lambda = nz.step > 0.0 ? counted / nz.step : 0.0;     // noise counts on a clean cell
-    nz.shift = nz.offset - counted;                          // the continuous part's mean
-    // a reading is quantised to whole pixels: never sharper than half a pixel of dirt; and the
-    // dirt pixels themselves are read as dirt with probability `gain` (binomial)
-    nz.spread.resize(B);
-    for (size_t i = 0; i < B; ++i) {
-      nz.spread[i] = std::sqrt(quantum * quantum + blur + u[i] * u_max * nz.gain * (1.0 - nz.gain) / model.pixels);
-    }
-  }
   out.sd = noise[0].sd;
   // P(z | u_i) = Σ_n Poisson(n; λ_i) · N(z; gain·u_i + shift_i + step·n, spread_i²), relative to its
   // largest value over the bins, so that a reading far from every bin (a model change, a
