@@ -252,6 +252,16 @@ ReadingModel TransitionLearner::Reading() const {
     }
     m.removal_variance[static_cast<size_t>(j)] = scatter / ((truly + pseudo) * (truly + pseudo));
   }
+  // a class the seen cleans show a clean removes at most stop_fraction as fast as the most
+  // removable one (its rate z sd higher, at the stop's confidence) removes nothing: a surface's
+  // net change is noise around none, clamped at 0 a small positive rate half the time, and that
+  // rate over a surface's many pixels would read as dirt no clean takes. A class seen too little
+  // to tell keeps its rate (the prior presumes it removable).
+  const double most = m.MaxRemovable();
+  for (int j = 0; j < k; ++j) {
+    const size_t i = static_cast<size_t>(j);
+    if (m.removal[i] + upper_z_ * std::sqrt(m.removal_variance[i]) <= config_.stop_fraction * most) m.removal[i] = 0.0;
+  }
   // the cells' size in pixels: what the seen outcomes counted, per step that delivered some
   m.pixels = seen_cleans_ > 0 ? pixels_sum_ / seen_cleans_ : 0.0;
   return m;

@@ -132,6 +132,36 @@ TEST(TransitionLearnerTest, TheRemovalRatesClaimedSdIsItsError) {
   }
 }
 
+// A surface's net removal is noise around nothing, and clamped at 0 it nets a small positive
+// rate half the time; over a surface's many pixels that rate reads as dirt no clean takes (a
+// family table's learner re-cleaned its stain's cells for 20 actions past the 5 % mark). A rate
+// within the stop's z sd of nothing removes nothing; one the cleans show stays.
+TEST(TransitionLearnerTest, ASurfaceRateWithinItsNoiseRemovesNothing) {
+  Table t;
+  for (int c = 0; c < 60; ++c) t.Set(c, {0.0f, 1.0f, 0.0f});  // a patch over 60 cells
+  core::StepResult noisy = t.state, removed = t.state;
+  // [from · 3 + to] pixels: the beans' 80 of 100 leave each time; of the patch's 100 pixels 3
+  // read as the table after every other clean, and 2 of the table's as the patch after the rest
+  const std::vector<int32_t> out = {100, 0, 0, 3, 97, 0, 80, 0, 20}, in = {98, 2, 0, 0, 100, 0, 80, 0, 20};
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  for (int i = 0; i < 8; ++i) {
+    noisy.info.cell_transitions = i % 2 == 1 ? in : out;
+    learner.Observe(noisy);
+  }
+  const ReadingModel m = learner.Reading();
+  EXPECT_EQ(m.removal[1], 0.0) << "the patch's rate is noise";
+  EXPECT_GT(m.removal[2], 0.7);
+  EXPECT_EQ(learner.Act(t.state).index, t.spec.stop_action()) << "no bean on the table";
+  // the same patch losing 10 of its 100 pixels every clean: a rate the cleans show
+  TransitionLearner shown;
+  shown.Reset(t.spec, t.state, 0);
+  removed.info.cell_transitions = {100, 0, 0, 10, 90, 0, 80, 0, 20};
+  for (int i = 0; i < 8; ++i) shown.Observe(removed);
+  EXPECT_NEAR(shown.Reading().removal[1], 0.1, 0.01);
+  EXPECT_NE(shown.Act(t.state).index, t.spec.stop_action()) << "the patch is what a clean removes";
+}
+
 TEST(TransitionLearnerTest, TravelBreaksTies) {
   Table t;
   t.state.observation.tool_cell = 67;  // row 7, col 4
