@@ -135,7 +135,9 @@ TEST(TransitionLearnerTest, TheRemovalRatesClaimedSdIsItsError) {
 // A surface's net removal is noise around nothing, and clamped at 0 it nets a small positive
 // rate half the time; over a surface's many pixels that rate reads as dirt no clean takes (a
 // family table's learner re-cleaned its stain's cells for 20 actions past the 5 % mark). A rate
-// within the stop's z sd of nothing removes nothing; one the cleans show stays.
+// that, z sd higher, is at most stop_fraction of the most removable class's removes nothing; one
+// the cleans show stays, and so does one seen too little to tell (the beans after a few cleans
+// of cells with hardly any: "within z sd of none" zeroed them, and the learner stopped dirty).
 TEST(TransitionLearnerTest, ASurfaceRateWithinItsNoiseRemovesNothing) {
   Table t;
   for (int c = 0; c < 60; ++c) t.Set(c, {0.0f, 1.0f, 0.0f});  // a patch over 60 cells
@@ -160,6 +162,23 @@ TEST(TransitionLearnerTest, ASurfaceRateWithinItsNoiseRemovesNothing) {
   for (int i = 0; i < 8; ++i) shown.Observe(removed);
   EXPECT_NEAR(shown.Reading().removal[1], 0.1, 0.01);
   EXPECT_NE(shown.Act(t.state).index, t.spec.stop_action()) << "the patch is what a clean removes";
+  // three cleans of cells with 6 bean pixels each, all of which left in one and none in the
+  // others: a rate of about a third, uncertain by as much — the beans still count as removable
+  Table beans;
+  beans.Set(50, {0.0f, 0.0f, 1.0f});
+  TransitionLearner unsure;
+  unsure.Reset(beans.spec, beans.state, 0);
+  core::StepResult few = beans.state;
+  for (const std::vector<int32_t>& left : {std::vector<int32_t>{94, 0, 0, 0, 0, 0, 6, 0, 0},
+                                           std::vector<int32_t>{94, 0, 0, 0, 0, 0, 0, 0, 6},
+                                           std::vector<int32_t>{94, 0, 0, 0, 0, 0, 0, 0, 6}}) {
+    few.info.cell_transitions = left;
+    unsure.Observe(few);
+  }
+  const ReadingModel u = unsure.Reading();
+  EXPECT_GT(u.removal[2], 0.2) << "sd " << std::sqrt(u.removal_variance[2]);
+  EXPECT_LE(u.removal[2] - 1.645 * std::sqrt(u.removal_variance[2]), 0.0) << "within z sd of none: the rule it replaced zeroed it";
+  EXPECT_EQ(unsure.Act(beans.state).index, 50) << "the dirty cell is worth a trip";
 }
 
 TEST(TransitionLearnerTest, TravelBreaksTies) {
