@@ -131,24 +131,81 @@ double MostOverlap(const std::vector<Component>& c) {
   return most;
 }
 
-// The samples the classes are fitted on: those with no channel clipped at 0 or 255, while they
-// are most of them. A surface whose channel lies within the sensor's noise of 255 shows a share
-// of its pixels at 255 exactly: not a Gaussian's tail but a spike, which EM fits as a compact
-// class of its own (one of the k), and two real classes merge (a bright green table at noise
-// 12: its clipped quarter a class, the beans inside the stains'). Its unclipped pixels are one
-// Gaussian, cut; the clipped ones are classified with the rest (the nearest class).
-cv::Mat Fittable(const cv::Mat& samples, const std::vector<uint8_t>& rgb, int k) {
-  std::vector<int> keep;
-  for (int i = 0; i < samples.rows; ++i) {
-    const uint8_t* px = &rgb[static_cast<size_t>(i) * 3];
-    if (std::none_of(px, px + 3, [](uint8_t v) { return v == 0 || v == 255; })) keep.push_back(i);
+// CIE Lab (D65, as OpenCV's RGB2Lab) of an sRGB colour given as floats, which may lie beyond
+// [0, 1]: the value a clipped channel would have shown (Fittable).
+Eigen::Vector3d LabOfUnclipped(const double rgb[3]) {
+  double lin[3];
+  for (int ch = 0; ch < 3; ++ch) {
+    const double c = rgb[ch];
+    lin[ch] = c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
   }
-  if (keep.size() == static_cast<size_t>(samples.rows) || 2 * keep.size() < static_cast<size_t>(samples.rows) ||
-      keep.size() < static_cast<size_t>(10 * (k + 3))) {
-    return samples;
+  const double x = (0.412453 * lin[0] + 0.357580 * lin[1] + 0.180423 * lin[2]) / 0.950456;
+  const double y = 0.212671 * lin[0] + 0.715160 * lin[1] + 0.072169 * lin[2];
+  const double z = (0.019334 * lin[0] + 0.119193 * lin[1] + 0.950227 * lin[2]) / 1.088754;
+  auto f = [](double t) { return t > 0.008856 ? std::cbrt(t) : 7.787 * t + 16.0 / 116.0; };
+  const double l = y > 0.008856 ? 116.0 * std::cbrt(y) - 16.0 : 903.3 * y;
+  return {l, 500.0 * (f(x) - f(y)), 200.0 * (f(y) - f(z))};
+}
+
+// The samples the classes are fitted on, each clipped channel given back a value beyond the
+// limit. A surface whose channel lies within the sensor's noise of 255 (or 0) shows a share of
+// its pixels at 255 exactly: not a Gaussian's tail but a spike, which EM fits as a compact class
+// of its own (one of the k), and two real classes merge (a bright green table at noise 12: its
+// clipped quarter a class, the beans inside the stains'; a near-white table at noise 15 with 58 %
+// of its pixels clipped: two classes, and the green patch and the beans one). Each clipped value
+// becomes 255 + |e| (0 − |e|), e ~ N(0, σ): the tail a Gaussian centred at the limit has beyond
+// it, σ the spread the pixels clipped in that channel show in their other channels (their
+// surface's noise; robust: 1.4826 × the median absolute deviation). The surface is one blob
+// again, whatever share of it clipped; one clipped whole stays a compact class of its own, at
+// the limit. A channel whose clipped pixels show no spread elsewhere (a white surface: 255 in
+// every channel) stays where it is. Only the fit sees this: every pixel is classified as the
+// camera saw it. Nothing changes where nothing clips.
+cv::Mat Fittable(const cv::Mat& samples, const std::vector<uint8_t>& rgb, uint64_t seed) {
+  const size_t n = rgb.size() / 3;
+  auto clipped = [](uint8_t v) { return v == 0 || v == 255; };
+  if (std::none_of(rgb.begin(), rgb.end(), clipped)) return samples;
+  // σ per (channel, limit): the other channels' spread over the pixels clipped there
+  double sigma[3][2] = {};
+  std::vector<double> v;
+  for (int ch = 0; ch < 3; ++ch) {
+    for (int end = 0; end < 2; ++end) {
+      const uint8_t at = end == 0 ? 0 : 255;
+      double spread = 0.0;
+      int channels = 0;
+      for (int other = 0; other < 3; ++other) {
+        if (other == ch) continue;
+        v.clear();
+        for (size_t i = 0; i < n; ++i) {
+          const uint8_t* px = &rgb[i * 3];
+          if (px[ch] == at && !clipped(px[other])) v.push_back(px[other]);
+        }
+        if (v.size() < 2) continue;
+        const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+        std::nth_element(v.begin(), mid, v.end());
+        const double median = *mid;
+        for (double& x : v) x = std::abs(x - median);
+        std::nth_element(v.begin(), mid, v.end());
+        spread += 1.4826 * *mid;
+        ++channels;
+      }
+      sigma[ch][end] = channels > 0 ? spread / channels : 0.0;
+    }
   }
-  cv::Mat out(static_cast<int>(keep.size()), samples.cols, samples.type());
-  for (size_t i = 0; i < keep.size(); ++i) samples.row(keep[i]).copyTo(out.row(static_cast<int>(i)));
+  cv::Mat out = samples.clone();
+  core::Rng rng(seed ^ 0x636c6970ULL);  // "clip": a stream of its own beside the subsample's
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t* px = &rgb[i * 3];
+    if (std::none_of(px, px + 3, clipped)) continue;
+    double value[3];
+    for (int ch = 0; ch < 3; ++ch) {
+      value[ch] = px[ch];
+      const double s = clipped(px[ch]) ? sigma[ch][px[ch] == 255 ? 1 : 0] : 0.0;
+      if (s > 0.0) value[ch] += (px[ch] == 255 ? 1.0 : -1.0) * std::abs(rng.Normal()) * s;
+      value[ch] /= 255.0;
+    }
+    const Eigen::Vector3d lab = LabOfUnclipped(value);
+    for (int c = 0; c < 3; ++c) out.at<float>(static_cast<int>(i), c) = static_cast<float>(lab[c]);
+  }
   return out;
 }
 
@@ -176,7 +233,7 @@ Eigen::Vector3d ColorClassifier::ToLab(const Eigen::Vector3f& rgb) {
 ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uint64_t seed, int max_samples) {
   CheckSamples(rgb, k);
   std::vector<uint8_t> picked;
-  const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, k);
+  const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, seed);
   std::vector<Component> fitted = Components(*TrainEm(samples, k, seed, nullptr));
   // two of the k classes one surface: fit more components and merge the ones that overlap,
   // until no two classes left overlap that much (or three more did not part them)
@@ -317,7 +374,7 @@ int ColorClassifier::SelectK(const std::vector<uint8_t>& rgb, int k_min, int k_m
   }
   CheckSamples(rgb, k_max);
   std::vector<uint8_t> picked;
-  const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, k_max);
+  const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, seed);
   const double n = samples.rows;
   int best_k = k_min;
   double best_bic = std::numeric_limits<double>::infinity();

@@ -12,9 +12,11 @@
 /// of a uniform surface otherwise loses its next frame's pixels to a broader class. A colour on
 /// the segment between two classes' means (a border pixel mixing the two: blur) counts as the
 /// nearer of the two, weighted as the rarer, not as a third class that is broad enough to
-/// cover it (docs/scenarios.md#lighting). The fit leaves out pixels with a channel clipped at 0
-/// or 255 while they are under half of the samples: a surface within the sensor's noise of 255
-/// puts a spike there, which EM fits as a class of its own.
+/// cover it (docs/scenarios.md#lighting). A surface within the sensor's noise of 255 (or 0) puts
+/// a spike of pixels there, which EM would fit as a class of its own: the fit gives each clipped
+/// channel a value beyond the limit drawn from a half-normal as wide as the clipped pixels'
+/// spread in their other channels (their surface's noise), whatever share of the samples clip;
+/// pixels are classified as seen.
 
 #include <Eigen/Core>
 #include <cstdint>

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "apps/perceive.h"
+#include "env/core/rng.h"
 #include "env/core/scenario.h"
 #include "env/core/scenario_family.h"
 #include "env/perception/cell_state_estimator.h"
@@ -249,6 +250,52 @@ TEST(ColorClassifierTest, AClippedChannelIsNotAClassOfItsOwn) {
     majority.insert(static_cast<int>(std::max_element(row.begin(), row.end()) - row.begin()));
   }
   EXPECT_EQ(majority.size(), static_cast<size_t>(k)) << "two fitted classes are one surface, and two surfaces one class";
+}
+
+// Three surfaces under sensor noise of sd 15 (levels), one of them with a channel beyond 255:
+// each fitted class is mostly its own surface, and each surface is ≥ 95 % classified as its own
+// class, whatever share of the bright surface clips. A near-white table 3 levels above 255 in
+// red clips in about 70 % of its pixels (a majority: dropping the clipped pixels from the fit
+// while they were a minority, as this classifier once did, left its spike a class and the beans
+// inside the patch's); a yellow stain 45 levels above it in red clips whole (a minority: dropped,
+// it was no class, and the table two) and stays a class of its own.
+TEST(ColorClassifierTest, ASurfaceClippedInAnyShareIsOneClass) {
+  struct Surface {
+    double rgb[3];
+    int share;  // of 100 pixels
+  };
+  const std::vector<std::vector<Surface>> tables = {
+      {{{258, 236, 246}, 94}, {{134, 130, 97}, 4}, {{164, 51, 120}, 2}},  // the near-white table
+      {{{150, 160, 170}, 87}, {{300, 210, 40}, 10}, {{92, 56, 31}, 3}},   // the yellow stain
+  };
+  for (size_t t = 0; t < tables.size(); ++t) {
+    core::Rng rng(3 + t);
+    std::vector<uint8_t> px;
+    std::vector<int> truth;
+    for (int i = 0; i < 6000; ++i) {
+      const int slot = i % 100;
+      int s = 0;
+      for (int acc = tables[t][0].share; slot >= acc; acc += tables[t][static_cast<size_t>(s)].share) ++s;
+      truth.push_back(s);
+      for (int ch = 0; ch < 3; ++ch) {
+        px.push_back(static_cast<uint8_t>(std::lround(std::clamp(tables[t][static_cast<size_t>(s)].rgb[ch] + 15.0 * rng.Normal(), 0.0, 255.0))));
+      }
+    }
+    const ColorClassifier c = ColorClassifier::Fit(px, 3, 5);
+    std::vector<std::array<int, 3>> seen(3, std::array<int, 3>{});  // [surface][class]
+    for (size_t i = 0; i < truth.size(); ++i) {
+      ++seen[static_cast<size_t>(truth[i])][static_cast<size_t>(c.Classify(px[i * 3], px[i * 3 + 1], px[i * 3 + 2]))];
+    }
+    std::set<int> own;
+    for (int s = 0; s < 3; ++s) {
+      const auto& row = seen[static_cast<size_t>(s)];
+      const auto best = std::max_element(row.begin(), row.end());
+      own.insert(static_cast<int>(best - row.begin()));
+      const int all = row[0] + row[1] + row[2];
+      EXPECT_GE(*best, 0.95 * all) << "table " << t << ", surface " << s << ": " << row[0] << " / " << row[1] << " / " << row[2];
+    }
+    EXPECT_EQ(own.size(), 3u) << "table " << t << ": two surfaces one class";
+  }
 }
 
 // A surface under less light (a shadow: about half, the ambient alone) or more keeps its class:
