@@ -144,6 +144,8 @@ const char* kShadowFragmentShader = R"(#version 330 core
 void main() {})";
 
 constexpr int kShadowMapSize = 2048;
+// Capsule meshes kept (one per debris shape: a scenario has a few); beyond, they are made anew.
+constexpr size_t kMaxCapsuleShapes = 64;
 
 GLuint Compile(GLenum type, const char* source) {
   const GLuint s = glCreateShader(type);
@@ -277,6 +279,45 @@ Triangles UnitSphere(int stacks = 5, int slices = 8) {  // radius 1
   return t;
 }
 
+// A debris capsule of radius 1 along x, its body from x = -h to h, its ends hemispheres, as one
+// closed surface whose rings share their vertices (the body's rims are the ends' equators): no
+// seam a pixel could see through. Coarse on purpose, 8 sides and two bands an end: a bean is a
+// few pixels across (its ends were two full spheres of 64 triangles each, half inside the body;
+// now 72 triangles the capsule).
+Triangles UnitCapsule(float h, int bands = 2, int sides = 8) {
+  std::vector<Eigen::Vector2f> around(static_cast<size_t>(sides) + 1);
+  for (int j = 0; j <= sides; ++j) {
+    const float ph = 2.0f * std::numbers::pi_v<float> * static_cast<float>(j % sides) / static_cast<float>(sides);
+    around[static_cast<size_t>(j)] = Eigen::Vector2f(std::cos(ph), std::sin(ph));
+  }
+  // rings from the +x pole to the -x pole: (x of the centre of its sphere, polar angle)
+  struct Ring {
+    float centre, th;
+  };
+  std::vector<Ring> rings;
+  for (int i = 0; i <= bands; ++i) rings.push_back({h, 0.5f * std::numbers::pi_v<float> * static_cast<float>(i) / static_cast<float>(bands)});
+  for (int i = bands; i >= 0; --i) rings.push_back({-h, std::numbers::pi_v<float> - 0.5f * std::numbers::pi_v<float> * static_cast<float>(i) / static_cast<float>(bands)});
+  auto vertex = [&](const Ring& r, int j, Eigen::Vector3f& p, Eigen::Vector3f& n) {
+    const float s = r.th == 0.0f || r.th == std::numbers::pi_v<float> ? 0.0f : std::sin(r.th);
+    const float c = r.th == 0.5f * std::numbers::pi_v<float> ? 0.0f : std::cos(r.th);
+    const Eigen::Vector2f& a = around[static_cast<size_t>(j)];
+    n = Eigen::Vector3f(c, s * a.x(), s * a.y());
+    p = n + Eigen::Vector3f(r.centre, 0, 0);
+  };
+  Triangles t;
+  for (size_t i = 0; i + 1 < rings.size(); ++i) {
+    for (int j = 0; j < sides; ++j) {
+      Eigen::Vector3f p[4], n[4];
+      vertex(rings[i], j, p[0], n[0]);
+      vertex(rings[i + 1], j, p[1], n[1]);
+      vertex(rings[i + 1], j + 1, p[2], n[2]);
+      vertex(rings[i], j + 1, p[3], n[3]);
+      for (int k : {0, 1, 2, 0, 2, 3}) Add(t, p[k], n[k]);  // counter-clockwise seen from outside
+    }
+  }
+  return t;
+}
+
 Triangles UnitDisc(int segments = 24) {  // radius 1 in the xy plane, facing +z
   Triangles t;
   for (int i = 0; i < segments; ++i) {
@@ -315,14 +356,29 @@ struct Indexed {
 Indexed Index(const Triangles& t) {
   Indexed out;
   std::map<std::array<uint32_t, 6>, uint32_t> seen;
-  for (size_t at = 0; at + 6 <= t.size(); at += 6) {
-    std::array<uint32_t, 6> bits;
-    std::memcpy(bits.data(), &t[at], sizeof(bits));
-    const auto [it, fresh] = seen.try_emplace(bits, static_cast<uint32_t>(out.vertices.size() / 6));
-    if (fresh) out.vertices.insert(out.vertices.end(), t.begin() + static_cast<std::ptrdiff_t>(at), t.begin() + static_cast<std::ptrdiff_t>(at + 6));
-    out.indices.push_back(it->second);
+  for (size_t tri = 0; tri + 18 <= t.size(); tri += 18) {
+    // a triangle two of whose corners lie at the same point (a sphere's at its poles) has no
+    // area: it covers no pixel, and drawing it only costs the rasteriser its setup
+    auto same = [&](size_t a, size_t b) {
+      return t[tri + a * 6] == t[tri + b * 6] && t[tri + a * 6 + 1] == t[tri + b * 6 + 1] && t[tri + a * 6 + 2] == t[tri + b * 6 + 2];
+    };
+    if (same(0, 1) || same(1, 2) || same(0, 2)) continue;
+    for (size_t at = tri; at < tri + 18; at += 6) {
+      std::array<uint32_t, 6> bits;
+      std::memcpy(bits.data(), &t[at], sizeof(bits));
+      const auto [it, fresh] = seen.try_emplace(bits, static_cast<uint32_t>(out.vertices.size() / 6));
+      if (fresh) out.vertices.insert(out.vertices.end(), t.begin() + static_cast<std::ptrdiff_t>(at), t.begin() + static_cast<std::ptrdiff_t>(at + 6));
+      out.indices.push_back(it->second);
+    }
   }
   return out;
+}
+
+void Release(Mesh& m) {
+  glDeleteVertexArrays(1, &m.vao);
+  const GLuint buffers[3] = {m.vbo, m.ibo, m.instance_vbo};
+  glDeleteBuffers(3, buffers);
+  m = Mesh{};
 }
 
 Mesh Upload(const Triangles& t) {
@@ -404,6 +460,24 @@ struct SceneRenderer::Impl {
   GLint u_shadow_vp = -1;
   GLuint shadow_fbo = 0, shadow_texture = 0;  // made at the first frame with shadows
   Mesh box, cylinder, sphere, disc, quad;
+  // debris capsules, one mesh per shape (half body over radius, as a float's bits): made at the
+  // first frame that shows the shape, uploaded once
+  std::map<uint32_t, Mesh> capsules;
+  Mesh& Capsule(double half_body_over_radius) {
+    const float h = static_cast<float>(half_body_over_radius);
+    uint32_t key;
+    std::memcpy(&key, &h, sizeof key);
+    auto it = capsules.find(key);
+    if (it == capsules.end()) {
+      if (capsules.size() >= kMaxCapsuleShapes) {  // scenes of many debris shapes
+        for (auto& [shape, m] : capsules) Release(m);
+        capsules.clear();
+      }
+      it = capsules.emplace(key, Upload(UnitCapsule(h))).first;
+      it->second.closed = true;
+    }
+    return it->second;
+  }
   GLuint fbo = 0, color_rb = 0, label_rb = 0, depth_rb = 0;
   int width = 0, height = 0;
   std::vector<uint8_t> rgb_buffer;
@@ -580,8 +654,8 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   glEnable(GL_DEPTH_TEST);
   glCullFace(GL_BACK);
   glFrontFace(GL_CCW);
-  Mesh* meshes[] = {&r.box, &r.cylinder, &r.sphere, &r.disc, &r.quad};
-  for (Mesh* m : meshes) m->instances.clear();
+  for (Mesh* m : {&r.box, &r.cylinder, &r.sphere, &r.disc, &r.quad}) m->instances.clear();
+  for (auto& [shape, m] : r.capsules) m.instances.clear();
   auto add = [](Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale, const Primitive& p) {
     Eigen::Matrix4f M = X_BP.matrix().cast<float>();
     M.block<3, 3>(0, 0) = M.block<3, 3>(0, 0) * scale.cast<float>().asDiagonal();
@@ -610,14 +684,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
         break;
       case Primitive::Shape::kCapsuleX: {
         const double radius = p.size.y(), body = std::max(0.0, p.size.x() - 2 * radius);
-        Eigen::Isometry3d X = p.X_BP;
-        X.linear() = X.linear() * Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
-        add(r.cylinder, X, Eigen::Vector3d(radius, radius, body), p);
-        for (double side : {-0.5, 0.5}) {
-          Eigen::Isometry3d Xs = p.X_BP;
-          Xs.translation() += p.X_BP.linear() * Eigen::Vector3d(side * body, 0, 0);
-          add(r.sphere, Xs, Eigen::Vector3d::Constant(radius), p);
-        }
+        add(r.Capsule(radius > 0.0 ? body / (2 * radius) : 0.0), p.X_BP, Eigen::Vector3d::Constant(radius), p);
         break;
       }
       case Primitive::Shape::kEllipse:
@@ -628,6 +695,11 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
         break;
     }
   }
+  // in this order (ties in depth go to the later: the stains after the table)
+  std::vector<Mesh*> meshes = {&r.box, &r.cylinder, &r.sphere};
+  for (auto& [shape, m] : r.capsules) meshes.push_back(&m);
+  meshes.push_back(&r.disc);
+  meshes.push_back(&r.quad);
   for (Mesh* m : meshes) {
     if (m->instances.empty()) continue;
     glBindBuffer(GL_ARRAY_BUFFER, m->instance_vbo);
@@ -637,7 +709,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   Eigen::Matrix4f light_vp = Eigen::Matrix4f::Identity();
   if (scene.light.shadows) {
     light_vp = LightViewProjection(scene);
-    r.ShadowPass(light_vp, meshes, std::size(meshes));
+    r.ShadowPass(light_vp, meshes.data(), meshes.size());
   }
   const bool finishes = std::any_of(scene.primitives.begin(), scene.primitives.end(),
                                     [](const Primitive& p) { return p.gloss > 0.0f || p.roughness > 0.0f; });

@@ -34,8 +34,8 @@ class SceneRenderer {
   /// Only a clear and the same read-back: the floor the benchmarks compare Render against.
   void ClearAndRead(const CameraModel& camera, RenderOutput& out);
 
-  /// Whether the back faces of closed meshes (boxes, cylinders, spheres: every debris body and
-  /// arm link) are culled; on by default. They always lie behind a front face of their own mesh,
+  /// Whether the back faces of closed meshes (boxes, cylinders, spheres, debris capsules: every
+  /// debris body and arm link) are culled; on by default. They always lie behind a front face of their own mesh,
   /// so the frame is the same either way (tests/env/render: bit for bit) and culling only saves
   /// rasterising them (llvmpipe: 3.1 -> 2.2 ms a 640x480 frame of paper-env-1).
   void set_cull_back_faces(bool cull);
