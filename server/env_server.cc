@@ -318,6 +318,18 @@ struct EnvServiceImpl::Impl {
   mutable std::mutex mutex;
   std::map<std::string, std::shared_ptr<Session>> sessions;  // shared: a request keeps its session alive
   std::atomic<bool> stopping{false};
+  // Calls being handled. The destructor waits until none is: gRPC's Server::Shutdown has already
+  // waited for them, but inside libgrpc, where ThreadSanitizer cannot see it (Debian's gRPC is
+  // not instrumented); the release of each call's count and the destructor's acquire are what
+  // order a call's last access to the service before the service is destroyed.
+  std::atomic<int> in_flight{0};
+  struct Call {
+    explicit Call(Impl& i) : impl(i) { impl.in_flight.fetch_add(1, std::memory_order_relaxed); }
+    ~Call() { impl.in_flight.fetch_sub(1, std::memory_order_release); }
+    Call(const Call&) = delete;
+    Call& operator=(const Call&) = delete;
+    Impl& impl;
+  };
   std::mutex reaper_mutex;
   std::condition_variable reaper_cv;
   std::thread reaper;
@@ -521,6 +533,7 @@ EnvServiceImpl::EnvServiceImpl(EnvServerOptions options) : impl_(std::make_uniqu
 }
 
 EnvServiceImpl::~EnvServiceImpl() {
+  while (impl_->in_flight.load(std::memory_order_acquire) != 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   {
     std::lock_guard lock(impl_->reaper_mutex);  // no wake-up lost between its check and its wait
     impl_->stopping = true;
@@ -565,6 +578,7 @@ int EnvServiceImpl::ReapIdle() {
 
 Status EnvServiceImpl::ListScenarios(grpc::ServerContext* ctx, const v1::ListScenariosRequest*,
                                      v1::ListScenariosResponse* resp) {
+  const Impl::Call call(*impl_);
   if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   for (const std::string& name : core::ListScenarios()) {
     try {
@@ -581,6 +595,7 @@ Status EnvServiceImpl::ListScenarios(grpc::ServerContext* ctx, const v1::ListSce
 
 Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateSessionRequest* req,
                                      v1::CreateSessionResponse* resp) {
+  const Impl::Call call(*impl_);
   if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   const int n_envs = req->num_envs() == 0 ? 1 : req->num_envs();
   if (n_envs < 1 || n_envs > impl_->options.max_envs_per_session) {
@@ -785,6 +800,7 @@ Status EnvServiceImpl::CreateSession(grpc::ServerContext* ctx, const v1::CreateS
 }
 
 Status EnvServiceImpl::GetSpec(grpc::ServerContext* ctx, const v1::SessionRequest* req, v1::CreateSessionResponse* resp) {
+  const Impl::Call call(*impl_);
   std::shared_ptr<Session> s;
   std::unique_lock<std::timed_mutex> lock;
   if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
@@ -795,6 +811,7 @@ Status EnvServiceImpl::GetSpec(grpc::ServerContext* ctx, const v1::SessionReques
 }
 
 Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* req, v1::ResetResponse* resp) {
+  const Impl::Call call(*impl_);
   std::shared_ptr<Session> s;
   std::unique_lock<std::timed_mutex> lock;
   if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
@@ -824,6 +841,7 @@ Status EnvServiceImpl::Reset(grpc::ServerContext* ctx, const v1::ResetRequest* r
 }
 
 Status EnvServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req, v1::StepResponse* resp) {
+  const Impl::Call call(*impl_);
   std::shared_ptr<Session> s;
   std::unique_lock<std::timed_mutex> lock;
   if (Status st = impl_->Admit(ctx, req->session_id(), &s, lock); !st.ok()) return st;
@@ -832,6 +850,7 @@ Status EnvServiceImpl::Step(grpc::ServerContext* ctx, const v1::StepRequest* req
 
 Status EnvServiceImpl::StepStream(grpc::ServerContext* ctx,
                                   grpc::ServerReaderWriter<v1::StepResponse, v1::StepRequest>* stream) {
+  const Impl::Call call(*impl_);
   if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   v1::StepRequest req;
   std::shared_ptr<Session> s;
@@ -851,6 +870,7 @@ Status EnvServiceImpl::StepStream(grpc::ServerContext* ctx,
 }
 
 Status EnvServiceImpl::CloseSession(grpc::ServerContext* ctx, const v1::SessionRequest* req, v1::CloseSessionResponse*) {
+  const Impl::Call call(*impl_);
   if (Status s = impl_->Authorize(ctx); !s.ok()) return s;
   std::shared_ptr<Session> s;
   if (Status st = impl_->Find(ctx, req->session_id(), &s, /*erase=*/true); !st.ok()) return st;

@@ -13,8 +13,37 @@
 #include <string_view>
 #include <vector>
 
+#if defined(__SANITIZE_THREAD__)
+#define CLEANARENA_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define CLEANARENA_TSAN 1
+#endif
+#endif
+#ifdef CLEANARENA_TSAN
+#include <dlfcn.h>
+#include <link.h>
+#endif
+
 namespace cleanarena::render {
 namespace {
+
+#ifdef CLEANARENA_TSAN
+// ThreadSanitizer builds only. TSan ends the process when a library that one of its
+// called_from_lib suppressions matched is unloaded (tests/tsan.supp names Mesa's driver and the
+// LLVM it JITs with), and Mesa unloads its driver whenever a display's last user terminates it
+// (a test, or a session worker, destroying its last renderer): the drivers loaded by now are
+// made to stay (RTLD_NOLOAD: nothing is loaded anew).
+void KeepGlDriversLoaded() {
+  dl_iterate_phdr(
+      [](dl_phdr_info* info, size_t, void*) {
+        const std::string_view name = info->dlpi_name;
+        if (name.ends_with("_dri.so")) dlopen(info->dlpi_name, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+        return 0;
+      },
+      nullptr);
+}
+#endif
 
 // Extension lists are matched as whole, space-separated tokens.
 bool HasToken(const char* list, std::string_view token) {
@@ -123,6 +152,9 @@ EglContext::EglContext() : impl_(std::make_unique<Impl>()) {
     }
   }
   if (impl_->display != EGL_NO_DISPLAY) ++g_display_users[impl_->display];
+#ifdef CLEANARENA_TSAN
+  if (impl_->display != EGL_NO_DISPLAY) KeepGlDriversLoaded();
+#endif
   display_lock.unlock();
   if (impl_->display == EGL_NO_DISPLAY) {
     std::string t;

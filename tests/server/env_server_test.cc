@@ -22,6 +22,7 @@
 #include <type_traits>
 #include <cstring>
 #include <map>
+#include <mutex>
 #include <set>
 #include <filesystem>
 #include <functional>
@@ -906,16 +907,24 @@ class BrokenService final : public v1::EnvService::Service {
     return grpc::Status::OK;
   }
   grpc::Status Reset(grpc::ServerContext*, const v1::ResetRequest*, v1::ResetResponse* r) override {
-    *r = reply;
+    std::lock_guard lock(mutex_);
+    *r = reply_;
     return grpc::Status::OK;
   }
   grpc::Status CloseSession(grpc::ServerContext*, const v1::SessionRequest*, v1::CloseSessionResponse*) override {
     return grpc::Status::OK;
   }
-  v1::ResetResponse reply;
+  // The reply the next Reset gets. Set on the test's thread, read on a handler's: the call
+  // orders the two, but inside gRPC, where ThreadSanitizer cannot see it — the lock it can.
+  void SetReply(v1::ResetResponse reply) {
+    std::lock_guard lock(mutex_);
+    reply_ = std::move(reply);
+  }
 
  private:
   v1::CreateSessionResponse session_;
+  std::mutex mutex_;
+  v1::ResetResponse reply_;
 };
 
 TEST_F(EnvServerTest, RemoteEnvRefusesRepliesThatBreakTheProtocol) {
@@ -964,8 +973,9 @@ TEST_F(EnvServerTest, RemoteEnvRefusesRepliesThatBreakTheProtocol) {
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.what);
-    broken.reply = good;
-    c.mutate(*broken.reply.mutable_results());
+    v1::ResetResponse reply = good;
+    c.mutate(*reply.mutable_results());
+    broken.SetReply(std::move(reply));
     try {
       env.Reset(1);
       ADD_FAILURE() << "accepted";
@@ -973,7 +983,7 @@ TEST_F(EnvServerTest, RemoteEnvRefusesRepliesThatBreakTheProtocol) {
       EXPECT_NE(std::string(e.what()).find(c.text), std::string::npos) << e.what();
     }
   }
-  broken.reply = good;
+  broken.SetReply(good);
   EXPECT_EQ(env.Reset(1).observation.tool_cell, 0) << "an intact reply is taken";
   broken_server->Shutdown();
 }
