@@ -11,6 +11,14 @@
 namespace cleanarena::agents {
 namespace {
 
+// ln Γ(x), thread-safe: std::lgamma also stores Γ's sign in the process-wide `signgam`, a data
+// race between the agents a tournament runs on its threads (ThreadSanitizer's find).
+// lgamma_r is glibc's reentrant form of the same computation: the same values.
+double LogGamma(double x) {
+  int sign = 0;
+  return ::lgamma_r(x, &sign);
+}
+
 // EM iterations for the prior: from a flat start, then per update from the previous fit (the
 // model changes little from one step to the next)
 constexpr int kEmFirst = 400;
@@ -517,7 +525,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       terms.resize(static_cast<size_t>(hi - lo + 1));
       for (int nn = lo; nn <= hi; ++nn) {
         const double r = (z - mean - nz.step * nn) / spread;
-        const double t = nn * std::log(lam) - lam - std::lgamma(nn + 1.0) - 0.5 * r * r;
+        const double t = nn * std::log(lam) - lam - LogGamma(nn + 1.0) - 0.5 * r * r;
         terms[static_cast<size_t>(nn - lo)] = t;
         most = std::max(most, t);
       }
@@ -580,7 +588,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
         const int dd = static_cast<int>(i);
         for (int t = 0; t <= dd; ++t) {
           clean[i * B + static_cast<size_t>(t)] =
-              std::exp(std::lgamma(dd + 1.0) - std::lgamma(t + 1.0) - std::lgamma(dd - t + 1.0) +
+              std::exp(LogGamma(dd + 1.0) - LogGamma(t + 1.0) - LogGamma(dd - t + 1.0) +
                        t * std::log(std::max(leaves, 1e-300)) + (dd - t) * std::log1p(-std::min(leaves, 1.0 - 1e-16)));
         }
         continue;
