@@ -144,7 +144,8 @@ const char* kShadowFragmentShader = R"(#version 330 core
 void main() {})";
 
 constexpr int kShadowMapSize = 2048;
-// Capsule meshes kept (one per debris shape: a scenario has a few); beyond, they are made anew.
+// Capsule meshes a renderer keeps between frames (one per debris shape it has drawn: a scenario
+// has a few); beyond, they are made anew at the next frame.
 constexpr size_t kMaxCapsuleShapes = 64;
 
 GLuint Compile(GLenum type, const char* source) {
@@ -469,10 +470,6 @@ struct SceneRenderer::Impl {
     std::memcpy(&key, &h, sizeof key);
     auto it = capsules.find(key);
     if (it == capsules.end()) {
-      if (capsules.size() >= kMaxCapsuleShapes) {  // scenes of many debris shapes
-        for (auto& [shape, m] : capsules) Release(m);
-        capsules.clear();
-      }
       it = capsules.emplace(key, Upload(UnitCapsule(h))).first;
       it->second.closed = true;
     }
@@ -655,6 +652,10 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   glCullFace(GL_BACK);
   glFrontFace(GL_CCW);
   for (Mesh* m : {&r.box, &r.cylinder, &r.sphere, &r.disc, &r.quad}) m->instances.clear();
+  if (r.capsules.size() > kMaxCapsuleShapes) {  // a renderer that has drawn many scenarios' debris
+    for (auto& [shape, m] : r.capsules) Release(m);
+    r.capsules.clear();
+  }
   for (auto& [shape, m] : r.capsules) m.instances.clear();
   auto add = [](Mesh& mesh, const Eigen::Isometry3d& X_BP, const Eigen::Vector3d& scale, const Primitive& p) {
     Eigen::Matrix4f M = X_BP.matrix().cast<float>();

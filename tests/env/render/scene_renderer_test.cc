@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -51,6 +52,53 @@ TEST(SceneRendererTest, KnownColourDepthAndLabelAtKnownPixels) {
   EXPECT_EQ(out.labels.data[0], kBackgroundLabel);
   EXPECT_EQ(out.depth.data[0], 0.0f);
   EXPECT_NEAR(out.rgb.data[0], scene.background.x() * 255.0f, 1.01);
+}
+
+// A debris capsule is drawn as a closed mesh of its own shape (length over radius), made the
+// first time the renderer meets the shape: a capsule is as tall, as long and as wide as it is
+// (to the mesh's facets), and a renderer that has drawn many other shapes in between (and
+// dropped its meshes to make them anew) draws it bit for bit as before.
+TEST(SceneRendererTest, ACapsuleHasItsSizeAndIsDrawnTheSameAfterManyOtherShapes) {
+  SceneRenderer renderer;
+  const CameraModel cam = LookingDown(320, 240);
+  auto capsule_scene = [](double length, double radius) {
+    Scene scene;
+    Primitive c;
+    c.shape = Primitive::Shape::kCapsuleX;
+    c.size = Eigen::Vector3d(length, radius, radius);
+    c.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, 0.75));
+    c.color = Eigen::Vector3f(0.5f, 0.3f, 0.1f);
+    c.label = 3;
+    scene.primitives.push_back(c);
+    return scene;
+  };
+  RenderOutput first;
+  renderer.Render(capsule_scene(0.30, 0.05), cam, first);
+  // its extent in the image, in metres at the capsule's height (0.75 m below the eye)
+  int x0 = 320, x1 = -1, y0 = 240, y1 = -1;
+  float nearest = 10.0f;
+  for (int y = 0; y < 240; ++y) {
+    for (int x = 0; x < 320; ++x) {
+      const size_t i = static_cast<size_t>(y * 320 + x);
+      if (first.labels.data[i] != 3) continue;
+      x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+      nearest = std::min(nearest, first.depth.data[i]);
+    }
+  }
+  const double m_per_px = 2.0 * 0.75 * std::tan(20.0 * M_PI / 180.0) / 240.0;
+  const int across = x1 - x0 + 1, down = y1 - y0 + 1;  // the camera's up is the world's x
+  EXPECT_NEAR(std::max(across, down) * m_per_px, 0.30, 0.01) << "length";
+  EXPECT_NEAR(std::min(across, down) * m_per_px, 0.10, 0.01) << "width";
+  EXPECT_NEAR(nearest, 0.75 - 0.05, 0.002) << "its top, a radius above its axis";
+  for (int i = 0; i < 80; ++i) {  // more shapes than the renderer keeps meshes for
+    RenderOutput other;
+    renderer.Render(capsule_scene(0.12 + 0.002 * i, 0.02), cam, other);
+  }
+  RenderOutput again;
+  renderer.Render(capsule_scene(0.30, 0.05), cam, again);
+  EXPECT_TRUE(again.rgb.data == first.rgb.data);
+  EXPECT_TRUE(again.depth.data == first.depth.data);
+  EXPECT_TRUE(again.labels.data == first.labels.data);
 }
 
 TEST(SceneRendererTest, ImageRowsRunTopDownAndColumnsLeftRight) {
