@@ -48,6 +48,8 @@ struct EnvServerOptions {
 class EnvServiceImpl final : public v1::EnvService::Service {
  public:
   explicit EnvServiceImpl(EnvServerOptions options);
+  /// Destroy it after its server's Shutdown (which stops new calls); it waits for the calls
+  /// still being handled, if any.
   ~EnvServiceImpl() override;
 
   grpc::Status ListScenarios(grpc::ServerContext* ctx, const v1::ListScenariosRequest* req,
