@@ -131,14 +131,13 @@ double MostOverlap(const std::vector<Component>& c) {
   return most;
 }
 
+// The sRGB transfer function: an encoded channel value in [0, 1] (or beyond) to linear light.
+double LinearFromSrgb(double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); }
+
 // CIE Lab (D65, as OpenCV's RGB2Lab) of an sRGB colour given as floats, which may lie beyond
 // [0, 1]: the value a clipped channel would have shown (Fittable).
 Eigen::Vector3d LabOfUnclipped(const double rgb[3]) {
-  double lin[3];
-  for (int ch = 0; ch < 3; ++ch) {
-    const double c = rgb[ch];
-    lin[ch] = c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4);
-  }
+  const double lin[3] = {LinearFromSrgb(rgb[0]), LinearFromSrgb(rgb[1]), LinearFromSrgb(rgb[2])};
   const double x = (0.412453 * lin[0] + 0.357580 * lin[1] + 0.180423 * lin[2]) / 0.950456;
   const double y = 0.212671 * lin[0] + 0.715160 * lin[1] + 0.072169 * lin[2];
   const double z = (0.019334 * lin[0] + 0.119193 * lin[1] + 0.950227 * lin[2]) / 1.088754;
@@ -337,7 +336,7 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   // to the lookup table's grid): its score there, plus the prior of s
   auto relit_bin = [](int v, double shading) {
     const double e = (v * 4 + 2) / 255.0;
-    const double l = std::min(1.0, (e <= 0.04045 ? e / 12.92 : std::pow((e + 0.055) / 1.055, 2.4)) / shading);
+    const double l = std::min(1.0, LinearFromSrgb(e) / shading);
     const double back = l <= 0.0031308 ? 12.92 * l : 1.055 * std::pow(l, 1.0 / 2.4) - 0.055;
     return std::clamp(static_cast<int>(std::lround((back * 255.0 - 2.0) / 4.0)), 0, kBins - 1);
   };
