@@ -78,22 +78,118 @@ void TransitionLearner::DoReset(const core::StepResult& first, uint64_t /*seed*/
   seen_cleans_ = 0;
   pixels_sum_ = 0.0;
   outcomes_.clear();
+  const size_t n = static_cast<size_t>(spec().num_cells()), k = static_cast<size_t>(spec().num_classes);
+  win_sum_.assign(n * k, 0.0);
+  win_frames_.assign(n, 0);
+  latest_.assign(n * k, 0.0f);
+  owed_shift_.assign(n * k, 0.0);
+  owed_.assign(n, 0);
+  open_at_.assign(n, -1);
+  open_pixels_.assign(n, 0.0);
+  open_first_.assign(n * k, 0.0);
+  open_contrib_.assign(n * k, 0.0);
+  before_shift_.assign(k, 0.0);
+  after_shift_.assign(k, 0.0);
+  AddBaseline(first.observation);
   seen_from_.assign(static_cast<size_t>(spec().num_cells()), {});
   belief_.Reset(first.observation.class_probs, spec().num_classes, spec().grid.rows(), spec().grid.cols());
   dirt_ = {};
   dirt_ = belief_.Update(Reading());
 }
 
+void TransitionLearner::AddBaseline(const core::Observation& obs) {
+  const size_t n = static_cast<size_t>(spec().num_cells()), k = static_cast<size_t>(spec().num_classes);
+  // only frames in which the arm is not near a cell are alike for it: where the arm hides a
+  // neighbour, its links may hide a part of the cell too, another part from each pose, and the
+  // cell's reading over the pixels seen differs from pose to pose; such a frame ends the cell's
+  // window (an outcome it delivers is measured on its own frames, as the counts are)
+  const int rows = spec().grid.rows(), cols = spec().grid.cols();
+  auto clear = [&](size_t c) {
+    const int r0 = static_cast<int>(c) / cols, c0 = static_cast<int>(c) % cols;
+    for (int r = std::max(r0 - 1, 0); r <= std::min(r0 + 1, rows - 1); ++r) {
+      for (int q = std::max(c0 - 1, 0); q <= std::min(c0 + 1, cols - 1); ++q) {
+        if (!obs.observed[static_cast<size_t>(r * cols + q)]) return false;
+      }
+    }
+    return true;
+  };
+  for (size_t c = 0; c < n; ++c) {
+    if (!obs.observed[c]) continue;
+    if (!clear(c)) {
+      CloseWindow(c, false);
+      continue;
+    }
+    for (size_t j = 0; j < k; ++j) {
+      win_sum_[c * k + j] += obs.class_probs[c * k + j];
+      latest_[c * k + j] = obs.class_probs[c * k + j];
+    }
+    ++win_frames_[c];
+    UpdateAfter(c, false);
+  }
+}
+
+void TransitionLearner::UpdateAfter(size_t c, bool exclude_latest) {
+  const int at = open_at_[c];
+  const size_t k = static_cast<size_t>(spec().num_classes);
+  const int m = win_frames_[c] - (exclude_latest && win_frames_[c] >= 2 ? 1 : 0);
+  if (at < 0 || m < 1) return;
+  for (size_t j = 0; j < k; ++j) {
+    const double sum = win_sum_[c * k + j] - (m < win_frames_[c] ? latest_[c * k + j] : 0.0);
+    double& after = outcomes_[static_cast<size_t>(at) + k + j];
+    double& contrib = open_contrib_[c * k + j];
+    // the window's mean against the first frame after, in the outcome's pixels (after stays >= 0)
+    const double now = std::max((sum / m - open_first_[c * k + j]) * open_pixels_[c], contrib - after);
+    after += now - contrib;
+    after_shift_[j] += now - contrib;
+    contrib = now;
+  }
+}
+
+void TransitionLearner::CloseWindow(size_t c, bool exclude_latest) {
+  UpdateAfter(c, exclude_latest);
+  open_at_[c] = -1;
+  win_frames_[c] = 0;
+  const size_t k = static_cast<size_t>(spec().num_classes);
+  std::fill_n(win_sum_.begin() + static_cast<std::ptrdiff_t>(c * k), k, 0.0);
+}
+
 void TransitionLearner::DoObserve(const core::StepResult& result) {
-  // a clean counts once its outcome has been seen (in occluded mode, maybe steps later)
+  const int n = spec().num_cells(), k = spec().num_classes;
+  const size_t kk = static_cast<size_t>(k);
+  const int acted = result.info.acted_cell;
+  if (acted >= 0 && acted < n) {
+    // the clean's "before": the cell's mean reading since its content last changed, but for the
+    // frame the choice was made on — a cell is chosen where that frame's noise shows more than
+    // the cell holds, and measured against that frame a clean would seem to remove the noise (a
+    // swaying camera's border pixels: a surface's rate 0.07, and a learner that never stopped).
+    // A cell seen once since has only that frame; a clean owed twice, its prediction.
+    const size_t a = static_cast<size_t>(acted);
+    const int m = win_frames_[a];
+    for (size_t j = 0; j < kk; ++j) {
+      const double latest = latest_[a * kk + j];
+      owed_shift_[a * kk + j] = !owed_[a] && m >= 2 ? (win_sum_[a * kk + j] - latest) / (m - 1) - latest : 0.0;
+    }
+    owed_[a] = 1;
+    // the clean may change the cell and its neighbours: their windows end (the cell's without
+    // the frame it was chosen on, likewise) and start anew
+    const int rows = spec().grid.rows(), cols = spec().grid.cols();
+    const int r0 = acted / cols, c0 = acted % cols;
+    for (int r = std::max(r0 - 1, 0); r <= std::min(r0 + 1, rows - 1); ++r) {
+      for (int c = std::max(c0 - 1, 0); c <= std::min(c0 + 1, cols - 1); ++c) {
+        const size_t i = static_cast<size_t>(r * cols + c);
+        CloseWindow(i, i == a);
+      }
+    }
+  }
+  // a clean counts once its outcome has been seen (in occluded mode, maybe steps later): the
+  // owed cells the camera sees now are those whose outcomes this step delivers
   int seen = 0;
   for (int32_t c : result.info.cell_transitions) seen += c;
   if (seen > 0) {
     ++seen_cleans_;
     pixels_sum_ += seen;  // the cells' size in pixels, from what the cleans' outcomes count
-    const int k = spec().num_classes;
     const size_t at = outcomes_.size();
-    outcomes_.resize(at + 2 * static_cast<size_t>(k) + 1, 0.0);
+    outcomes_.resize(at + 2 * kk + 1, 0.0);
     for (int i = 0; i < k; ++i) {
       for (int j = 0; j < k; ++j) {
         const double c = result.info.cell_transitions[static_cast<size_t>(i * k + j)];
@@ -101,8 +197,34 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
         outcomes_[at + static_cast<size_t>(k + j)] += c;  // seen as j after
       }
     }
-    outcomes_[at + 2 * static_cast<size_t>(k)] = seen;
+    outcomes_[at + 2 * kk] = seen;
+    std::vector<size_t> delivered;
+    for (size_t c = 0; c < static_cast<size_t>(n); ++c) {
+      if (owed_[c] && result.observation.observed[c]) delivered.push_back(c);
+    }
+    // the counted pixels shared alike among the cells delivered together (one in retract mode)
+    const double per_cell = delivered.empty() ? 0.0 : seen / static_cast<double>(delivered.size());
+    for (size_t c : delivered) {
+      for (size_t j = 0; j < kk; ++j) {
+        // a baseline's shift moves pixels between classes (the readings sum to 1): before stays >= 0
+        const double shift = std::max(owed_shift_[c * kk + j] * per_cell, -outcomes_[at + j]);
+        outcomes_[at + j] += shift;
+        before_shift_[j] += shift;
+        open_first_[c * kk + j] = result.observation.class_probs[c * kk + j];
+        open_contrib_[c * kk + j] = 0.0;
+      }
+      owed_[c] = 0;
+      // the "after" likewise: the mean of the frames from this one until the cell's content
+      // changes again (noise that a choice took for dirt comes back in them; removed dirt does not)
+      open_at_[c] = static_cast<int>(at);
+      open_pixels_[c] = per_cell;
+    }
+  } else {
+    for (size_t c = 0; c < static_cast<size_t>(n); ++c) {
+      if (owed_[c] && result.observation.observed[c]) owed_[c] = 0;  // seen, yet nothing counted
+    }
   }
+  AddBaseline(result.observation);
   counts_.AddCounts(result.info.cell_transitions);  // eq. 9: observed pixels only
   belief_.Observe(result.info.acted_cell, result.observation);
   const int tool = result.observation.tool_cell;
@@ -239,6 +361,9 @@ ReadingModel TransitionLearner::Reading() const {
       before += counts_.Count(j, i) - prior;
       after += counts_.Count(i, j) - prior;
     }
+    // against the windows' means (DoObserve)
+    before = std::max(before + before_shift_[static_cast<size_t>(j)], 0.0);
+    after = std::max(after + after_shift_[static_cast<size_t>(j)], 0.0);
     const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[static_cast<size_t>(j)];  // the last update's
     const double truly = std::max(before - floor * counted, 0.1 * before);
     const double rho = std::clamp((before - after + pseudo * (k - 1) / k) / (truly + pseudo), 0.0, 1.0);

@@ -143,6 +143,12 @@ class TransitionLearner : public Agent {
   std::vector<uint8_t> Useful(const core::StepResult& latest, const std::vector<double>& gain) const;
 
   void DoReset(const core::StepResult& first, uint64_t seed) override;
+  /// Adds the observed cells' readings to their windows, and the open outcomes' "after" follows.
+  void AddBaseline(const core::Observation& obs);
+  /// An open outcome's "after" from cell c's window (without its latest frame if asked).
+  void UpdateAfter(size_t c, bool exclude_latest);
+  /// Ends cell c's window (its open outcome's "after" as UpdateAfter leaves it) and starts anew.
+  void CloseWindow(size_t c, bool exclude_latest);
   core::Action DoAct(const core::StepResult& latest) override;
   void DoObserve(const core::StepResult& result) override;
 
@@ -154,6 +160,24 @@ class TransitionLearner : public Agent {
   // per step that delivered outcomes: k pixels seen as each class before, k after, and the
   // pixels counted (2k + 1 numbers each), for the removal rates' uncertainty
   std::vector<double> outcomes_;
+  // The removal rates (not the counts) measure a clean against windows of frames: "before" the
+  // cell's mean reading over the frames it was seen since its content last changed (a clean of
+  // it or of a neighbour), except the frame the choice was made on; "after" the mean over the
+  // frames from the outcome's until its content changes again (docs/mdp.md, "the frame a clean
+  // is chosen on"). [n][k] the window's sums, [n] its frames, [n][k] the latest reading.
+  std::vector<double> win_sum_;
+  std::vector<int> win_frames_;
+  std::vector<float> latest_;
+  // a clean whose outcome is owed: [n] flag, [n][k] its baseline less its latest reading
+  std::vector<uint8_t> owed_;
+  std::vector<double> owed_shift_;
+  // a seen outcome whose "after" window is open: [n] its entry in outcomes_ (-1: none), its
+  // pixels, [n][k] the first frame's reading and what the window's mean adds to its "after"
+  std::vector<int> open_at_;
+  std::vector<double> open_pixels_;
+  std::vector<double> open_first_;
+  std::vector<double> open_contrib_;
+  std::vector<double> before_shift_, after_shift_;  // [k] Σ over the seen outcomes, pixels
   double upper_z_ = 0.0;  // the normal quantile of stop_confidence
   std::vector<std::vector<uint8_t>> seen_from_;  // [n]: the latest observed mask with the tool at that cell
   DirtBelief belief_;

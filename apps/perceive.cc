@@ -128,7 +128,7 @@ int RunPerceive(const PerceiveOptions& opt) {
       }
     }
   }
-  const auto& labels = robot.last_render().labels.data;
+  const auto& labels = robot.true_labels().data;  // the nominal pose's: what the pixel map means
   int judged = 0, correct = 0;
   for (int cell = 0; cell < grid.num_cells(); ++cell) {
     std::vector<int> truth(static_cast<size_t>(scenario.classes_size()), 0);

@@ -98,6 +98,15 @@ int main(int argc, char** argv) {
                   t, a.index, r.info.privileged.dirt_fraction, agent->StopStatistic(r.observation), d.total, std::sqrt(d.variance),
                   d.Upper(1.645), d.at_reset, d.stay, d.stay_sd, d.reach[0], d.reach[1], in_view, pending.empty() ? "-" : pending.c_str(),
                   agent->seen_cleans());
+      const agents::ReadingModel reading = agent->Reading();
+      std::string rates;
+      for (size_t j = 0; j < reading.removal.size(); ++j) {
+        char rate[64];
+        std::snprintf(rate, sizeof rate, " %zu:%.4f+-%.4f", j, reading.removal[j],
+                      reading.removal_variance.empty() ? 0.0 : std::sqrt(reading.removal_variance[j]));
+        rates += rate;
+      }
+      std::printf("   removal%s\n", rates.c_str());
       std::string cells;
       const auto& truth = r.info.privileged.dirt_per_cell;
       for (int c = 0; c < n; ++c) {

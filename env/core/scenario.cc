@@ -333,6 +333,7 @@ void Check(Checker& c, const Scenario& s) {
     c.Range(field, v, -10.0, 10.0);  // metres, base frame: a camera in the room
   }
   c.Range("camera.blur_sd_px", cam.blur_sd_px(), 0.0, 3.0);
+  c.Range("camera.sway_deg", cam.sway_deg(), 0.0, 2.0);
 
   const v1::Pile& pile = s.table().pile();
   c.Range("table.pile.height_m", pile.height_m(), 0.0, 0.005);

@@ -176,6 +176,7 @@ void CheckFamilyFields(const Family& f, std::vector<std::string>& errors) {
       {"table_adhesion_n", f.table_adhesion_n(), 0.0, 1.0},
       {"table_pile_height_m", f.table_pile_height_m(), 0.0, 0.005},
       {"camera_pixel_noise", f.camera_pixel_noise(), 0.0, 64.0},
+      {"camera_sway_deg", f.camera_sway_deg(), 0.0, 2.0},
       {"illumination_jitter", f.illumination_jitter(), 0.0, 0.5},
       {"observation_noise", f.observation_noise(), 0.0, 0.5},
       {"grid_stay", f.grid_stay(), 0.0, 1.0},
@@ -383,6 +384,9 @@ Scenario GenerateFromFamily(const Family& f, uint64_t seed) {
   }
   if (IsSet(f.camera_pixel_noise())) {  // after the pile, likewise
     s.mutable_camera()->set_pixel_noise(Draw(rng, f.camera_pixel_noise(), s.camera().pixel_noise()));
+  }
+  if (IsSet(f.camera_sway_deg())) {  // after the sensor noise, likewise
+    s.mutable_camera()->set_sway_deg(Draw(rng, f.camera_sway_deg(), s.camera().sway_deg()));
   }
   ValidateScenario(s);
   return s;

@@ -214,7 +214,8 @@ robot::ExecStatus SimRobot::Truth(robot::EvalTruth& truth) const {
     const auto& kind = world_.scenario().debris_kinds(d.kind);
     truth.on_table.push_back({d.X_BD.translation(), kind.size_x_m() * kind.size_y_m() * M_PI / 4});
   }
-  truth.labels = render_.labels.data.empty() ? nullptr : &render_.labels.data;
+  const core::Image<uint8_t>& labels = true_labels();
+  truth.labels = labels.data.empty() ? nullptr : &labels.data;
   return {};
 }
 
@@ -235,7 +236,18 @@ robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
                                               static_cast<float>(std::cos(elevation) * std::sin(azimuth)),
                                               static_cast<float>(std::sin(elevation)));
   }
-  renderer_.Render(scene, camera_, render_);
+  // the head's sway: the image from a camera turned about its own axes, the frame's pose the
+  // nominal one (drawn only where it sways, likewise); the true labels from the nominal pose
+  if (sways()) {
+    const double sd = cam.sway_deg() * M_PI / 180.0;
+    const Eigen::Vector3d turn(sd * noise_rng_.Normal(), sd * noise_rng_.Normal(), sd * noise_rng_.Normal());
+    render::CameraModel swayed = camera_;
+    if (turn.norm() > 0.0) swayed.X_BC = camera_.X_BC * Eigen::AngleAxisd(turn.norm(), turn.normalized());
+    renderer_.Render(scene, swayed, render_);
+    renderer_.Render(scene, camera_, nominal_);
+  } else {
+    renderer_.Render(scene, camera_, render_);
+  }
   // into the caller's buffers: a caller that keeps its frame (a driver) reuses their pages
   frame.intrinsics = camera_.intrinsics;
   frame.X_BC = camera_.X_BC;

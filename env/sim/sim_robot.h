@@ -48,16 +48,24 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   SimWorld& world() { return world_; }
   const SimWorld& world() const { return world_; }
   const render::CameraModel& camera() const { return camera_; }
-  /// The noise-free render of the last Capture (segmentation included), for evaluation.
+  /// The noise-free render of the last Capture (segmentation included), from the pose the
+  /// camera had (swayed: Camera.sway_deg).
   const render::RenderOutput& last_render() const { return render_; }
+  /// The true surface labels of the last Capture from the camera's nominal pose (the pixels
+  /// perception's pixel map means): the segmentation of last_render() when the camera does
+  /// not sway, else a second render's. What evaluation judges perception against.
+  const core::Image<uint8_t>& true_labels() const { return sways() ? nominal_.labels : render_.labels; }
   /// The renderer (its GL device name, for reports).
   const render::SceneRenderer& renderer() const { return renderer_; }
 
  private:
+  bool sways() const { return world_.scenario().camera().sway_deg() > 0.0; }
+
   SimWorld world_;
   render::CameraModel camera_;
   render::SceneRenderer renderer_;
   render::RenderOutput render_;
+  render::RenderOutput nominal_;  // a swaying camera's true labels (true_labels)
   core::Rng noise_rng_;
   std::vector<float> gaussian_;  // a fixed table of N(0, 1) draws the noise indexes into
   std::vector<uint16_t> blur_row_;  // scratch of the blur

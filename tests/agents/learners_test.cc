@@ -181,6 +181,53 @@ TEST(TransitionLearnerTest, ASurfaceRateWithinItsNoiseRemovesNothing) {
   EXPECT_EQ(unsure.Act(beans.state).index, 50) << "the dirty cell is worth a trip";
 }
 
+// A camera that sways moves a surface's border across a cell from frame to frame, and the cell
+// is chosen on a frame that shows more of the surface than it holds: measured against that
+// frame, every clean would remove some of it (a rate of 0.07 on paper-env-2's red checks, and
+// a learner that never stopped). The removal rates measure a clean against the cell's mean over
+// the frames before that one and after the clean: the surface shows half the cell on every frame
+// but the chosen one (0.8), and removes nothing; the same counts where the frames before showed
+// 0.8 too and the ones after stay at 0.5 are a removal (30 of 80 pixels), and the rate keeps it.
+// (Without the windows the surface's rate is that removal's in both.)
+TEST(TransitionLearnerTest, ACleanIsMeasuredAgainstTheFramesNotTheOneItWasChosenOn) {
+  for (const bool noise : {true, false}) {
+    Table t;
+    const std::vector<int> cells = {10, 14, 37, 41, 64, 68, 91, 95, 118, 122};  // none next to another
+    for (int c : cells) t.Set(c, {0.5f, 0.5f, 0.0f});
+    TransitionLearner learner;
+    learner.Reset(t.spec, t.state, 0);
+    core::StepResult frame = t.state;
+    for (int c : cells) {
+      frame.info.acted_cell = -1;
+      frame.info.cell_transitions.assign(9, 0);
+      for (int i = 0; i < 3; ++i) {
+        if (!noise) t.Set(c, {0.2f, 0.8f, 0.0f});
+        frame.observation = t.state.observation;
+        learner.Observe(frame);
+      }
+      t.Set(c, {0.2f, 0.8f, 0.0f});  // the frame the choice was made on
+      frame.observation = t.state.observation;
+      learner.Observe(frame);
+      t.Set(c, {0.5f, 0.5f, 0.0f});  // after the clean: 30 of its 80 surface pixels read as the table
+      frame.observation = t.state.observation;
+      frame.info.acted_cell = c;
+      frame.info.cell_transitions = {20, 0, 0, 30, 50, 0, 0, 0, 0};
+      learner.Observe(frame);
+      frame.info.acted_cell = -1;
+      frame.info.cell_transitions.assign(9, 0);
+      learner.Observe(frame);  // and so on the next frame
+    }
+    const ReadingModel m = learner.Reading();
+    if (noise) {
+      EXPECT_EQ(m.removal[1], 0.0) << "the surface shows half the cell but on the chosen frames";
+      EXPECT_NEAR(learner.model().ChangeProbability(1), 30.0 / 80.0, 0.01) << "the counts (eq. 9-10) are the frames' own";
+    } else {
+      // (less than 30/80: what the table's first reading shows of the surface is its noise floor)
+      EXPECT_GT(m.removal[1], 0.05) << "a removal the frames before and after show";
+    }
+  }
+}
+
 TEST(TransitionLearnerTest, TravelBreaksTies) {
   Table t;
   t.state.observation.tool_cell = 67;  // row 7, col 4

@@ -449,13 +449,48 @@ TEST(CleaningEnvTest, TheLearnerCleansWithTheArmInViewAboutAsFastAsRetracted) {
   EXPECT_LE(to5(occluded), to5(retract) + 3);
 }
 
+// The paper's tables with the head's sway they ship with (Camera.sway_deg): the learned diagonals
+// of the immutable classes land near the paper's 0.77-0.89 (0.8-0.98 here) because labels flip at
+// the borders from frame to frame, while the simulator's true ones — from its labels at the
+// nominal pose — stay at 1: the observation, not the world, and not the prior (its pseudo-counts
+// are a few in thousands of counted pixels). Without the sway the learned ones are ~0.999.
+TEST(CleaningEnvTest, ASwayingCameraGivesThePapersImmutableDiagonalsAndTheWorldsStayOne) {
+  for (const char* name : {"paper-env-1", "paper-env-2"}) {
+    SCOPED_TRACE(name);
+    core::Scenario s = core::LoadScenario(name);
+    ASSERT_GT(s.camera().sway_deg(), 0.0);
+    s.mutable_mdp()->set_max_actions(10);
+    auto env = sim::MakeSimCleaningEnv(s);
+    agents::TransitionLearner learner;
+    const agents::EpisodeRecord r = agents::RunEpisode(*env, learner, 0);
+    ASSERT_EQ(r.true_transition_counts.size(), 9u);
+    for (int j : {0, 1}) {  // the table and its stains
+      const double learned = r.learned_transition[static_cast<size_t>(4 * j)];
+      int64_t row = 0;
+      for (int i = 0; i < 3; ++i) row += r.true_transition_counts[static_cast<size_t>(3 * j + i)];
+      ASSERT_GT(row, 0);
+      const double truth = static_cast<double>(r.true_transition_counts[static_cast<size_t>(4 * j)]) / static_cast<double>(row);
+      EXPECT_GT(learned, 0.8) << "class " << j;
+      EXPECT_LT(learned, 0.99) << "class " << j;
+      EXPECT_GT(truth, 0.99) << "class " << j;
+    }
+    core::Scenario still = s;
+    still.mutable_camera()->set_sway_deg(0);
+    auto still_env = sim::MakeSimCleaningEnv(still);
+    agents::TransitionLearner still_learner;
+    const agents::EpisodeRecord q = agents::RunEpisode(*still_env, still_learner, 0);
+    EXPECT_GT(q.learned_transition[0], 0.99) << "a still camera: the table's labels hardly flip";
+  }
+}
+
 int Sum(const std::vector<int32_t>& v) { return std::accumulate(v.begin(), v.end(), 0); }
 
 // A scripted episode over the four dirtiest cells (by the ground truth at reset): each clean
 // removes dirt there, the table's dirt fraction falls, the reward is eq. 5 of what the camera
 // saw change and the travel between the cells' centres.
 TEST(CleaningEnvTest, CleaningTheDirtyCellsRemovesDirtAndPaysForWhatWasSeen) {
-  const core::Scenario s = core::LoadScenario("paper-env-1");
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_camera()->set_sway_deg(0);  // a still camera: what the camera saw change is the clean's
   auto owned = sim::MakeSimCleaningEnv(s);
   env::CleaningEnv& env = *owned;
   const core::StepResult& first = env.Reset(2);

@@ -223,6 +223,8 @@ INSTANTIATE_TEST_SUITE_P(
                 "camera.width_px = 8: must be in [16, 4096]"},
         BadCase{"blur", [](Scenario& s) { s.mutable_camera()->set_blur_sd_px(4); },
                 "camera.blur_sd_px = 4: must be in [0, 3]"},
+        BadCase{"sway", [](Scenario& s) { s.mutable_camera()->set_sway_deg(2.5); },
+                "camera.sway_deg = 2.5: must be in [0, 2]"},
         BadCase{"gloss", [](Scenario& s) { s.mutable_table()->mutable_finish()->set_gloss(-0.1); },
                 "table.finish.gloss = -0.1: must be in [0, 1]"},
         BadCase{"relief", [](Scenario& s) { s.mutable_table()->mutable_finish()->set_relief_size_m(0); },

@@ -73,7 +73,8 @@ Pipeline Build(const robot::RgbdFrame& frame, const core::Scenario& s) {
 }
 
 TEST(PerceptionTest, CellsUnderTheArmAreUnobservedNotChanged) {
-  const core::Scenario s = core::LoadScenario("paper-env-1");
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_camera()->set_sway_deg(0);  // what the arm does to a reading, not what the sway does
   sim::SimRobot robot(s);
   ASSERT_TRUE(robot.Retract().ok());
   const robot::RgbdFrame clear = robot.Capture();
@@ -91,7 +92,7 @@ TEST(PerceptionTest, CellsUnderTheArmAreUnobservedNotChanged) {
   const robot::RgbdFrame occluded = robot.Capture();
   CellObservation now;
   p.estimator->Estimate(occluded, *p.classes, now);
-  const auto& labels = robot.last_render().labels.data;
+  const auto& labels = robot.true_labels().data;
   int hidden = 0, wrongly_seen = 0, wrongly_hidden = 0;
   for (int cell = 0; cell < grid.num_cells(); ++cell) {
     const auto& pixels = p.estimator->cell_pixels()[static_cast<size_t>(cell)];
@@ -230,7 +231,7 @@ TEST(ColorClassifierTest, AClippedChannelIsNotAClassOfItsOwn) {
   ASSERT_TRUE(robot.Retract().ok());
   const robot::RgbdFrame frame = robot.Capture();
   const Pipeline p = Build(frame, s);
-  const auto& labels = robot.last_render().labels.data;
+  const auto& labels = robot.true_labels().data;
   const int k = s.mdp().num_classes();
   std::vector<std::vector<int>> seen(static_cast<size_t>(k), std::vector<int>(static_cast<size_t>(k), 0));  // [fitted][true]
   int clipped = 0;

@@ -124,6 +124,7 @@ TEST(SceneRendererTest, ImageRowsRunTopDownAndColumnsLeftRight) {
 TEST(SceneRendererTest, DepthMatchesTheTableGeometryWithin2mm) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_camera()->set_depth_noise_m(0);
+  s.mutable_camera()->set_sway_deg(0);  // the renderer's geometry, from the nominal pose
   sim::SimRobot robot(s);
   ASSERT_TRUE(robot.Retract().ok());
   robot.Capture();
@@ -290,10 +291,53 @@ TEST(SceneRendererTest, CullingBackFacesChangesNoPixel) {
   EXPECT_EQ(frames, 8);
 }
 
+// A swaying head (Camera.sway_deg): each frame from a camera turned a little about its own axes,
+// reported at its nominal pose, so that the image moves against perception's pixel map; the true
+// labels stay those of the nominal pose (what the pixel map means), the same for every frame of a
+// still world. 0.3 degree is a few pixels at the table: the labels differ near every border only.
+TEST(SceneRendererTest, TheSimulatedCameraSwaysAboutItsNominalPose) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_camera()->set_pixel_noise(0);
+  s.mutable_camera()->set_illumination_jitter(0);
+  s.mutable_camera()->set_sway_deg(0);
+  sim::SimRobot still(s);
+  still.ResetWorld(3);
+  const robot::RgbdFrame nominal = still.Capture();
+  const std::vector<uint8_t> nominal_labels = still.last_render().labels.data;
+  EXPECT_EQ(still.true_labels().data, nominal_labels) << "no sway: the render's own labels";
+  core::Scenario swaying = s;
+  swaying.mutable_camera()->set_sway_deg(0.3);
+  auto frames = [&](std::vector<std::vector<uint8_t>>* moved_labels) {
+    sim::SimRobot robot(swaying);
+    robot.ResetWorld(3);
+    std::vector<std::vector<uint8_t>> rgb;
+    for (int i = 0; i < 3; ++i) {
+      const robot::RgbdFrame f = robot.Capture();
+      EXPECT_TRUE(f.X_BC.isApprox(nominal.X_BC)) << "the frame reports the nominal pose";
+      EXPECT_EQ(robot.true_labels().data, nominal_labels) << "the truth stays at the nominal pose";
+      if (moved_labels) moved_labels->push_back(robot.last_render().labels.data);
+      rgb.push_back(f.rgb.data);
+    }
+    return rgb;
+  };
+  std::vector<std::vector<uint8_t>> moved;
+  const auto rgb = frames(&moved);
+  EXPECT_NE(rgb[0], rgb[1]);
+  EXPECT_NE(rgb[1], rgb[2]);
+  EXPECT_EQ(frames(nullptr), rgb) << "the same seed, the same sway";
+  for (const auto& labels : moved) {
+    size_t differ = 0;
+    for (size_t i = 0; i < labels.size(); ++i) differ += labels[i] != nominal_labels[i];
+    EXPECT_GT(differ, 0u);
+    EXPECT_LT(static_cast<double>(differ) / static_cast<double>(labels.size()), 0.05) << "a few pixels at each border";
+  }
+}
+
 TEST(SceneRendererTest, TheSimulatedCameraJittersTheLightAndBlurs) {
   core::Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_camera()->set_pixel_noise(0);
   s.mutable_camera()->set_illumination_jitter(0);
+  s.mutable_camera()->set_sway_deg(0);
   auto frames = [](const core::Scenario& sc) {
     sim::SimRobot robot(sc);
     robot.ResetWorld(3);
