@@ -67,6 +67,10 @@ void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const
         std::unique_ptr<Agent> agent = make_agent(job.agent);
         std::unique_ptr<StepSink> sink = make_sink ? make_sink(job.scenario, job.agent, job.seed) : nullptr;
         EpisodeRecord record = RunEpisode(*env, *agent, job.seed, sink.get());
+        // a robot fault ends its episode and leaves the robot stopped (latched, as a real one
+        // must stay until someone clears it): the scenario's next episode gets a new env, and a
+        // robot that is still stopped then fails that Reset, as it should
+        if (!record.fault.empty()) env.reset();
         std::lock_guard lock(mutex);
         on_episode(record, ++finished, total);
       }

@@ -1,7 +1,8 @@
 // CleaningEnv step end to end (physics, camera, perception, bookkeeping) in both observation
 // modes, vs the floor: the same parts measured alone and summed — Execute of the same clean
 // path, the retract (retract mode), Capture and per-frame perception — without the env.
-// cleaning_env_step_retract_2threads: throughput with one env per core.
+// cleaning_env_step_retract_2threads: throughput with one env per core; /still_camera: the
+// default table without its camera's sway (what the sway's second render costs).
 #include <benchmark/benchmark.h>
 
 #include "benchmarks/env_steps.h"
@@ -29,8 +30,12 @@ namespace {
 
 using bench::NextCell;
 
-void EnvStep(benchmark::State& state, env::ObservationMode mode) {
-  auto env = sim::MakeSimCleaningEnv(bench::StepScenario(), mode);
+void EnvStep(benchmark::State& state, env::ObservationMode mode, bool still_camera = false) {
+  core::Scenario s = bench::StepScenario();
+  // the default table's camera sways (a second render a frame, of the true labels): without it,
+  // what that costs
+  if (still_camera) s.mutable_camera()->set_sway_deg(0);
+  auto env = sim::MakeSimCleaningEnv(s, mode);
   bench::StepEpisodes(state, *env);
 }
 
@@ -100,6 +105,8 @@ void FamilyTestSplit(benchmark::State& state, const std::string& agent_name, int
 int main(int argc, char** argv) {
   using namespace cleanarena;
   benchmark::RegisterBenchmark("cleaning_env_step_retract/ours", [](benchmark::State& s) { EnvStep(s, env::ObservationMode::kRetract); })
+      ->Unit(benchmark::kMillisecond)->MinTime(3.0);
+  benchmark::RegisterBenchmark("cleaning_env_step_retract/still_camera", [](benchmark::State& s) { EnvStep(s, env::ObservationMode::kRetract, true); })
       ->Unit(benchmark::kMillisecond)->MinTime(3.0);
   benchmark::RegisterBenchmark("cleaning_env_step_retract/floor", [](benchmark::State& s) { PartsFloor(s, true); })
       ->Unit(benchmark::kMillisecond)->MinTime(3.0);

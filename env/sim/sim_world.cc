@@ -32,6 +32,7 @@ constexpr double kTableThickness = 0.04;  // m: the table's box, its top face T'
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr double kMaxToolSpeed = 2.0;   // m/s, ToolPath validation
 constexpr double kReachTolerance = 1e-3;  // m: a waypoint the IK misses by more is unreachable
+constexpr double kAxisTolerance = 1e-2;   // rad: likewise for the tool's axis
 
 // collision groups
 constexpr int kGroupTable = 1 << 6;
@@ -670,11 +671,14 @@ robot::ExecStatus SimWorld::Execute(const robot::ToolPath& path, const std::atom
   for (size_t i = 0; i < path.waypoints.size(); ++i) {
     const robot::Waypoint& wp = path.waypoints[i];
     const ArmModel::IkResult ik = w.SolveB(wp.p_BTool + offset_B, wp.z_BTool, q, 200, 1e-5);
-    if (ik.position_error_m > kReachTolerance || ik.axis_error_rad > 1e-2) {
+    if (ik.position_error_m > kReachTolerance || ik.axis_error_rad > kAxisTolerance) {
+      // both misses named, each with its limit: at the workspace's rim the position is reached
+      // with the tool tilted (a miss of 0.0004 mm once read as the reason)
       std::ostringstream m;
       m << "waypoints[" << i << "] at (" << wp.p_BTool.x() << ", " << wp.p_BTool.y() << ", "
         << wp.p_BTool.z() << ") m in the base frame is out of reach (missed by "
-        << ik.position_error_m * 1000 << " mm)";
+        << ik.position_error_m * 1000 << " mm, at most " << kReachTolerance * 1000 << " mm, and the tool's axis by "
+        << ik.axis_error_rad * 180.0 / M_PI << " degrees, at most " << kAxisTolerance * 180.0 / M_PI << ")";
       status.code = robot::ExecStatus::Code::kUnreachable;
       status.message = m.str();
       return status;

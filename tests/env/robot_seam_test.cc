@@ -10,6 +10,7 @@
 #include <memory>
 
 #include "agents/coverage_agents.h"
+#include "agents/tournament.h"
 #include "agents/transition_learner.h"
 #include "env/cleaning_env.h"
 #include "env/core/errors.h"
@@ -67,6 +68,37 @@ struct Rig {
     env = std::make_unique<env::CleaningEnv>(scenario, std::move(r));
   }
 };
+
+// A tournament whose robot faults in one episode: that episode ends truncated with the fault, the
+// robot stays stopped (latched), and the scenario's next episode runs on a new env — it used to
+// reuse the stopped one, whose Reset failed, and the whole tournament ended there.
+TEST(RobotSeamTest, ATournamentGoesOnAfterARobotFault) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_mdp()->set_max_actions(3);
+  int built = 0;
+  agents::TournamentPlan plan;
+  plan.scenarios = {"paper-env-1"};
+  plan.agents = {"boustrophedon"};
+  plan.seeds = {0, 1, 2};
+  std::vector<agents::EpisodeRecord> records;
+  ASSERT_NO_THROW(agents::RunTournament(
+      plan,
+      [&](const std::string&) -> std::unique_ptr<core::Env> {
+        auto robot = std::make_unique<FaultyRobot>(s);
+        if (built++ == 0) robot->fail_execute_at = 1;  // the first env's second clean
+        return std::make_unique<env::CleaningEnv>(s, std::move(robot));
+      },
+      [](const std::string& name) { return agents::MakeAgent(name); },
+      [&](const agents::EpisodeRecord& r, int, int) { records.push_back(r); }));
+  ASSERT_EQ(records.size(), 3u);
+  EXPECT_NE(records[0].fault.find("torque limit"), std::string::npos) << records[0].fault;
+  EXPECT_TRUE(records[0].truncated);
+  for (size_t i : {1u, 2u}) {
+    EXPECT_EQ(records[i].fault, "") << "episode " << i;
+    EXPECT_EQ(records[i].actions.size(), 3u);
+  }
+  EXPECT_EQ(built, 2) << "a new env after the fault, and only then";
+}
 
 TEST(RobotSeamTest, AFaultMidPathEndsTheEpisodeTruncatedWithTheToolWhereItGot) {
   Rig rig;
