@@ -79,6 +79,16 @@ void RenderLit(benchmark::State& state, int w, int h) {
   }
 }
 
+// The segmentation alone (RenderLabels: a swaying camera's true labels at its nominal pose).
+void RenderLabels(benchmark::State& state, int w, int h) {
+  const render::CameraModel cam = Sized(w, h);
+  core::Image<uint8_t> labels;
+  for (auto _ : state) {
+    Renderer().RenderLabels(sim::MakeScene(Robot().world()), cam, labels);
+    benchmark::DoNotOptimize(labels.data.data());
+  }
+}
+
 void RenderFloor(benchmark::State& state, int w, int h) {
   const render::CameraModel cam = Sized(w, h);
   render::RenderOutput out;
@@ -166,6 +176,8 @@ int main(int argc, char** argv) {
         ->Unit(benchmark::kMillisecond);
   }
   benchmark::RegisterBenchmark("render_640x480_lit/ours", [](benchmark::State& s) { RenderLit(s, 640, 480); })
+      ->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("render_640x480_labels/ours", [](benchmark::State& s) { RenderLabels(s, 640, 480); })
       ->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("perception_640x480/ours", PerceptionOurs)->Unit(benchmark::kMillisecond);
   benchmark::RegisterBenchmark("perception_640x480/floor", PerceptionFloor)->Unit(benchmark::kMillisecond);

@@ -575,6 +575,26 @@ struct SceneRenderer::Impl {
     glClearBufferfv(GL_DEPTH, 0, &one);
   }
 
+  /// Draws the scene into the framebuffer (shade: the light's shadow pass too; the geometry, the
+  /// program and so the labels and depth are the same either way). The context must be current.
+  void Draw(const Scene& scene, const CameraModel& camera, bool shade);
+
+  void ReadLabels(core::Image<uint8_t>& labels) {
+    const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
+    label_buffer.resize(pixels);
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    glReadBuffer(GL_COLOR_ATTACHMENT1);
+    glReadPixels(0, 0, width, height, GL_RED_INTEGER, GL_UNSIGNED_BYTE, label_buffer.data());
+    labels.width = width;
+    labels.height = height;
+    labels.channels = 1;
+    labels.data.resize(pixels);
+    const size_t w = static_cast<size_t>(width);
+    for (int row = 0; row < height; ++row) {  // bottom-up to top-down, as ReadBack
+      std::copy_n(&label_buffer[static_cast<size_t>(height - 1 - row) * w], w, &labels.data[static_cast<size_t>(row) * w]);
+    }
+  }
+
   void ReadBack(const CameraModel& cam, RenderOutput& out) {
     const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
     rgb_buffer.resize(pixels * 3);
@@ -643,10 +663,21 @@ void SceneRenderer::ClearAndRead(const CameraModel& camera, RenderOutput& out) {
 }
 
 void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, RenderOutput& out) {
-  Impl& r = *impl_;
   // released at the end however Render ends: requests of one session may come on different
   // threads (gRPC)
-  const EglContext::Current current(r.context);
+  const EglContext::Current current(impl_->context);
+  impl_->Draw(scene, camera, true);
+  impl_->ReadBack(camera, out);
+}
+
+void SceneRenderer::RenderLabels(const Scene& scene, const CameraModel& camera, core::Image<uint8_t>& labels) {
+  const EglContext::Current current(impl_->context);
+  impl_->Draw(scene, camera, false);
+  impl_->ReadLabels(labels);
+}
+
+void SceneRenderer::Impl::Draw(const Scene& scene, const CameraModel& camera, bool shade) {
+  Impl& r = *this;
   r.Resize(camera.intrinsics.width, camera.intrinsics.height);
   glEnable(GL_DEPTH_TEST);
   glCullFace(GL_BACK);
@@ -708,15 +739,15 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
                  m->instances.data(), GL_STREAM_DRAW);
   }
   Eigen::Matrix4f light_vp = Eigen::Matrix4f::Identity();
-  if (scene.light.shadows) {
+  if (scene.light.shadows && shade) {  // (the labels do not depend on the light)
     light_vp = LightViewProjection(scene);
     r.ShadowPass(light_vp, meshes.data(), meshes.size());
   }
   const bool finishes = std::any_of(scene.primitives.begin(), scene.primitives.end(),
                                     [](const Primitive& p) { return p.gloss > 0.0f || p.roughness > 0.0f; });
-  const bool lit = finishes || scene.light.shadows;
-  const Impl::Program& program = lit ? r.lit : r.plain;
-  if (lit) r.EnsureShadowMap();  // (binds its framebuffer when it makes it: before Clear binds ours)
+  const bool shaded = finishes || scene.light.shadows;
+  const Impl::Program& program = shaded ? r.lit : r.plain;
+  if (shaded) r.EnsureShadowMap();  // (binds its framebuffer when it makes it: before Clear binds ours)
   r.Clear(scene.background);
   glUseProgram(program.id);
   const Eigen::Vector3f l = scene.light.direction_B.normalized();
@@ -729,7 +760,7 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
   glUniformMatrix4fv(program.light_vp, 1, GL_FALSE, light_vp.data());
   glUniform1i(program.shadow_map, 0);
   glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_2D, lit ? r.shadow_texture : 0);
+  glBindTexture(GL_TEXTURE_2D, shaded ? r.shadow_texture : 0);
   const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
   glUniformMatrix4fv(program.vp, 1, GL_FALSE, VP.data());
   // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
@@ -741,7 +772,6 @@ void SceneRenderer::Render(const Scene& scene, const CameraModel& camera, Render
     glBindVertexArray(m->vao);
     glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
   }
-  r.ReadBack(camera, out);
 }
 
 }  // namespace cleanarena::render

@@ -31,6 +31,11 @@ class SceneRenderer {
   /// its buffers). Image size from camera.intrinsics, 1 to 8192 pixels a side.
   void Render(const Scene& scene, const CameraModel& camera, RenderOutput& out);
 
+  /// The segmentation image alone, as Render draws it (bit for bit), without the light's shadow
+  /// pass or the colour and depth read-back: a second view's labels (a swaying camera's nominal
+  /// pose, SimRobot::true_labels).
+  void RenderLabels(const Scene& scene, const CameraModel& camera, core::Image<uint8_t>& labels);
+
   /// Only a clear and the same read-back: the floor the benchmarks compare Render against.
   void ClearAndRead(const CameraModel& camera, RenderOutput& out);
 

@@ -244,7 +244,7 @@ robot::ExecStatus SimRobot::Capture(robot::RgbdFrame& frame) {
     render::CameraModel swayed = camera_;
     if (turn.norm() > 0.0) swayed.X_BC = camera_.X_BC * Eigen::AngleAxisd(turn.norm(), turn.normalized());
     renderer_.Render(scene, swayed, render_);
-    renderer_.Render(scene, camera_, nominal_);
+    renderer_.RenderLabels(scene, camera_, nominal_labels_);
   } else {
     renderer_.Render(scene, camera_, render_);
   }

@@ -54,7 +54,7 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   /// The true surface labels of the last Capture from the camera's nominal pose (the pixels
   /// perception's pixel map means): the segmentation of last_render() when the camera does
   /// not sway, else a second render's. What evaluation judges perception against.
-  const core::Image<uint8_t>& true_labels() const { return sways() ? nominal_.labels : render_.labels; }
+  const core::Image<uint8_t>& true_labels() const { return sways() ? nominal_labels_ : render_.labels; }
   /// The renderer (its GL device name, for reports).
   const render::SceneRenderer& renderer() const { return renderer_; }
 
@@ -65,7 +65,7 @@ class SimRobot final : public robot::Robot, public robot::GroundTruthSource {
   render::CameraModel camera_;
   render::SceneRenderer renderer_;
   render::RenderOutput render_;
-  render::RenderOutput nominal_;  // a swaying camera's true labels (true_labels)
+  core::Image<uint8_t> nominal_labels_;  // a swaying camera's true labels (true_labels)
   core::Rng noise_rng_;
   std::vector<float> gaussian_;  // a fixed table of N(0, 1) draws the noise indexes into
   std::vector<uint16_t> blur_row_;  // scratch of the blur

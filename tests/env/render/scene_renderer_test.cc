@@ -259,7 +259,8 @@ TEST(SceneRendererTest, ARoughFinishShadesItsGrainsByTheLightsDirection) {
 // one capture to the next (and draws from the camera noise only when set: the default keeps
 // its frames); the blur lowers an edge's contrast and keeps the mean.
 // Culling the closed meshes' back faces changes no pixel: the arm over the table and retracted,
-// beans (capsules) and paper bits (boxes), plain and lit with shadows and a glossy top.
+// beans (capsules) and paper bits (boxes), plain and lit with shadows and a glossy top; and
+// RenderLabels draws the labels Render does.
 TEST(SceneRendererTest, CullingBackFacesChangesNoPixel) {
   SceneRenderer culled, drawn;
   drawn.set_cull_back_faces(false);
@@ -284,6 +285,12 @@ TEST(SceneRendererTest, CullingBackFacesChangesNoPixel) {
         EXPECT_TRUE(a.rgb.data == b.rgb.data);
         EXPECT_TRUE(a.depth.data == b.depth.data);
         EXPECT_TRUE(a.labels.data == b.labels.data);
+        // the labels alone (no shadow pass, no colour or depth read-back) are Render's
+        core::Image<uint8_t> labels;
+        culled.RenderLabels(scene, robot.camera(), labels);
+        EXPECT_TRUE(labels.data == a.labels.data);
+        EXPECT_EQ(labels.width, a.labels.width);
+        EXPECT_EQ(labels.height, a.labels.height);
         ++frames;
       }
     }
