@@ -35,6 +35,9 @@ class Agent {
 
   /// The transition matrix P(j | i) the agent has learned (row-major k x k), if it learns one.
   virtual std::vector<double> LearnedTransition() const { return {}; }
+  /// What the agent has learned a clean removes of each class, net of noise (k entries in
+  /// [0, 1], docs/mdp.md "noise-aware value and stopping"), if it learns that; else empty.
+  virtual std::vector<double> LearnedRemoval() const { return {}; }
 
   /// Starts an episode: `first` is what Env::Reset returned; `seed` seeds the agent's own
   /// generator (independent of the env's).

@@ -62,6 +62,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
   record.cols = env.spec().grid.cols();
   record.max_actions = env.spec().max_actions;
   record.learned_transition = agent.LearnedTransition();
+  record.learned_removal = agent.LearnedRemoval();
   record.agent_settings = agent.settings();
   const core::Observation& obs = env.last().observation;
   const int k = env.spec().num_classes;

@@ -41,6 +41,8 @@ struct EpisodeRecord {
   int max_actions = 0;
   /// The agent's learned P(j | i), row-major k x k, when it learns one (else empty).
   std::vector<double> learned_transition;
+  /// The agent's learned net removal per class (Agent::LearnedRemoval; empty when it has none).
+  std::vector<double> learned_removal;
   /// The simulator's true P(j | i) as counts, row-major k x k in the observation's class order:
   /// GroundTruth::true_transitions summed over the episode's steps (empty where any step had
   /// none: a real robot, a remote env). What learned_transition is judged against.

@@ -90,6 +90,8 @@ class TransitionLearner : public Agent {
   std::string name() const override;
   std::string settings() const override;
   std::vector<double> LearnedTransition() const override { return counts_.Probabilities(); }
+  /// Reading().removal: ρ_j, the rates the working rule plans with.
+  std::vector<double> LearnedRemoval() const override { return Reading().removal; }
 
   const model::TransitionCounts& model() const { return counts_; }
   const LearnerConfig& config() const { return config_; }

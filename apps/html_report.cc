@@ -149,6 +149,20 @@ std::string WriteHtmlReport(const std::string& out, const nlohmann::json& summar
         matrices += "mean |learned &minus; true| " + Number(At(e, "mean"), "%.3f") + " [" + Number(Item(At(e, "ci95"), 0), "%.3f") + ", " +
                     Number(Item(At(e, "ci95"), 1), "%.3f") + "]";
       }
+      // the net removal the learner plans with, against the simulator's (noise does not flip it)
+      if (a.contains("removal_error") && At(a, "removal_error").is_object() && a.contains("mean_learned_removal")) {
+        const auto& e = At(a, "removal_error");
+        std::string rho;
+        for (const auto& x : At(a, "mean_learned_removal")) rho += (rho.empty() ? "" : " / ") + Number(x, "%.3f");
+        matrices += "<br>net removal per class " + rho;
+        if (a.contains("true_removal")) {
+          std::string t;
+          for (const auto& x : At(a, "true_removal")) t += (t.empty() ? "" : " / ") + (x.is_number() ? Number(x, "%.3f") : std::string("n/a"));
+          matrices += " (true " + t + ")";
+        }
+        matrices += ", mean |learned &minus; true| " + Number(At(e, "mean"), "%.3f") + " [" + Number(Item(At(e, "ci95"), 0), "%.3f") + ", " +
+                    Number(Item(At(e, "ci95"), 1), "%.3f") + "]";
+      }
       matrices += "</td>";
       // the true matrix as measured over this agent's cleans (the first agent's is shown)
       if (measured.empty() && a.contains("true_transition") && At(a, "true_transition").size() == m.size()) {

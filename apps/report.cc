@@ -27,6 +27,7 @@ nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
           {"cols", r.cols},
           {"max_actions", r.max_actions},
           {"learned_transition", r.learned_transition},
+          {"learned_removal", r.learned_removal},
           {"true_transition_counts", r.true_transition_counts},
           {"final_dominant_class", r.final_dominant_class},
           {"class_colors", r.class_colors}};
@@ -75,6 +76,11 @@ std::string CheckEpisodeJson(const nlohmann::json& e) {
   // optional: episodes written before they existed have none
   if (e.contains("final_unreachable_fraction") && !(number(e["final_unreachable_fraction"]) || (e["final_unreachable_fraction"].is_null() && !truth))) {
     return "final_unreachable_fraction: must be a number (null only without ground truth)";
+  }
+  if (e.contains("learned_removal") && !all(e["learned_removal"], [&](const nlohmann::json& v) {
+        return number(v) && v.get<double>() >= 0.0 && v.get<double>() <= 1.0;
+      })) {
+    return "learned_removal: must be numbers in [0, 1]";
   }
   if (e.contains("true_transition_counts") && !all(e["true_transition_counts"], unsigned_int)) {
     return "true_transition_counts: must be integers >= 0";

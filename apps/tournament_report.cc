@@ -239,7 +239,17 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
     // the simulator's true matrix, pooled over the episodes that measured it, and each learned
     // matrix's error against its own episode's (mean |learned - true| over the rows cleaning met)
     std::vector<double> pooled;
-    std::vector<double> error;
+    std::vector<double> error, removal_error;
+    // a class's true net removal from true counts c (k x k): what left it less what came in,
+    // over what was truly it, clamped to [0, 1] as the learners' ρ (a class a clean reveals: 0);
+    // -1 where cleaning met none of it
+    auto net_removal = [](const std::vector<double>& c, size_t k, size_t j) {
+      double row = 0.0, col = 0.0;
+      for (size_t i = 0; i < k; ++i) row += c[j * k + i], col += c[i * k + j];
+      return row > 0.0 ? std::clamp((row - col) / row, 0.0, 1.0) : -1.0;
+    };
+    std::vector<double> removal_sum;
+    int removals = 0;
     for (const auto* e : eps) {
       if (!e->contains("true_transition_counts")) continue;
       const auto& counts = (*e)["true_transition_counts"];
@@ -250,6 +260,21 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       if (pooled.size() != kk) continue;
       std::vector<double> c(kk);
       for (size_t i = 0; i < kk; ++i) pooled[i] += c[i] = counts[i].get<double>();
+      if (e->contains("learned_removal") && (*e)["learned_removal"].size() == k) {
+        const auto& rho = (*e)["learned_removal"];
+        double deviation = 0.0;
+        int classes = 0;
+        for (size_t j = 0; j < k; ++j) {
+          const double truth = net_removal(c, k, j);
+          if (truth < 0.0) continue;
+          deviation += std::abs(rho[j].get<double>() - truth);
+          ++classes;
+        }
+        if (classes > 0) removal_error.push_back(deviation / classes);
+        if (removal_sum.empty()) removal_sum.assign(k, 0.0);
+        for (size_t j = 0; j < k; ++j) removal_sum[j] += rho[j].get<double>();
+        ++removals;
+      }
       const auto& m = (*e)["learned_transition"];
       if (m.size() != kk) continue;
       double deviation = 0.0;
@@ -271,8 +296,21 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
         for (size_t j = 0; j < k; ++j) rows.push_back(row > 0.0 ? nlohmann::json(pooled[i * k + j] / row) : nlohmann::json(nullptr));
       }
       s["true_transition"] = rows;  // null: a row no clean met
+      nlohmann::json removal = nlohmann::json::array();
+      for (size_t j = 0; j < k; ++j) {
+        const double truth = net_removal(pooled, k, j);
+        removal.push_back(truth >= 0.0 ? nlohmann::json(truth) : nlohmann::json(nullptr));
+      }
+      s["true_removal"] = removal;  // null: a class no clean met
     }
     if (!error.empty()) s["transition_error"] = EstimateJson(error, 7);
+    // the learners' net removal (ρ) against the simulator's: what eq. 10's matrix cannot be
+    // under observation noise (its diagonals count every flip), the noise-aware rates should
+    if (removals > 0) {
+      for (double& x : removal_sum) x /= removals;
+      s["mean_learned_removal"] = removal_sum;
+    }
+    if (!removal_error.empty()) s["removal_error"] = EstimateJson(removal_error, 9);
     out[scenario][agent] = s;
   }
   return out;

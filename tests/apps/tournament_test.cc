@@ -98,6 +98,17 @@ TEST(TournamentTest, GridSummaryHasEveryField) {
     }
     EXPECT_GT(learner["transition_error"]["mean"].get<double>(), 0.0);
     EXPECT_LT(learner["transition_error"]["mean"].get<double>(), 0.1);
+    // and the net removal it plans with against the simulator's: none of the immutable classes
+    // (what came in nets out what left, clamped at 0), the beans' what leaves them
+    ASSERT_EQ(learner["true_removal"].size(), 3u);
+    EXPECT_EQ(learner["true_removal"][0], 0.0);
+    EXPECT_EQ(learner["true_removal"][1], 0.0);
+    EXPECT_NEAR(learner["true_removal"][2].get<double>(), 1.0 - s.grid_fidelity().true_transition(2).p(2), 0.1);
+    ASSERT_EQ(learner["mean_learned_removal"].size(), 3u);
+    EXPECT_NEAR(learner["mean_learned_removal"][2].get<double>(), learner["true_removal"][2].get<double>(), 0.1);
+    EXPECT_GE(learner["removal_error"]["mean"].get<double>(), 0.0);
+    EXPECT_LT(learner["removal_error"]["mean"].get<double>(), 0.05);
+    EXPECT_FALSE(summary["scenarios"][scenario]["oracle"].contains("removal_error")) << "the oracle learns no rates";
   }
   fs::remove_all(out);
 }
@@ -279,6 +290,11 @@ TEST(TournamentTest, EpisodeRecordsAreCheckedFieldByField) {
   EXPECT_EQ(report::CheckEpisodeJson(bad), "");
   bad["true_transition_counts"] = {1, -2};
   EXPECT_EQ(report::CheckEpisodeJson(bad), "true_transition_counts: must be integers >= 0");
+  bad = roundtrip(r);
+  bad.erase("learned_removal");  // likewise
+  EXPECT_EQ(report::CheckEpisodeJson(bad), "");
+  bad["learned_removal"] = {0.5, 1.5};
+  EXPECT_EQ(report::CheckEpisodeJson(bad), "learned_removal: must be numbers in [0, 1]");
 }
 
 // A line this version cannot read as its own episode (edited: a field of another type, an
