@@ -2,7 +2,8 @@
 
 /// SimRobot: the Bullet world (SimWorld) and the EGL renderer behind the Robot seam. Capture
 /// renders the world as it is (table, stains, every debris body, the arm) from the scenario's
-/// head camera and adds seeded camera noise (pixel noise, illumination change, depth noise).
+/// head camera and adds seeded camera noise (pixel noise, illumination change, depth noise, and
+/// the head's sway: Camera.sway_deg).
 
 #include <memory>
 
