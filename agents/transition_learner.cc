@@ -9,6 +9,7 @@
 #include <span>
 #include <stdexcept>
 
+#include "env/core/cell_grid.h"
 #include "env/core/errors.h"
 
 namespace cleanarena::agents {
@@ -22,6 +23,19 @@ double NormalQuantile(double p) {
     (0.5 * std::erfc(-mid / std::numbers::sqrt2) < p ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
+}
+
+// Whether f(i) holds for every cell i of the 3x3 block around `cell` (fewer at the grid's edge;
+// the cell itself included), in row-major order, stopping at the first that does not.
+template <typename F>
+bool AllAround(const core::CellGrid& grid, int cell, F f) {
+  const int rows = grid.rows(), cols = grid.cols(), r0 = cell / cols, c0 = cell % cols;
+  for (int r = std::max(r0 - 1, 0); r <= std::min(r0 + 1, rows - 1); ++r) {
+    for (int c = std::max(c0 - 1, 0); c <= std::min(c0 + 1, cols - 1); ++c) {
+      if (!f(static_cast<size_t>(r * cols + c))) return false;
+    }
+  }
+  return true;
 }
 
 }  // namespace
@@ -103,15 +117,8 @@ void TransitionLearner::AddBaseline(const core::Observation& obs) {
   // neighbour, its links may hide a part of the cell too, another part from each pose, and the
   // cell's reading over the pixels seen differs from pose to pose; such a frame ends the cell's
   // window (an outcome it delivers is measured on its own frames, as the counts are)
-  const int rows = spec().grid.rows(), cols = spec().grid.cols();
   auto clear = [&](size_t c) {
-    const int r0 = static_cast<int>(c) / cols, c0 = static_cast<int>(c) % cols;
-    for (int r = std::max(r0 - 1, 0); r <= std::min(r0 + 1, rows - 1); ++r) {
-      for (int q = std::max(c0 - 1, 0); q <= std::min(c0 + 1, cols - 1); ++q) {
-        if (!obs.observed[static_cast<size_t>(r * cols + q)]) return false;
-      }
-    }
-    return true;
+    return AllAround(spec().grid, static_cast<int>(c), [&](size_t i) { return obs.observed[i] != 0; });
   };
   for (size_t c = 0; c < n; ++c) {
     if (!obs.observed[c]) continue;
@@ -172,14 +179,10 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
     owed_[a] = 1;
     // the clean may change the cell and its neighbours: their windows end (the cell's without
     // the frame it was chosen on, likewise) and start anew
-    const int rows = spec().grid.rows(), cols = spec().grid.cols();
-    const int r0 = acted / cols, c0 = acted % cols;
-    for (int r = std::max(r0 - 1, 0); r <= std::min(r0 + 1, rows - 1); ++r) {
-      for (int c = std::max(c0 - 1, 0); c <= std::min(c0 + 1, cols - 1); ++c) {
-        const size_t i = static_cast<size_t>(r * cols + c);
-        CloseWindow(i, i == a);
-      }
-    }
+    AllAround(spec().grid, acted, [&](size_t i) {
+      CloseWindow(i, i == a);
+      return true;
+    });
   }
   // a clean counts once its outcome has been seen (in occluded mode, maybe steps later): the
   // owed cells the camera sees now are those whose outcomes this step delivers
