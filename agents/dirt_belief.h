@@ -67,6 +67,9 @@ struct ReadingModel {
   std::vector<double> removal;  // [k] ρ_j in [0, 1]: net fraction of class j's pixels a clean removes
   double pixels = 0.0;          // pixels per cell (> 0 for a usable model)
   std::vector<double> removal_variance;  // [k] Var of each ρ_j as estimated (empty: known exactly)
+  /// [k] the net rates as measured, before ρ_j is clamped to [0, 1] and a class no clean takes is
+  /// given 0 (empty: not measured). What a bias in the measurement shows in (belief_trace).
+  std::vector<double> measured;
 
   /// z = Σ_j ρ_j p_j of one cell's reading (k entries).
   double Reading(std::span<const float> probs) const;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <limits>
 
+#include "env/core/errors.h"
 #include "env/core/rng.h"
 
 namespace cleanarena::agents {
@@ -22,7 +23,22 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
   record.agent = agent.name();
   record.privileged = agent.privileged();
   record.seed = seed;
-  const core::StepResult& first = env.Reset(seed);
+  const core::StepResult* reset = nullptr;
+  try {
+    reset = &env.Reset(seed);
+  } catch (const core::RobotFault& e) {
+    record.fault = std::string("reset: ") + e.what();
+    record.truth_available = false;
+    record.truncated = true;
+    record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();
+    record.final_unreachable_fraction = std::numeric_limits<double>::quiet_NaN();
+    record.cell_size_m = env.spec().grid.cell_size_m();
+    record.rows = env.spec().grid.rows();
+    record.cols = env.spec().grid.cols();
+    record.max_actions = env.spec().max_actions;
+    return record;
+  }
+  const core::StepResult& first = *reset;
   record.truth_available = first.info.privileged.available;
   bool true_counts = !first.info.privileged.true_transitions.empty();
   record.true_transition_counts.assign(first.info.privileged.true_transitions.size(), 0);

@@ -33,7 +33,8 @@ struct EpisodeRecord {
   double final_dirt_fraction = 0.0;
   /// Of it, what no clean could reach at the end (GroundTruth::unreachable_fraction).
   double final_unreachable_fraction = 0.0;
-  /// info.fault of the last step: "" unless the robot failed and ended the episode.
+  /// info.fault of the last step: "" unless the robot failed and ended the episode; "reset: ..."
+  /// when it could not start one (core::RobotFault from Reset: no steps, no ground truth).
   std::string fault;
   double cell_size_m = 0.0;
   int rows = 0;
@@ -75,7 +76,8 @@ class StepSink {
 };
 
 /// Resets env and agent with `seed` and steps until the episode ends; `sink`, when given, sees
-/// every step.
+/// every step. A robot that cannot start the episode (core::RobotFault from Reset) gives a record
+/// with that fault and no steps, which the sink does not see; other errors are thrown.
 EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* sink = nullptr);
 
 }  // namespace cleanarena::agents

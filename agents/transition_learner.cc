@@ -369,7 +369,8 @@ ReadingModel TransitionLearner::Reading() const {
     after = std::max(after + after_shift_[static_cast<size_t>(j)], 0.0);
     const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[static_cast<size_t>(j)];  // the last update's
     const double truly = std::max(before - floor * counted, 0.1 * before);
-    const double rho = std::clamp((before - after + pseudo * (k - 1) / k) / (truly + pseudo), 0.0, 1.0);
+    m.measured.push_back((before - after + pseudo * (k - 1) / k) / (truly + pseudo));
+    const double rho = std::clamp(m.measured.back(), 0.0, 1.0);
     m.removal[static_cast<size_t>(j)] = rho;
     double scatter = 0.0;
     for (size_t at = 0; at < outcomes_.size(); at += stride) {

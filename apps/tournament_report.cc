@@ -352,13 +352,16 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [agent, eps] : by_agent) {
     std::vector<double> to5, ratio;
     std::set<std::string> scenarios;
-    int correct = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0, with_truth = 0;
+    int correct = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0, faulted = 0, with_truth = 0;
     bool privileged = false;
     for (const auto* e : eps) {
       scenarios.insert((*e)["scenario"].get<std::string>());
       privileged = privileged || (*e)["privileged"].get<bool>();
       stuck += StuckRecleaning(*e);
-      never += (*e)["truncated"].get<bool>();
+      // a robot fault ends an episode truncated (or before its first step): a fault, not a failure to stop
+      const bool fault = !(*e)["fault"].get<std::string>().empty();
+      faulted += fault;
+      never += (*e)["truncated"].get<bool>() && !fault;
       if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;
       ++with_truth;
       bool hit = false;
@@ -388,6 +391,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
                     {"stopped_with_only_unreachable_dirt_left", early_unreachable},
                     {"stopped_late", late},
                     {"never_stopped", never},
+                    {"robot_fault", faulted},
                     {"stuck_recleaning", stuck}}}};
   }
   return out;
@@ -574,8 +578,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // the table on the terminal: per scenario, or for a family per agent over its scenarios
   if (family) {
     std::printf("family %s, %s split, %d scenarios x %d seeds\n", family->name().c_str(), opt.split.c_str(), opt.family_scenarios, opt.seeds);
-    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
-                "unreach", "late", "never", "stuck");
+    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
+                "unreach", "late", "never", "stuck", "fault");
     for (const auto& [agent, s] : summary["family"]["agents"].items()) {
       char to5[40] = "n/a", ratio[40] = "n/a", ok[16] = "n/a";
       if (!s["actions_to_5pct"].is_null()) {
@@ -588,10 +592,10 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                       s["ratio_to_oracle"]["ci95"][0].get<double>(), s["ratio_to_oracle"]["ci95"][1].get<double>());
       }
       const auto& f = s["failures"];
-      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
+      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
                   s["episodes"].get<int>(), to5, ratio, ok, f["stopped_with_dirt_left"].get<int>(),
                   f["stopped_with_only_unreachable_dirt_left"].get<int>(), f["stopped_late"].get<int>(),
-                  f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>());
+                  f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>(), f["robot_fault"].get<int>());
     }
   }
   if (!family) {

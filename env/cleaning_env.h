@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "env/core/env.h"
+#include "env/core/errors.h"
 #include "env/core/scenario.h"
 #include "env/robot/robot.h"
 
@@ -39,10 +40,7 @@ namespace cleanarena::env {
 enum class ObservationMode { kRetract, kOccluded };
 
 /// Reset could not start an episode on the robot (the message names the call and the reason).
-class RobotFault : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+using RobotFault = core::RobotFault;
 
 class CleaningEnv final : public core::Env {
  public:

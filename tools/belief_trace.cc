@@ -102,8 +102,9 @@ int main(int argc, char** argv) {
       std::string rates;
       for (size_t j = 0; j < reading.removal.size(); ++j) {
         char rate[64];
-        std::snprintf(rate, sizeof rate, " %zu:%.4f+-%.4f", j, reading.removal[j],
-                      reading.removal_variance.empty() ? 0.0 : std::sqrt(reading.removal_variance[j]));
+        std::snprintf(rate, sizeof rate, " %zu:%.4f+-%.4f(%.4f)", j, reading.removal[j],
+                      reading.removal_variance.empty() ? 0.0 : std::sqrt(reading.removal_variance[j]),
+                      j < reading.measured.size() ? reading.measured[j] : reading.removal[j]);
         rates += rate;
       }
       std::printf("   removal%s\n", rates.c_str());

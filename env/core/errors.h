@@ -16,6 +16,14 @@ class FailedPrecondition : public std::logic_error {
   using std::logic_error::logic_error;
 };
 
+/// The robot could not start an episode (Reset): a latched stop, a driver gone, a start pose out of
+/// reach. The robot's state, not a bad argument and not a bug; the message names the call and the
+/// reason. (env::RobotFault is this type.)
+class RobotFault : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// A value as an error message shows it: at most 120 characters (then "... (N bytes)"), bytes
 /// outside printable ASCII as \xHH — a client's value goes back to it in a status message,
 /// which must stay small and valid UTF-8.

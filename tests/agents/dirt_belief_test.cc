@@ -31,7 +31,7 @@ struct Readings {
   }
 };
 
-ReadingModel Removes(double rho) { return ReadingModel{.removal = {0.0, rho}, .pixels = 100.0, .removal_variance = {}}; }
+ReadingModel Removes(double rho) { return ReadingModel{.removal = {0.0, rho}, .pixels = 100.0, .removal_variance = {}, .measured = {}}; }
 
 TEST(DirtBeliefTest, NoiseOnEveryCellIsNotDirt) {
   Readings r(0.01f);
@@ -181,7 +181,7 @@ TEST(DirtBeliefTest, AClassACleanHardlyRemovesIsNotCountedAsDirtPixels) {
   probs[static_cast<size_t>(k * 55 + 2)] = 0.4f;
   DirtBelief belief;
   belief.Reset(probs, k, kRows, kCols);
-  const ReadingModel model{.removal = {0.0, 0.005, 0.99}, .pixels = 450.0, .removal_variance = {}};
+  const ReadingModel model{.removal = {0.0, 0.005, 0.99}, .pixels = 450.0, .removal_variance = {}, .measured = {}};
   const auto e = belief.Update(model);
   const double pixel = 0.99 / 450.0;
   for (int c = 1; c < kN; c += 2) {
@@ -220,7 +220,7 @@ TEST(DirtBeliefTest, EachSurfaceHasItsOwnNoiseFloor) {
   set(33, 0.47f, 0.47f, 0.06f);  // half patch, half table, six: about the mix's noise (5.1)
   DirtBelief belief;
   belief.Reset(probs, k, kRows, kCols);
-  const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}};
+  const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}, .measured = {}};
   const auto e = belief.Update(model);
   const double pixel = 0.9 / 100.0;
   EXPECT_NEAR(e.now[55], 0.9 * 0.12, 2.0 * pixel) << "the table's noise is a pixel in five";
@@ -251,7 +251,7 @@ TEST(DirtBeliefTest, ACellsSurfaceMixIsEightEighths) {
   probs[static_cast<size_t>(k * mixed + kDirt)] = 0.5f;
   DirtBelief belief;
   belief.Reset(probs, k, kRows, kCols);
-  ReadingModel model{.removal = std::vector<double>(k, 0.0), .pixels = 100.0, .removal_variance = {}};
+  ReadingModel model{.removal = std::vector<double>(k, 0.0), .pixels = 100.0, .removal_variance = {}, .measured = {}};
   model.removal[kDirt] = 0.9;
   const auto e = belief.Update(model);
   // its floor: an eighth of surface 1's ten pixels, a pixel and a quarter

@@ -156,7 +156,7 @@ TEST(TournamentTest, AFamilysSplitIsSummarizedPerAgent) {
   EXPECT_GT(learner["ratio_to_oracle"]["mean"].get<double>(), 1.0);
   EXPECT_EQ(family["agents"]["random"]["failures"]["never_stopped"].get<int>(), random_truncated);
   for (const char* f : {"stopped_with_dirt_left", "stopped_with_only_unreachable_dirt_left", "stopped_late", "never_stopped",
-                        "stuck_recleaning"}) {
+                        "stuck_recleaning", "robot_fault"}) {
     EXPECT_TRUE(learner["failures"][f].is_number_integer()) << f;
   }
   // every episode with the truth is a correct stop or one of the ways to stop wrongly or not at all
@@ -165,7 +165,7 @@ TEST(TournamentTest, AFamilysSplitIsSummarizedPerAgent) {
     const double episodes = a["episodes"].get<double>();
     const double accounted = a["stopped_within_5_of_clean_share"].get<double>() * episodes + f["stopped_with_dirt_left"].get<int>() +
                              f["stopped_with_only_unreachable_dirt_left"].get<int>() + f["stopped_late"].get<int>() +
-                             f["never_stopped"].get<int>();
+                             f["never_stopped"].get<int>() + f["robot_fault"].get<int>();
     EXPECT_NEAR(accounted, episodes, 1e-9) << agent;
   }
   // and per scenario as always

@@ -30,15 +30,24 @@ class FaultyRobot final : public robot::Robot {
   int fail_after_waypoints = 2;  // how far that path gets
   int nan_depth_at_capture = -1; // which Capture returns a NaN depth (-1: none)
   bool hide_truth = false;
+  bool unreachable_start = false; // every Execute faults as the IK's "out of reach" does
   int executes = 0, captures = 0;
+  std::vector<std::vector<uint8_t>> frames;  // every captured image
+  int captures_before_table = -1;            // captures when SetTable came
 
   robot::ExecStatus Reset(uint64_t seed) override { return sim_.Reset(seed); }
   robot::ExecStatus Capture(robot::RgbdFrame& frame) override {
     const robot::ExecStatus st = sim_.Capture(frame);
     if (captures++ == nan_depth_at_capture) frame.depth.data[1234] = std::numeric_limits<float>::quiet_NaN();
+    frames.push_back(frame.rgb.data);
     return st;
   }
+  void SetTable(const Eigen::Isometry3d& X_BT, double size_x_m, double size_y_m) override {
+    captures_before_table = captures;
+    sim_.SetTable(X_BT, size_x_m, size_y_m);
+  }
   robot::ExecStatus Execute(const robot::ToolPath& path) override {
+    if (unreachable_start) return {.code = robot::ExecStatus::Code::kUnreachable, .message = "waypoints[0] is out of reach"};
     if (executes++ != fail_execute_at) return sim_.Execute(path);
     robot::ToolPath part = path;
     part.waypoints.resize(static_cast<size_t>(fail_after_waypoints));
@@ -98,6 +107,50 @@ TEST(RobotSeamTest, ATournamentGoesOnAfterARobotFault) {
     EXPECT_EQ(records[i].actions.size(), 3u);
   }
   EXPECT_EQ(built, 2) << "a new env after the fault, and only then";
+}
+
+// A Reset the robot cannot carry out (the start cell out of reach, as a tilted table estimate
+// made it at a large sway) is that episode's fault: it used to end the whole tournament.
+TEST(RobotSeamTest, ATournamentGoesOnAfterAResetTheRobotCouldNotCarryOut) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_mdp()->set_max_actions(2);
+  int built = 0;
+  agents::TournamentPlan plan;
+  plan.scenarios = {"paper-env-1"};
+  plan.agents = {"boustrophedon"};
+  plan.seeds = {0, 1};
+  std::vector<agents::EpisodeRecord> records;
+  ASSERT_NO_THROW(agents::RunTournament(
+      plan,
+      [&](const std::string&) -> std::unique_ptr<core::Env> {
+        auto robot = std::make_unique<FaultyRobot>(s);
+        robot->unreachable_start = built++ == 0;
+        return std::make_unique<env::CleaningEnv>(s, std::move(robot), env::ObservationMode::kOccluded);
+      },
+      [](const std::string& name) { return agents::MakeAgent(name); },
+      [&](const agents::EpisodeRecord& r, int, int) { records.push_back(r); }));
+  ASSERT_EQ(records.size(), 2u);
+  EXPECT_EQ(records[0].fault.rfind("reset: moving to the start cell failed: unreachable", 0), 0u) << records[0].fault;
+  EXPECT_TRUE(records[0].actions.empty());
+  EXPECT_FALSE(records[0].truth_available);
+  EXPECT_TRUE(records[0].truncated);
+  EXPECT_EQ(records[1].fault, "");
+  EXPECT_EQ(records[1].actions.size(), 2u);
+  EXPECT_EQ(built, 2);
+}
+
+// The pixel map fits the frame the table was found in; the first observation is read from the
+// next frame, so that on a swaying camera it is misregistered like every later one (a reading of
+// that frame would be sharper at every border, and a clean measured against it would seem to
+// change them).
+TEST(RobotSeamTest, TheFirstObservationIsNotTheFrameTheTableWasFoundIn) {
+  Rig rig;  // paper-env-1: its camera sways
+  ASSERT_GT(rig.scenario.camera().sway_deg(), 0.0);
+  const core::StepResult& first = rig.env->Reset(0);
+  ASSERT_EQ(rig.robot->captures, 2);
+  EXPECT_EQ(rig.robot->captures_before_table, 1) << "the table from the first frame";
+  EXPECT_EQ(first.observation.rgb.data, rig.robot->frames[1]) << "the cells from the second";
+  EXPECT_NE(rig.robot->frames[0], rig.robot->frames[1]);
 }
 
 TEST(RobotSeamTest, AFaultMidPathEndsTheEpisodeTruncatedWithTheToolWhereItGot) {
