@@ -259,12 +259,6 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   }
   e.estimator = std::make_unique<perception::CellStateEstimator>(frame, *table, e.grid);
   e.robot.SetTable(e.estimator->table().X_BT, e.estimator->table().size_x_m, e.estimator->table().size_y_m);
-  // the table is found in one frame and the cells are read from the next: the pixel map fits
-  // the frame it was found in, and on a camera that moves a little between frames (a swaying
-  // head) that frame's readings would be sharper than every later one's — a clean measured
-  // against them would seem to change every border. Read from a frame of its own, the first
-  // observation is misregistered like all the others (docs/scenarios.md#camera-sway).
-  require(e.Capture(frame), "capture");
   const std::vector<uint8_t> samples = e.estimator->CellColours(frame);
   // the camera sees the grid's cells: too few of their pixels is the scene's state, not a bad argument
   if (samples.size() / 3 < static_cast<size_t>(10 * e.k)) {

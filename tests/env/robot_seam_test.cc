@@ -32,19 +32,12 @@ class FaultyRobot final : public robot::Robot {
   bool hide_truth = false;
   bool unreachable_start = false; // every Execute faults as the IK's "out of reach" does
   int executes = 0, captures = 0;
-  std::vector<std::vector<uint8_t>> frames;  // every captured image
-  int captures_before_table = -1;            // captures when SetTable came
 
   robot::ExecStatus Reset(uint64_t seed) override { return sim_.Reset(seed); }
   robot::ExecStatus Capture(robot::RgbdFrame& frame) override {
     const robot::ExecStatus st = sim_.Capture(frame);
     if (captures++ == nan_depth_at_capture) frame.depth.data[1234] = std::numeric_limits<float>::quiet_NaN();
-    frames.push_back(frame.rgb.data);
     return st;
-  }
-  void SetTable(const Eigen::Isometry3d& X_BT, double size_x_m, double size_y_m) override {
-    captures_before_table = captures;
-    sim_.SetTable(X_BT, size_x_m, size_y_m);
   }
   robot::ExecStatus Execute(const robot::ToolPath& path) override {
     if (unreachable_start) return {.code = robot::ExecStatus::Code::kUnreachable, .message = "waypoints[0] is out of reach"};
@@ -137,20 +130,6 @@ TEST(RobotSeamTest, ATournamentGoesOnAfterAResetTheRobotCouldNotCarryOut) {
   EXPECT_EQ(records[1].fault, "");
   EXPECT_EQ(records[1].actions.size(), 2u);
   EXPECT_EQ(built, 2);
-}
-
-// The pixel map fits the frame the table was found in; the first observation is read from the
-// next frame, so that on a swaying camera it is misregistered like every later one (a reading of
-// that frame would be sharper at every border, and a clean measured against it would seem to
-// change them).
-TEST(RobotSeamTest, TheFirstObservationIsNotTheFrameTheTableWasFoundIn) {
-  Rig rig;  // paper-env-1: its camera sways
-  ASSERT_GT(rig.scenario.camera().sway_deg(), 0.0);
-  const core::StepResult& first = rig.env->Reset(0);
-  ASSERT_EQ(rig.robot->captures, 2);
-  EXPECT_EQ(rig.robot->captures_before_table, 1) << "the table from the first frame";
-  EXPECT_EQ(first.observation.rgb.data, rig.robot->frames[1]) << "the cells from the second";
-  EXPECT_NE(rig.robot->frames[0], rig.robot->frames[1]);
 }
 
 TEST(RobotSeamTest, AFaultMidPathEndsTheEpisodeTruncatedWithTheToolWhereItGot) {
