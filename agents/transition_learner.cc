@@ -90,6 +90,18 @@ std::string TransitionLearner::settings() const {
 void TransitionLearner::DoReset(const core::StepResult& first, uint64_t /*seed*/) {
   counts_ = model::TransitionCounts(spec().num_classes, config_.prior);
   seen_cleans_ = 0;
+  {  // the class the cells seen at reset show least of, of those they show at all (Gains)
+    const size_t n = static_cast<size_t>(spec().num_cells()), k = static_cast<size_t>(spec().num_classes);
+    std::vector<double> share(k, 0.0);
+    for (size_t c = 0; c < n; ++c) {
+      if (!first.observation.observed[c]) continue;
+      for (size_t j = 0; j < k; ++j) share[j] += first.observation.class_probs[c * k + j];
+    }
+    rarest_ = -1;
+    for (size_t j = 0; j < k; ++j) {
+      if (share[j] > 0.0 && (rarest_ < 0 || share[j] < share[static_cast<size_t>(rarest_)])) rarest_ = static_cast<int>(j);
+    }
+  }
   pixels_sum_ = 0.0;
   outcomes_.clear();
   const size_t n = static_cast<size_t>(spec().num_cells()), k = static_cast<size_t>(spec().num_classes);
@@ -318,6 +330,14 @@ bool TransitionLearner::Informed() const {
 std::vector<double> TransitionLearner::Gains(const core::StepResult& latest) const {
   if (Informed()) return dirt_.now;
   std::vector<double> gain(static_cast<size_t>(spec().num_cells()));
+  if (seen_cleans_ == 0 && rarest_ >= 0) {
+    // no outcome seen yet: eq. 10's uniform prior has every class change alike, and eq. 6 would
+    // clean the tool's own cell, whatever it holds (a wasted first action on most tables). The
+    // agent goes for the class the table shows least of at reset instead: most of a table is its
+    // surface, its dirt a little — or a stain, and the clean shows which (docs/mdp.md)
+    for (size_t a = 0; a < gain.size(); ++a) gain[a] = CellBelief(latest.observation, static_cast<int>(a))[static_cast<size_t>(rarest_)];
+    return gain;
+  }
   for (int a = 0; a < spec().num_cells(); ++a) {
     gain[static_cast<size_t>(a)] = model::ExpectedChange(counts_, CellBelief(latest.observation, a));
   }

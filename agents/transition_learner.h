@@ -2,7 +2,9 @@
 
 /// The paper's agent (§III.D–E): a counting matrix with a prior, updated from the observed
 /// pixel transitions of every clean (eq. 9–10); the greedy (γ = 0) choice of eq. 6 over all
-/// cells; STOP by a criterion.
+/// cells; STOP by a criterion. Before any outcome is seen, eq. 6's expected change is the cell's
+/// share of the class the first observation shows least of (eq. 10's uniform prior rates every
+/// class alike, and the tool's own cell would be cleaned first, whatever it holds).
 ///
 /// Pending outcomes: a clean whose cell the camera does not see afterwards (observation.observed
 /// is 0 for it: the arm hides it in occluded mode) has an outcome not yet observed. Until the
@@ -158,6 +160,7 @@ class TransitionLearner : public Agent {
   LearnerConfig config_;
   model::TransitionCounts counts_;
   int seen_cleans_ = 0;
+  int rarest_ = -1;  // the class the first observation shows least of (of those it shows; -1: none)
   double pixels_sum_ = 0.0;  // pixels the seen outcomes counted, summed
   // per step that delivered outcomes: k pixels seen as each class before, k after, and the
   // pixels counted (2k + 1 numbers each), for the removal rates' uncertainty

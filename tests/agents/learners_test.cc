@@ -58,17 +58,39 @@ TEST(TransitionLearnerTest, PrefersTheCellWhoseClassItHasSeenChange) {
   EXPECT_LT(learner.model().ChangeProbability(1), 0.05);
 }
 
-// Before the belief is informed (fewer than min_actions outcomes seen), eq. 6 alone re-cleans
-// the start cell while a few of its pixels read as a class nothing has shown to change and the
-// dirt lies a trip away — and each repeat teaches the counts that the class stays. A clean
-// whose outcome was seen is not repeated while another cell promises more.
+// Before any outcome is seen, eq. 10's uniform prior makes every class as changeable as any
+// other, and eq. 6 would clean the tool's own cell whatever it holds: the agent goes for the
+// class the table shows least of instead (the dirt, or a stain; the clean tells which). Here
+// class 2 (0.8 % of the table) lies 8 rows away, the bare start cell has none of it.
+TEST(TransitionLearnerTest, TheFirstCleanGoesForTheClassTheTableShowsLeastOf) {
+  for (const int rare : {1, 2}) {
+    Table t;
+    std::vector<float> p = {0.0f, 0.0f, 0.0f};
+    p[static_cast<size_t>(rare)] = 1.0f;
+    t.Set(80, p);                                          // one cell of the rare class
+    t.Set(3, {0.5f, 0.25f, 0.25f});                        // nearer, but less of it
+    for (int c : {100, 101, 102}) t.Set(c, {0.0f, 1.0f - p[1], 1.0f - p[2]});  // more of the other
+    TransitionLearner learner;
+    learner.Reset(t.spec, t.state, 0);
+    EXPECT_EQ(learner.Act(t.state).index, 80) << "class " << rare;
+  }
+  Table bare;  // nothing but the surface: the nearest cell, as eq. 6 has it
+  TransitionLearner learner;
+  learner.Reset(bare.spec, bare.state, 0);
+  EXPECT_EQ(learner.Act(bare.state).index, 0);
+}
+
+// Before the belief is informed (fewer than min_actions outcomes seen), eq. 6 alone re-cleaned
+// the start cell while a few of its pixels read as a class nothing had shown to change and the
+// dirt lay a trip away — and each repeat taught the counts that the class stays. A clean whose
+// outcome was seen is not repeated while another cell promises more.
 TEST(TransitionLearnerTest, BeforeItIsInformedItDoesNotRepeatACleanItHasSeen) {
   Table t;
   t.Set(0, {0.97f, 0.0f, 0.03f});  // the start cell: 3 % of class 2 (a shadow, a misread border)
   t.Set(80, {0.0f, 0.0f, 1.0f});   // all class 2, 8 rows away
   TransitionLearner learner;
   learner.Reset(t.spec, t.state, 0);
-  EXPECT_EQ(learner.Act(t.state).index, 0) << "no outcome seen yet: every cell alike, the nearest first";
+  EXPECT_EQ(learner.Act(t.state).index, 80) << "no outcome seen yet: the class the table shows least of";
   core::StepResult r = t.state;
   r.info.acted_cell = 0;
   r.info.cell_transitions = {97, 0, 0, 0, 0, 0, 0, 0, 3};  // nothing changed
