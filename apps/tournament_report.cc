@@ -156,7 +156,8 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [key, eps] : groups) {
     const auto& [scenario, agent] = key;
     std::vector<double> to5, final_dirt, travel, seconds, stop_dirt, stop_delay, unreachable;
-    int reached = 0, stopped = 0, stopped_clean = 0, stopped_clean_of_reachable = 0, stopped_promptly = 0, with_truth = 0;
+    int reached = 0, stopped = 0, stopped_clean = 0, stopped_clean_of_reachable = 0, stopped_promptly = 0, with_truth = 0,
+        faults = 0;
     bool privileged = false;
     std::set<std::string> settings;
     size_t longest = 0;
@@ -169,6 +170,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       seconds.push_back((*e)["seconds"].get<double>());
       const bool stopped_here = (*e)["stopped"].get<bool>();
       stopped += stopped_here;
+      faults += !(*e)["fault"].get<std::string>().empty();
       // what follows needs ground truth, which an episode on a real robot does not have
       if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;
       ++with_truth;
@@ -221,6 +223,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
                         {"stopped_clean_of_reachable_share", share(stopped_clean_of_reachable)},
                         {"stopped_within_5_of_clean_share", share(stopped_promptly)},
                         {"stop_delay_actions", EstimateJson(stop_delay, 6)},
+                        {"robot_faults", faults},  // episodes a robot fault ended (or did not let start)
                         {"dirt_curve", {{"mean", curve_mean}, {"two_sigma", curve_2sd}}}};
     // the learner's mean learned matrix
     std::vector<double> matrix;
@@ -616,6 +619,15 @@ int RunTournamentCommand(const TournamentOptions& opt) {
       std::printf("%-14s %-28s %4d %18s %14s %12.1f %10.1f %12s\n", scenario.c_str(),
                   (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(), s["episodes"].get<int>(), to5,
                   dirt, s["travel_cells"]["mean"].get<double>(), s["sim_seconds"]["mean"].get<double>(), clean);
+    }
+  }
+  // episodes a robot fault ended or did not let start: said, not left to a share that leaves them out
+  for (const auto& [scenario, agents_json] : summary["scenarios"].items()) {
+    for (const auto& [agent, s] : agents_json.items()) {
+      if (const int faults = s["robot_faults"].get<int>(); faults > 0) {
+        std::printf("robot faults: %s %s: %d of %d episodes (episodes.jsonl has each one's)\n", scenario.c_str(), agent.c_str(),
+                    faults, s["episodes"].get<int>());
+      }
     }
   }
   std::set<std::string> settings_shown;  // a family's scenarios share their agents' settings: each line once

@@ -82,6 +82,7 @@ TEST(TournamentTest, GridSummaryHasEveryField) {
       }
       EXPECT_TRUE(s.contains("reached_5pct_share"));
       EXPECT_TRUE(s.contains("stopped_clean_of_reachable_share"));
+      EXPECT_EQ(s["robot_faults"], 0);
       EXPECT_EQ(s["dirt_curve"]["mean"].size(), s["dirt_curve"]["two_sigma"].size());
     }
     EXPECT_EQ(summary["scenarios"][scenario]["transition-learner"]["mean_learned_transition"].size(), 9u);
@@ -338,6 +339,30 @@ TEST(TournamentTest, AStopWithOnlyUnreachableDirtLeftIsCleanOfWhatCleansReach) {
   const nlohmann::json s = Summarize(episodes)["paper-env-1"]["transition-learner"];
   EXPECT_DOUBLE_EQ(s["stopped_clean_share"].get<double>(), 0.5);
   EXPECT_DOUBLE_EQ(s["stopped_clean_of_reachable_share"].get<double>(), 0.75);
+}
+
+// An episode a robot fault ended, or did not let start (a Reset out of reach: no steps, no
+// truth), is counted as a fault, per scenario and per family agent — not as never stopped, and
+// not silently left out of the shares that need the truth.
+TEST(TournamentTest, ARobotFaultIsCountedAsOne) {
+  env::GridEnv env(core::LoadScenario("paper-env-1"));
+  agents::TransitionLearner learner;
+  const nlohmann::json base = report::EpisodeJson(agents::RunEpisode(env, learner, 1));
+  std::vector<nlohmann::json> episodes(3, base);
+  for (size_t i = 0; i < episodes.size(); ++i) episodes[i]["seed"] = i;
+  nlohmann::json& reset = episodes[1];
+  reset["fault"] = "reset: moving to the start cell failed: unreachable: waypoints[0] is out of reach";
+  reset["actions"] = nlohmann::json::array(), reset["dirt_fraction"] = nlohmann::json::array();
+  reset["truth_available"] = false, reset["truncated"] = true, reset["stopped"] = false;
+  reset["final_dirt_fraction"] = nullptr, reset["final_unreachable_fraction"] = nullptr;
+  episodes[2]["fault"] = "fault: joint 3 over its torque limit", episodes[2]["truncated"] = true, episodes[2]["stopped"] = false;
+  const nlohmann::json s = Summarize(episodes)["paper-env-1"]["transition-learner"];
+  EXPECT_EQ(s["robot_faults"], 2);
+  EXPECT_EQ(s["episodes"], 3);
+  EXPECT_DOUBLE_EQ(s["truth_available_share"].get<double>(), 2.0 / 3.0);
+  const nlohmann::json f = SummarizeFamily(episodes)["transition-learner"]["failures"];
+  EXPECT_EQ(f["robot_fault"], 2);
+  EXPECT_EQ(f["never_stopped"], 0);
 }
 
 // Stuck re-cleaning: five cleans of one cell in a row that took nothing — not five that took the
