@@ -23,6 +23,10 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
   record.agent = agent.name();
   record.privileged = agent.privileged();
   record.seed = seed;
+  record.cell_size_m = env.spec().grid.cell_size_m();
+  record.rows = env.spec().grid.rows();
+  record.cols = env.spec().grid.cols();
+  record.max_actions = env.spec().max_actions;
   const core::StepResult* reset = nullptr;
   try {
     reset = &env.Reset(seed);
@@ -30,12 +34,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
     record.fault = std::string("reset: ") + e.what();
     record.truth_available = false;
     record.truncated = true;
-    record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();
-    record.final_unreachable_fraction = std::numeric_limits<double>::quiet_NaN();
-    record.cell_size_m = env.spec().grid.cell_size_m();
-    record.rows = env.spec().grid.rows();
-    record.cols = env.spec().grid.cols();
-    record.max_actions = env.spec().max_actions;
+    record.final_dirt_fraction = record.final_unreachable_fraction = std::numeric_limits<double>::quiet_NaN();
     return record;
   }
   const core::StepResult& first = *reset;
@@ -73,10 +72,6 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
     record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();
     record.final_unreachable_fraction = std::numeric_limits<double>::quiet_NaN();
   }
-  record.cell_size_m = env.spec().grid.cell_size_m();
-  record.rows = env.spec().grid.rows();
-  record.cols = env.spec().grid.cols();
-  record.max_actions = env.spec().max_actions;
   record.learned_transition = agent.LearnedTransition();
   record.learned_removal = agent.LearnedRemoval();
   record.agent_settings = agent.settings();

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <memory>
 
@@ -71,27 +72,35 @@ struct Rig {
   }
 };
 
+// A tournament of boustrophedon on paper-env-1 (max_actions cleans an episode) over `seeds`, each
+// env made by `make` from the robot it is given and how many envs were made before; `built`
+// counts them.
+std::vector<agents::EpisodeRecord> FaultyTournament(int max_actions, std::vector<uint64_t> seeds,
+                                                    const std::function<std::unique_ptr<core::Env>(std::unique_ptr<FaultyRobot>, const core::Scenario&, int)>& make,
+                                                    int& built) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_mdp()->set_max_actions(max_actions);
+  agents::TournamentPlan plan;
+  plan.scenarios = {"paper-env-1"};
+  plan.agents = {"boustrophedon"};
+  plan.seeds = std::move(seeds);
+  std::vector<agents::EpisodeRecord> records;
+  EXPECT_NO_THROW(agents::RunTournament(
+      plan, [&](const std::string&) { return make(std::make_unique<FaultyRobot>(s), s, built++); },
+      [](const std::string& name) { return agents::MakeAgent(name); },
+      [&](const agents::EpisodeRecord& r, int, int) { records.push_back(r); }));
+  return records;
+}
+
 // A tournament whose robot faults in one episode: that episode ends truncated with the fault, the
 // robot stays stopped (latched), and the scenario's next episode runs on a new env — it used to
 // reuse the stopped one, whose Reset failed, and the whole tournament ended there.
 TEST(RobotSeamTest, ATournamentGoesOnAfterARobotFault) {
-  core::Scenario s = core::LoadScenario("paper-env-1");
-  s.mutable_mdp()->set_max_actions(3);
   int built = 0;
-  agents::TournamentPlan plan;
-  plan.scenarios = {"paper-env-1"};
-  plan.agents = {"boustrophedon"};
-  plan.seeds = {0, 1, 2};
-  std::vector<agents::EpisodeRecord> records;
-  ASSERT_NO_THROW(agents::RunTournament(
-      plan,
-      [&](const std::string&) -> std::unique_ptr<core::Env> {
-        auto robot = std::make_unique<FaultyRobot>(s);
-        if (built++ == 0) robot->fail_execute_at = 1;  // the first env's second clean
-        return std::make_unique<env::CleaningEnv>(s, std::move(robot));
-      },
-      [](const std::string& name) { return agents::MakeAgent(name); },
-      [&](const agents::EpisodeRecord& r, int, int) { records.push_back(r); }));
+  const auto records = FaultyTournament(3, {0, 1, 2}, [](std::unique_ptr<FaultyRobot> robot, const core::Scenario& s, int before) {
+    if (before == 0) robot->fail_execute_at = 1;  // the first env's second clean
+    return std::make_unique<env::CleaningEnv>(s, std::move(robot));
+  }, built);
   ASSERT_EQ(records.size(), 3u);
   EXPECT_NE(records[0].fault.find("torque limit"), std::string::npos) << records[0].fault;
   EXPECT_TRUE(records[0].truncated);
@@ -105,23 +114,11 @@ TEST(RobotSeamTest, ATournamentGoesOnAfterARobotFault) {
 // A Reset the robot cannot carry out (the start cell out of reach, as a tilted table estimate
 // made it at a large sway) is that episode's fault: it used to end the whole tournament.
 TEST(RobotSeamTest, ATournamentGoesOnAfterAResetTheRobotCouldNotCarryOut) {
-  core::Scenario s = core::LoadScenario("paper-env-1");
-  s.mutable_mdp()->set_max_actions(2);
   int built = 0;
-  agents::TournamentPlan plan;
-  plan.scenarios = {"paper-env-1"};
-  plan.agents = {"boustrophedon"};
-  plan.seeds = {0, 1};
-  std::vector<agents::EpisodeRecord> records;
-  ASSERT_NO_THROW(agents::RunTournament(
-      plan,
-      [&](const std::string&) -> std::unique_ptr<core::Env> {
-        auto robot = std::make_unique<FaultyRobot>(s);
-        robot->unreachable_start = built++ == 0;
-        return std::make_unique<env::CleaningEnv>(s, std::move(robot), env::ObservationMode::kOccluded);
-      },
-      [](const std::string& name) { return agents::MakeAgent(name); },
-      [&](const agents::EpisodeRecord& r, int, int) { records.push_back(r); }));
+  const auto records = FaultyTournament(2, {0, 1}, [](std::unique_ptr<FaultyRobot> robot, const core::Scenario& s, int before) {
+    robot->unreachable_start = before == 0;
+    return std::make_unique<env::CleaningEnv>(s, std::move(robot), env::ObservationMode::kOccluded);
+  }, built);
   ASSERT_EQ(records.size(), 2u);
   EXPECT_EQ(records[0].fault.rfind("reset: moving to the start cell failed: unreachable", 0), 0u) << records[0].fault;
   EXPECT_TRUE(records[0].actions.empty());
