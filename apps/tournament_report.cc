@@ -50,6 +50,9 @@ nlohmann::json EstimateJson(const std::vector<double>& v, uint64_t seed) {
 }
 
 // First action index after which the dirt fraction is at most 5 %, or the action limit.
+// Whether a robot fault ended the episode, or did not let it start (EpisodeRecord::fault).
+bool RobotFaulted(const nlohmann::json& ep) { return !ep["fault"].get<std::string>().empty(); }
+
 int ActionsTo5Pct(const nlohmann::json& ep, bool* reached) {
   const auto& dirt = ep["dirt_fraction"];
   for (size_t t = 0; t < dirt.size(); ++t) {
@@ -170,7 +173,7 @@ nlohmann::json Summarize(const std::vector<nlohmann::json>& episodes) {
       seconds.push_back((*e)["seconds"].get<double>());
       const bool stopped_here = (*e)["stopped"].get<bool>();
       stopped += stopped_here;
-      faults += !(*e)["fault"].get<std::string>().empty();
+      faults += RobotFaulted(*e);
       // what follows needs ground truth, which an episode on a real robot does not have
       if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;
       ++with_truth;
@@ -362,7 +365,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
       privileged = privileged || (*e)["privileged"].get<bool>();
       stuck += StuckRecleaning(*e);
       // a robot fault ends an episode truncated (or before its first step): a fault, not a failure to stop
-      const bool fault = !(*e)["fault"].get<std::string>().empty();
+      const bool fault = RobotFaulted(*e);
       faulted += fault;
       never += (*e)["truncated"].get<bool>() && !fault;
       if (e->contains("truth_available") && !(*e)["truth_available"].get<bool>()) continue;

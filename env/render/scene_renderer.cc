@@ -590,7 +590,7 @@ struct SceneRenderer::Impl {
     labels.channels = 1;
     labels.data.resize(pixels);
     const size_t w = static_cast<size_t>(width);
-    for (int row = 0; row < height; ++row) {  // bottom-up to top-down, as ReadBack
+    for (int row = 0; row < height; ++row) {  // bottom-up to top-down (GL is bottom-up)
       std::copy_n(&label_buffer[static_cast<size_t>(height - 1 - row) * w], w, &labels.data[static_cast<size_t>(row) * w]);
     }
   }
@@ -599,20 +599,17 @@ struct SceneRenderer::Impl {
     const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
     rgb_buffer.resize(pixels * 3);
     depth_buffer.resize(pixels);
-    label_buffer.resize(pixels);
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     glReadBuffer(GL_COLOR_ATTACHMENT0);
     glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, rgb_buffer.data());
-    glReadBuffer(GL_COLOR_ATTACHMENT1);
-    glReadPixels(0, 0, width, height, GL_RED_INTEGER, GL_UNSIGNED_BYTE, label_buffer.data());
+    ReadLabels(out.labels);
     glReadPixels(0, 0, width, height, GL_DEPTH_COMPONENT, GL_FLOAT, depth_buffer.data());
-    out.rgb.width = out.depth.width = out.labels.width = width;
-    out.rgb.height = out.depth.height = out.labels.height = height;
+    out.rgb.width = out.depth.width = width;
+    out.rgb.height = out.depth.height = height;
     out.rgb.channels = 3;
-    out.depth.channels = out.labels.channels = 1;
+    out.depth.channels = 1;
     out.rgb.data.resize(pixels * 3);
     out.depth.data.resize(pixels);
-    out.labels.data.resize(pixels);
     const double n = cam.near_m, f = cam.far_m;
     // row by row, bottom-up to top-down (GL is bottom-up), each buffer in a loop of its own
     // (plain copies and a branch-free depth loop the compiler vectorises; the same arithmetic)
@@ -620,7 +617,6 @@ struct SceneRenderer::Impl {
     for (int row = 0; row < height; ++row) {
       const size_t src = static_cast<size_t>(height - 1 - row) * w, dst = static_cast<size_t>(row) * w;
       std::copy_n(&rgb_buffer[src * 3], w * 3, &out.rgb.data[dst * 3]);
-      std::copy_n(&label_buffer[src], w, &out.labels.data[dst]);
       const float* zs = &depth_buffer[src];
       float* depth = &out.depth.data[dst];
       for (size_t col = 0; col < w; ++col) {
