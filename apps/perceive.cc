@@ -166,6 +166,16 @@ int RunPerceive(const PerceiveOptions& opt) {
   }
   for (const Eigen::Vector3d& corner : table.corners_B) cv::circle(discretised, Project(frame, corner), 6, cv::Scalar(0, 0, 0), cv::FILLED);
   WritePng(opt.out + "/table.png", discretised);
+  // each grid pixel in its class's mean colour (what the cell states count); off the grid dimmed
+  cv::Mat labelled = camera * 0.3;
+  for (size_t i = 0; i < obs.labels.size(); ++i) {
+    if (obs.labels[i] == perception::kNoLabel) continue;
+    labelled.at<cv::Vec3b>(static_cast<int>(i) / frame.rgb.width, static_cast<int>(i) % frame.rgb.width) = [&] {
+      const cv::Scalar c = Bgr(classes.mean_rgb(obs.labels[i]));
+      return cv::Vec3b(static_cast<uint8_t>(c[0]), static_cast<uint8_t>(c[1]), static_cast<uint8_t>(c[2]));
+    }();
+  }
+  WritePng(opt.out + "/labels.png", labelled);
 
   // Fig. 3: the distribution of the cell showing most of a dirt-coloured class (picked with
   // the evaluation's class mapping; only the picture uses it), before and after cleaning it
@@ -219,7 +229,7 @@ int RunPerceive(const PerceiveOptions& opt) {
       {"perception_ms", Ms(t3, t4)},
       {"table_detection_ms", Ms(t1, t2)},
       {"histogram_cell", cell},
-      {"images", {opt.out + "/camera.png", opt.out + "/table.png", opt.out + "/histogram.png"}}};
+      {"images", {opt.out + "/camera.png", opt.out + "/table.png", opt.out + "/labels.png", opt.out + "/histogram.png"}}};
   core::WriteFileAtomically(opt.out + "/perceive.json", summary.dump(2) + "\n");
   std::printf("%s\n", summary.dump(2).c_str());
   return 0;

@@ -14,7 +14,8 @@ struct PerceiveOptions {
 };
 
 /// Renders one frame of the scenario (arm retracted), runs table detection, EM colour classes
-/// and the cell states on it, writes camera.png, table.png (Fig. 2), histogram.png (Fig. 3)
+/// and the cell states on it, writes camera.png, table.png (Fig. 2), labels.png (each
+/// grid pixel in its colour class's mean colour), histogram.png (Fig. 3)
 /// and perceive.json into opt.out, and prints the JSON summary.
 int RunPerceive(const PerceiveOptions& opt);
 

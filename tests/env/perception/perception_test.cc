@@ -33,7 +33,7 @@ nlohmann::json Perceive(const std::string& scenario, uint64_t seed) {
   testing::internal::GetCapturedStdout();
   std::ifstream in(opt.out + "/perceive.json");
   nlohmann::json j = nlohmann::json::parse(in);
-  for (const char* png : {"camera.png", "table.png", "histogram.png"}) {
+  for (const char* png : {"camera.png", "table.png", "labels.png", "histogram.png"}) {
     EXPECT_GT(std::filesystem::file_size(opt.out + "/" + png), 1000u) << png;
   }
   std::filesystem::remove_all(opt.out);
