@@ -2,7 +2,6 @@
 
 #include <atomic>
 #include <exception>
-#include <map>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -58,12 +57,20 @@ void RunTournament(const TournamentPlan& plan, const EnvFactory& make_env, const
   std::exception_ptr error;
   int finished = 0;
   auto worker = [&] {
-    std::map<std::string, std::unique_ptr<core::Env>> envs;  // this thread's, one per scenario
+    // this thread's env, of the scenario of its latest job: jobs are handed out in order and are
+    // scenario-major, so a thread that has taken a job of the next scenario is never handed one of
+    // the last again — its env goes before the next one is built (a family's hundreds of
+    // scenarios would otherwise hold a simulator each to the end: 5 GB at 100)
+    std::string env_scenario;
+    std::unique_ptr<core::Env> env;
     try {
       for (size_t i; !failed && (i = next++) < jobs.size();) {
         const Job& job = jobs[i];
-        auto& env = envs[job.scenario];
-        if (!env) env = make_env(job.scenario);
+        if (job.scenario != env_scenario) env.reset();
+        if (!env) {
+          env_scenario = job.scenario;
+          env = make_env(job.scenario);
+        }
         std::unique_ptr<Agent> agent = make_agent(job.agent);
         std::unique_ptr<StepSink> sink = make_sink ? make_sink(job.scenario, job.agent, job.seed) : nullptr;
         EpisodeRecord record = RunEpisode(*env, *agent, job.seed, sink.get());

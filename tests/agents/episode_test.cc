@@ -2,7 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <set>
+
 #include "agents/random_agent.h"
+#include "agents/tournament.h"
 #include "env/core/scenario.h"
 #include "env/grid_env.h"
 
@@ -50,6 +56,67 @@ TEST(EpisodeTest, StopIsRecorded) {
   EXPECT_TRUE(r.stopped);
   EXPECT_FALSE(r.truncated);
   EXPECT_EQ(r.actions, (std::vector<int32_t>{135}));
+}
+
+// A GridEnv that counts the envs alive (the base truncates: the inner one never does).
+core::Scenario Untruncated(core::Scenario s) {
+  s.mutable_mdp()->set_max_actions(1000);
+  return s;
+}
+class CountedEnv final : public core::Env {
+ public:
+  CountedEnv(const core::Scenario& s, std::atomic<int>& alive, std::atomic<int>& most)
+      : core::Env(env::GridEnv(s).spec()), inner_(Untruncated(s)), alive_(alive) {
+    const int now = ++alive_;
+    for (int m = most.load(); now > m && !most.compare_exchange_weak(m, now);) {
+    }
+  }
+  ~CountedEnv() override { --alive_; }
+
+ private:
+  void DoReset(uint64_t seed, core::StepResult& result) override { result = inner_.Reset(seed); }
+  void DoStep(int cell, core::StepResult& result) override {
+    const auto taken = result.info.actions_taken;  // the base's count
+    result = inner_.Step({cell});
+    result.info.actions_taken = taken;
+  }
+  env::GridEnv inner_;
+  std::atomic<int>& alive_;
+};
+
+// A tournament over many scenarios holds one env per thread, not one per scenario per thread
+// (a family of 100 held 100 simulators on each thread, 5 GB): jobs are scenario-major, so a
+// thread done with a scenario never meets it again. Its results are those of a fresh env each.
+TEST(RunTournamentTest, AThreadHoldsOneEnvAtATime) {
+  core::Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_mdp()->set_max_actions(5);
+  TournamentPlan plan;
+  for (int i = 0; i < 12; ++i) plan.scenarios.push_back("table-" + std::to_string(i));
+  plan.agents = {"random", "boustrophedon"};
+  plan.seeds = {0, 1};
+  plan.threads = 2;
+  std::atomic<int> alive{0}, most{0}, built{0};
+  std::mutex mutex;
+  std::set<std::string> seen;
+  std::vector<EpisodeRecord> records;
+  RunTournament(
+      plan,
+      [&](const std::string&) {
+        ++built;
+        return std::make_unique<CountedEnv>(s, alive, most);
+      },
+      [](const std::string& name) { return MakeAgent(name); },
+      [&](const EpisodeRecord& r, int, int) { records.push_back(r); });
+  EXPECT_EQ(records.size(), 12u * 2u * 2u);
+  EXPECT_LE(most.load(), 2) << "at most one env per thread at a time";
+  EXPECT_EQ(alive.load(), 0);
+  EXPECT_LE(built.load(), 12 * 2) << "an env per scenario and thread at most";
+  // the same episodes as on an env of their own
+  for (const EpisodeRecord& r : records) {
+    env::GridEnv fresh(s);
+    std::unique_ptr<Agent> agent = MakeAgent(r.agent);
+    EXPECT_EQ(RunEpisode(fresh, *agent, r.seed).actions, r.actions) << r.agent << " seed " << r.seed;
+  }
 }
 
 }  // namespace
