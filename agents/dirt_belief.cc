@@ -71,6 +71,101 @@ double PoissonNoiseRate(const std::vector<std::pair<float, double>>& values, dou
   return 0.5 * (lo + hi);
 }
 
+// One cell's evidence about the noise of one class: its pixels of each surface, and the counts
+// of the class its readings showed, each distinct count with its weight.
+struct NoiseCell {
+  std::vector<double> exposure;                   // [k] pixels of each surface (0: not a surface here)
+  std::vector<std::pair<double, double>> counts;  // (count, weight)
+  void Add(double count, double weight) {
+    for (auto& [x, w] : counts) {
+      if (x == count) {
+        w += weight;
+        return;
+      }
+    }
+    counts.emplace_back(count, weight);
+  }
+};
+
+// Noise rates per pixel of each surface, f_s in [0, 1]: a clean cell's count of the class is
+// Poisson(μ = Σ_s n_s f_s) over its n_s pixels of each surface. Maximum likelihood (with a
+// Gamma prior of mean `table_rate` and one cell's `pixels` of exposure per surface, so that a
+// surface of a few cells is shrunk to the whole table's rate) over the counts at most
+// T = μ + 2√μ (at least 1): a dirty cell shows more and does not count, and the likelihood
+// is the Poisson's truncated at T, as PoissonNoiseRate's. T follows the fit (a few rounds);
+// each round's rates by the fixed point of the score, f_s ← f_s·Σ n_s y/μ / Σ n_s (1 − p(T)/F(T)).
+// The first guess per surface is the median count per pixel over the cells it covers half of.
+std::vector<double> SurfaceNoiseRates(const std::vector<NoiseCell>& cells, double table_rate, double pixels) {
+  const size_t k = cells.empty() ? 0 : cells.front().exposure.size();
+  std::vector<double> f(k, table_rate), exposed(k, 0.0);
+  for (const NoiseCell& c : cells) {
+    for (size_t s = 0; s < k; ++s) exposed[s] += c.exposure[s];
+  }
+  for (size_t s = 0; s < k; ++s) {
+    if (!(exposed[s] > 0.0)) continue;
+    std::vector<std::pair<double, double>> rates;  // (count per pixel, pixels)
+    for (const NoiseCell& c : cells) {
+      double all = 0.0, mean = 0.0, weight = 0.0;
+      for (double e : c.exposure) all += e;
+      if (!(c.exposure[s] >= 0.5 * all) || !(all > 0.0)) continue;
+      for (const auto& [x, w] : c.counts) mean += x * w, weight += w;
+      if (weight > 0.0) rates.emplace_back(mean / weight / all, c.exposure[s]);
+    }
+    if (rates.empty()) continue;
+    std::sort(rates.begin(), rates.end());
+    double total = 0.0, below = 0.0;
+    for (const auto& r : rates) total += r.second;
+    for (const auto& [rate, w] : rates) {
+      below += w;
+      if (below >= 0.5 * total) {
+        f[s] = rate;
+        break;
+      }
+    }
+  }
+  constexpr int kRounds = 3, kSteps = 25;
+  std::vector<int> cut(cells.size());
+  std::vector<double> num(k), den(k);
+  auto mean_of = [&](const NoiseCell& c) {
+    double mu = 0.0;
+    for (size_t s = 0; s < k; ++s) mu += c.exposure[s] * f[s];
+    return mu;
+  };
+  for (int round = 0; round < kRounds; ++round) {
+    for (size_t i = 0; i < cells.size(); ++i) {
+      const double mu = mean_of(cells[i]);
+      cut[i] = std::max(1, static_cast<int>(std::floor(mu + 2.0 * std::sqrt(mu))));
+    }
+    for (int step = 0; step < kSteps; ++step) {
+      std::fill(num.begin(), num.end(), 0.0);
+      std::fill(den.begin(), den.end(), 0.0);
+      for (size_t i = 0; i < cells.size(); ++i) {
+        const NoiseCell& c = cells[i];
+        const double mu = std::max(mean_of(c), 1e-12);
+        // p(T)/F(T) of a Poisson(μ): the truncation's pull on the score
+        double term = std::exp(-mu), cdf = 0.0;
+        for (int x = 0; x <= cut[i]; ++x) {
+          cdf += term;
+          if (x < cut[i]) term *= mu / (x + 1);
+        }
+        const double pull = cdf > 0.0 ? term / cdf : 0.0;
+        for (const auto& [x, w] : c.counts) {
+          if (x > cut[i]) continue;
+          for (size_t s = 0; s < k; ++s) {
+            num[s] += w * c.exposure[s] * x / mu;
+            den[s] += w * c.exposure[s] * (1.0 - pull);
+          }
+        }
+      }
+      for (size_t s = 0; s < k; ++s) {
+        if (!(exposed[s] > 0.0)) continue;
+        f[s] = std::clamp((f[s] * num[s] + table_rate * pixels) / (den[s] + pixels), 0.0, 1.0);
+      }
+    }
+  }
+  return f;
+}
+
 // The weight in the log-likelihood of each earlier reading of a state read `readings` times,
 // when a share `fresh` of the noise is drawn anew between readings (DirtBelief::Expectation::
 // fresh_share): (n_eff − 1)/(n − 1), n_eff = n / (1 + (n − 1)(1 − fresh)); the newest has 1.
@@ -253,133 +348,130 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // noise; first with the newest readings alone, then — once that share is known — with all)
   //
   // Noise is not the same on every surface: a noisy camera reads a few percent of a green
-  // patch's pixels as the brown of the beans and hardly any of the white table's. Each pixel
-  // of surface s reads as class j with its own rate f_sj, so a cell's floor of j is the mix
+  // patch's pixels as the brown of the beans and hardly any of the white table's, and a dark
+  // stain's sensor noise lands in a dirt class far more often than the table's. Each pixel of
+  // surface s reads as class j with its own rate f_sj, so a cell's floor of j is the mix
   // Σ_s x_s f_sj over the shares x_s of the surfaces in its first reading (the classes a clean
   // does not remove: removal below half the largest), in eighths. f_sj of the classes a clean
-  // removes is fitted on the cells that show more of surface s than of any other (a small patch
-  // has few cells that show it alone: its fit includes its borders, and so is lower than its
-  // own rate), where kMinSurfaceCells do; elsewhere — a surface of fewer cells, the surfaces' own
-  // classes (what a cell shows of another surface is its mix along a border, not noise), a cell
-  // covered in dirt before the model knows what a clean removes — the whole table's floors
-  // (Expectation::floor). fit 0 is the whole table, the others one surface each; the cells'
-  // noise models are the distinct mixes.
-  std::vector<std::vector<size_t>> fit_members(1);
-  for (size_t c = 0; c < n; ++c) fit_members[0].push_back(c);
-  std::vector<size_t> fit_of_class(k, 0);  // the fit of each surface class (0: the whole table's)
-  std::vector<uint32_t> noise_of(n, 0);    // each cell's noise model
+  // removes is fitted over every cell at once (SurfaceNoiseRates: its count of j Poisson with
+  // mean Σ_s n_s f_sj over its n_s pixels of each surface), so that a stain of two or three cells
+  // counts with all of its pixels, borders included, each surface's rate shrunk to the whole
+  // table's by one cell's pixels of pseudo-exposure; the surfaces' own classes (what a cell shows
+  // of another surface is its mix along a border, not noise), and a cell covered in dirt before
+  // the model knows what a clean removes, take the whole table's floors (Expectation::floor).
+  // Model 0 is the whole table's, the others the distinct mixes.
+  std::vector<uint32_t> noise_of(n, 0);        // each cell's noise model
   std::vector<std::vector<uint8_t>> mixes(1);  // per model: eighths per class (model 0: the whole table's)
+  std::vector<std::vector<double>> share(n);   // per cell: its first reading's surface shares (empty: none)
   {
-    std::vector<std::vector<double>> share(n);
-    std::vector<std::vector<size_t>> mostly(k);
     for (size_t c = 0; c < n; ++c) {
       const std::vector<float>& p = history_[c].front().probs;
       double surfaces = 0.0;
       for (size_t j = 0; j < k; ++j) surfaces += model.removal[j] < 0.5 * u_max ? p[j] : 0.0;
       if (!(surfaces > 0.0)) continue;
       share[c].assign(k, 0.0);
-      size_t most = k;
       for (size_t j = 0; j < k; ++j) {
-        if (model.removal[j] >= 0.5 * u_max) continue;
-        share[c][j] = p[j] / surfaces;
-        if (most == k || share[c][j] > share[c][most]) most = j;
+        if (model.removal[j] < 0.5 * u_max) share[c][j] = p[j] / surfaces;
       }
-      mostly[most].push_back(c);
     }
-    for (size_t j = 0; j < k; ++j) {
-      if (static_cast<int>(mostly[j].size()) < kMinSurfaceCells) continue;
-      fit_of_class[j] = fit_members.size();
-      fit_members.push_back(std::move(mostly[j]));
-    }
-    if (fit_members.size() > 1) {  // with no surface of its own, every cell is the whole table
-      for (size_t c = 0; c < n; ++c) {
-        if (share[c].empty()) continue;
-        // eighths, rounded cumulatively: never negative, eight in all
-        std::vector<uint8_t> eighths(k, 0);
-        double cumulative = 0.0;
-        long below = 0;
-        size_t last = 0;  // the last surface the cell shows: it takes what rounding left
-        for (size_t j = 0; j < k; ++j) {
-          cumulative += share[c][j];
-          const long upto = std::min(8L, std::lround(8.0 * cumulative));
-          eighths[j] = static_cast<uint8_t>(std::max(0L, upto - below));
-          below = std::max(below, upto);
-          if (share[c][j] > 0.0) last = j;
-        }
-        eighths[last] = static_cast<uint8_t>(eighths[last] + 8 - below);
-        const auto at = std::find(mixes.begin() + 1, mixes.end(), eighths);
-        noise_of[c] = static_cast<uint32_t>(at - mixes.begin());
-        if (at == mixes.end()) mixes.push_back(std::move(eighths));
+    for (size_t c = 0; c < n; ++c) {
+      if (share[c].empty()) continue;
+      // eighths, rounded cumulatively: never negative, eight in all
+      std::vector<uint8_t> eighths(k, 0);
+      double cumulative = 0.0;
+      long below = 0;
+      size_t last = 0;  // the last surface the cell shows: it takes what rounding left
+      for (size_t j = 0; j < k; ++j) {
+        cumulative += share[c][j];
+        const long upto = std::min(8L, std::lround(8.0 * cumulative));
+        eighths[j] = static_cast<uint8_t>(std::max(0L, upto - below));
+        below = std::max(below, upto);
+        if (share[c][j] > 0.0) last = j;
       }
+      eighths[last] = static_cast<uint8_t>(eighths[last] + 8 - below);
+      const auto at = std::find(mixes.begin() + 1, mixes.end(), eighths);
+      noise_of[c] = static_cast<uint32_t>(at - mixes.begin());
+      if (at == mixes.end()) mixes.push_back(std::move(eighths));
     }
   }
-  const size_t F = fit_members.size(), G = mixes.size();
-  std::vector<std::vector<double>> fitted(F, std::vector<double>(k, 0.0));
+  const size_t G = mixes.size();
+  std::vector<double> table_floor(k, 0.0);                                   // the whole table's
+  std::vector<std::vector<double>> surface_floor(k, std::vector<double>(k, 0.0));  // [s][j]
   std::vector<std::vector<double>> floors(G, std::vector<double>(k, 0.0));
   // the models' floors from the fits: the mix of its surfaces' for the classes a clean removes
   auto compose = [&] {
-    floors[0] = fitted[0];
+    floors[0] = table_floor;
     for (size_t g = 1; g < G; ++g) {
       for (size_t j = 0; j < k; ++j) {
         if (model.removal[j] < 0.5 * u_max) {
-          floors[g][j] = fitted[0][j];
+          floors[g][j] = table_floor[j];
           continue;
         }
         double f = 0.0;
-        for (size_t s = 0; s < k; ++s) f += mixes[g][s] / 8.0 * fitted[fit_of_class[s]][j];
+        for (size_t s = 0; s < k; ++s) f += mixes[g][s] / 8.0 * surface_floor[s][j];
         floors[g][j] = f;
       }
     }
   };
   std::vector<std::pair<float, double>> values;
+  std::vector<NoiseCell> noise_cells;
   auto fit_floors = [&](double fresh) {
-    for (size_t g = 0; g < F; ++g) {
-      for (size_t j = 0; j < k; ++j) {
-        if (g > 0 && model.removal[j] < 0.5 * u_max) continue;  // the whole table's (compose)
-        values.clear();
-        double total = 0.0;
-        for (size_t c : fit_members[g]) {
-          const CellReading& r = history_[c].front();
-          values.emplace_back(r.probs[j], 1.0);
-          const double w = EarlierWeight(r.readings, fresh);
-          if (w > 0.0) {
-            for (const auto& [probs, times] : r.earlier) values.emplace_back(probs[j], w * times);
-          }
+    // the whole table's, over every cell's first state
+    for (size_t j = 0; j < k; ++j) {
+      values.clear();
+      double total = 0.0;
+      for (size_t c = 0; c < n; ++c) {
+        const CellReading& r = history_[c].front();
+        values.emplace_back(r.probs[j], 1.0);
+        const double w = EarlierWeight(r.readings, fresh);
+        if (w > 0.0) {
+          for (const auto& [probs, times] : r.earlier) values.emplace_back(probs[j], w * times);
         }
-        std::sort(values.begin(), values.end());
-        for (const auto& v : values) total += v.second;
-        // the weighted lower and upper quantiles at share q
-        auto quantile = [&](double q, bool upper) {
-          double below = 0.0;
-          for (const auto& [v, w] : values) {
-            below += w;
-            if (upper ? below > q * total : below >= q * total) return v;
-          }
-          return values.back().first;
-        };
-        double& f = fitted[g][j];
-        f = 0.0;
-        if (quantile(0.5, false) >= 0.5f) continue;  // most cells show it
-        // a first guess of λ: from the share showing none while it is a fair count, else the
-        // median (a Poisson's lies about a third above its mean) — on a surface, whose cells
-        // may be mostly dirty (a patch under a cluster of beans), the lower third's (a
-        // Poisson's lies about 0.43 sd below its mean): dirty cells above it do not raise it
-        double none = 0.0;
-        for (const auto& [v, w] : values) {
-          if (v >= static_cast<float>(0.5 / model.pixels)) break;
-          none += w;
-        }
-        double lambda0 = -std::log(std::max(none, 1e-300) / total);
-        if (none < 0.05 * total) {
-          if (g == 0) {
-            lambda0 = std::max(0.5, std::round(quantile(0.5, true) * model.pixels) - 1.0 / 3.0);
-          } else {
-            const double third = std::round(quantile(1.0 / 3.0, true) * model.pixels);
-            lambda0 = std::max(0.5, third + 0.43 * std::sqrt(third));
-          }
-        }
-        f = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
       }
+      std::sort(values.begin(), values.end());
+      for (const auto& v : values) total += v.second;
+      // the weighted lower and upper quantiles at share q
+      auto quantile = [&](double q, bool upper) {
+        double below = 0.0;
+        for (const auto& [v, w] : values) {
+          below += w;
+          if (upper ? below > q * total : below >= q * total) return v;
+        }
+        return values.back().first;
+      };
+      double& f = table_floor[j];
+      f = 0.0;
+      if (quantile(0.5, false) >= 0.5f) continue;  // most cells show it
+      // a first guess of λ: from the share showing none while it is a fair count, else the
+      // median (a Poisson's lies about a third above its mean)
+      double none = 0.0;
+      for (const auto& [v, w] : values) {
+        if (v >= static_cast<float>(0.5 / model.pixels)) break;
+        none += w;
+      }
+      double lambda0 = -std::log(std::max(none, 1e-300) / total);
+      if (none < 0.05 * total) lambda0 = std::max(0.5, std::round(quantile(0.5, true) * model.pixels) - 1.0 / 3.0);
+      f = std::min(PoissonNoiseRate(values, model.pixels, lambda0) / model.pixels, 1.0);
+    }
+    // each surface's, for the classes a clean removes, over the cells that show surfaces
+    for (size_t j = 0; j < k; ++j) {
+      if (model.removal[j] < 0.5 * u_max) continue;
+      noise_cells.clear();
+      for (size_t c = 0; c < n; ++c) {
+        if (share[c].empty()) continue;
+        const CellReading& r = history_[c].front();
+        NoiseCell cell;
+        cell.exposure.resize(k);
+        for (size_t s = 0; s < k; ++s) cell.exposure[s] = model.pixels * share[c][s];
+        cell.Add(std::round(r.probs[j] * model.pixels), 1.0);
+        const double w = EarlierWeight(r.readings, fresh);
+        if (w > 0.0) {
+          for (const auto& [probs, times] : r.earlier) cell.Add(std::round(probs[j] * model.pixels), w * times);
+        }
+        noise_cells.push_back(std::move(cell));
+      }
+      const std::vector<double> rates = SurfaceNoiseRates(noise_cells, table_floor[j], model.pixels);
+      for (size_t s = 0; s < k; ++s) surface_floor[s][j] = rates[s];
     }
   };
   fit_floors(0.0);
@@ -411,7 +503,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       for (size_t j = 0; j < k; ++j) {
         const double rho = model.removal[j], f = floors[g][j];
         nz.offset += rho * f;
-        floor_sum += f;
+        floor_sum += floors[0][j];  // a dirt pixel's misreads: its own colour's, not the surface's
         var += rho * rho * f * (1.0 - f) / model.pixels;
         if (rho >= 0.5 * u_max) {
           counted += rho * f;
@@ -499,6 +591,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // largest value over the bins, so that a reading far from every bin (a model change, a
   // reading the model cannot explain) still ranks the bins instead of underflowing to zero.
   // Readings are whole pixel counts, so few distinct z occur: each is computed once per surface.
+  std::vector<double> log_factorial;  // ln n!, as far as the terms below have needed
   auto likelihood = [&](size_t g, std::span<const float> probs, std::vector<double>& l) {
     Noise& nz = noise[g];
     const double z = model.Reading(probs);
@@ -523,9 +616,11 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       const int hi = static_cast<int>(n_hat + 6.0 * std::sqrt(n_hat + lam) + 8.0);
       double most = -std::numeric_limits<double>::infinity();
       terms.resize(static_cast<size_t>(hi - lo + 1));
+      while (log_factorial.size() <= static_cast<size_t>(hi)) log_factorial.push_back(LogGamma(static_cast<double>(log_factorial.size()) + 1.0));
+      const double log_lam = std::log(lam);
       for (int nn = lo; nn <= hi; ++nn) {
         const double r = (z - mean - nz.step * nn) / spread;
-        const double t = nn * std::log(lam) - lam - LogGamma(nn + 1.0) - 0.5 * r * r;
+        const double t = nn * log_lam - lam - log_factorial[static_cast<size_t>(nn)] - 0.5 * r * r;
         terms[static_cast<size_t>(nn - lo)] = t;
         most = std::max(most, t);
       }

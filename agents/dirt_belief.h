@@ -18,9 +18,10 @@
 /// without acting: most cells of a table hold no dirt, and the cells that show few pixels of
 /// j fit a Poisson truncated above them, so that the dirty cells do not count. A class most
 /// cells show (the table itself) has no floor: it is not what a clean removes. The floors of
-/// the classes a clean removes are fitted per surface (a class a clean does not remove), on the
-/// cells that show most of it, and a cell's floor is the mix of its surfaces': a noisy camera
-/// reads a green patch's pixels as dirt far more often than a white table's.
+/// the classes a clean removes are fitted per surface (a class a clean does not remove), over
+/// every cell's pixels of it at once, and a cell's floor is the mix of its surfaces': a noisy
+/// camera reads a green patch's, or a small dark stain's, pixels as dirt far more often than a
+/// white table's.
 ///
 /// The posterior of each cell's u lives on a grid of bins of whole dirt pixels (a cell holds
 /// a whole number of them, and a reading counts whole pixels), geometric beyond 31:
@@ -81,9 +82,6 @@ class DirtBelief {
  public:
   /// Bins of the posterior grid over [0, u_max] (denser near 0, where the decisions are).
   static constexpr int kBins = 96;
-  /// Cells showing more of one surface than of any other that it needs for noise floors of its
-  /// own (fewer: the whole table's).
-  static constexpr int kMinSurfaceCells = 8;
   /// Prior mass mixed into a cell's posterior by each clean.
   static constexpr double kComeBack = 0.02;
 

@@ -231,6 +231,38 @@ TEST(DirtBeliefTest, EachSurfaceHasItsOwnNoiseFloor) {
   EXPECT_LT(patch, 0.25 * e.now[55]) << "thirty patch cells of noise: a quarter of the dirty cell at most";
 }
 
+// A dark stain of three cells and two halves whose pixels read as dirt ten times a hundred (the
+// sensor's noise in dark colours), on a table that reads one pixel in five cells: far fewer
+// cells than a surface of its own would need, yet its noise is its own, not dirt, while dirt on
+// it still is.
+TEST(DirtBeliefTest, ASmallStainsNoiseIsItsOwnNotDirt) {
+  constexpr int k = 3;
+  std::vector<float> probs(static_cast<size_t>(k * kN), 0.0f);
+  auto set = [&](int c, float table, float stain, float dirt) {
+    probs[static_cast<size_t>(k * c)] = table;
+    probs[static_cast<size_t>(k * c + 1)] = stain;
+    probs[static_cast<size_t>(k * c + 2)] = dirt;
+  };
+  for (int c = 0; c < kN; ++c) {
+    const float dirt = c % 5 == 0 ? 0.01f : 0.0f;
+    set(c, 1.0f - dirt, 0.0f, dirt);
+  }
+  set(44, 0.0f, 0.91f, 0.09f);
+  set(45, 0.0f, 0.89f, 0.11f);
+  set(54, 0.0f, 0.63f, 0.37f);   // thirty pixels of dirt on the stain, and its seventy pixels' noise
+  set(46, 0.47f, 0.47f, 0.06f);  // half stain: half its noise
+  set(34, 0.48f, 0.48f, 0.04f);
+  set(77, 0.90f, 0.0f, 0.10f);   // ten pixels on the table: dirt
+  DirtBelief belief;
+  belief.Reset(probs, k, kRows, kCols);
+  const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}, .measured = {}};
+  const auto e = belief.Update(model);
+  const double pixel = 0.9 / 100.0;
+  for (int c : {44, 45, 46, 34}) EXPECT_LT(e.now[static_cast<size_t>(c)], 3.0 * pixel) << "cell " << c << ": the stain's noise";
+  EXPECT_NEAR(e.now[54], 0.9 * 0.30, 5.0 * pixel) << "dirt on the stain";
+  EXPECT_NEAR(e.now[77], 0.9 * 0.10, 2.0 * pixel) << "dirt on the table";
+}
+
 // A cell's surface mix is counted in eighths that sum to eight, whatever its shares: here
 // five shares of 3/16 and one of 1/16, each exactly halfway between two eighths (rounded one by
 // one they would make eleven). k = 8: seven surfaces, surface 1 noisy (ten dirt pixels a cell),
