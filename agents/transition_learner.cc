@@ -25,6 +25,21 @@ double NormalQuantile(double p) {
   return 0.5 * (lo + hi);
 }
 
+// Whether a class whose clean outcomes measure its removal rate at `rate` ± `sd` (normal; the
+// rate as measured, negative ones included) is a surface's (rate 0) rather than dirt's (a rate
+// uniform in [0, 1]) by a Bayes factor of at least kSurfaceEvidence: the normal's density at 0
+// against its mass over [0, 1]. A measurement that tells nothing (sd far above 1) has a factor
+// near 1 whatever its rate, and leaves the class removable. A rate known exactly (sd 0) is
+// dirt's when it is above 0.
+constexpr double kSurfaceEvidence = 3.0;
+bool SurfaceByTheEvidence(double rate, double sd) {
+  if (!(sd > 0.0)) return !(rate > 0.0);
+  const double z = rate / sd;
+  const double at_zero = std::exp(-0.5 * z * z) / (sd * std::sqrt(2.0 * std::numbers::pi));
+  const double dirt = 0.5 * (std::erfc(-(1.0 - rate) / (sd * std::numbers::sqrt2)) - std::erfc(rate / (sd * std::numbers::sqrt2)));
+  return at_zero >= kSurfaceEvidence * dirt;
+}
+
 // Whether f(i) holds for every cell i of the 3x3 block around `cell` (fewer at the grid's edge;
 // the cell itself included), in row-major order, stopping at the first that does not.
 template <typename F>
@@ -404,12 +419,21 @@ ReadingModel TransitionLearner::Reading() const {
   // a class the seen cleans show a clean removes at most stop_fraction as fast as the most
   // removable one (its rate z sd higher, at the stop's confidence) removes nothing: a surface's
   // net change is noise around none, clamped at 0 a small positive rate half the time, and that
-  // rate over a surface's many pixels would read as dirt no clean takes. A class seen too little
-  // to tell keeps its rate (the prior presumes it removable).
+  // rate over a surface's many pixels would read as dirt no clean takes. So does a class that
+  // the evidence shows a surface (SurfaceByTheEvidence): a swaying camera moves a stain's border
+  // across a cell by tens of pixels, one clean's outcome can put its rate at 0.15 ± 0.15, and
+  // the first rule keeps it for tens of cleans. The most removable class is never zeroed by the
+  // evidence alone: cleans of cells that held no dirt (on a table whose colours perception split
+  // wrongly) show every class a surface, and the learner stopped at once with all its dirt
+  // left. A class seen too little to tell keeps its rate (the prior presumes it removable).
   const double most = m.MaxRemovable();
+  const size_t first = static_cast<size_t>(std::max_element(m.removal.begin(), m.removal.end()) - m.removal.begin());
   for (int j = 0; j < k; ++j) {
     const size_t i = static_cast<size_t>(j);
-    if (m.removal[i] + upper_z_ * std::sqrt(m.removal_variance[i]) <= config_.stop_fraction * most) m.removal[i] = 0.0;
+    const double sd = std::sqrt(m.removal_variance[i]);
+    if (m.removal[i] + upper_z_ * sd <= config_.stop_fraction * most || (i != first && SurfaceByTheEvidence(m.measured[i], sd))) {
+      m.removal[i] = 0.0;
+    }
   }
   // the cells' size in pixels: what the seen outcomes counted, per step that delivered some
   m.pixels = seen_cleans_ > 0 ? pixels_sum_ / seen_cleans_ : 0.0;

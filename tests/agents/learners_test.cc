@@ -203,6 +203,39 @@ TEST(TransitionLearnerTest, ASurfaceRateWithinItsNoiseRemovesNothing) {
   EXPECT_EQ(unsure.Act(beans.state).index, 50) << "the dirty cell is worth a trip";
 }
 
+// A swaying camera moves a stain's border across a cell by tens of pixels: six cleans of the
+// stain's border cells, whose outcomes lose 34, 10, 20 and none of its 73 pixels to the table or
+// gain 10 and 15, put its rate at 0.09 ± 0.09 — far from "at most stop_fraction of the
+// beans' rate" at its bound, so that rule keeps it, and a table of stain and no beans would hold
+// dirt. The density of that measurement at 0 (a surface) is more than three times its mass over
+// [0, 1] (dirt): the stain removes nothing, the beans still do, and the learner stops. Half the
+// outcomes tell nothing that decisive, and the stain stays removable.
+TEST(TransitionLearnerTest, AStainWhoseRateIsASurfacesByTheEvidenceRemovesNothing) {
+  Table t;
+  for (int c = 0; c < 60; ++c) t.Set(c, {0.3f, 0.7f, 0.0f});  // stain borders over 60 cells
+  core::StepResult r = t.state;
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  const std::vector<std::vector<int32_t>> outcomes = {
+      {100, 0, 0, 34, 39, 0, 80, 0, 20}, {100, 0, 0, 10, 63, 0, 80, 0, 20}, {90, 10, 0, 0, 73, 0, 80, 0, 20},
+      {100, 0, 0, 20, 53, 0, 80, 0, 20}, {85, 15, 0, 0, 73, 0, 80, 0, 20},  {100, 0, 0, 0, 73, 0, 80, 0, 20}};
+  TransitionLearner half;
+  half.Reset(t.spec, t.state, 0);
+  for (size_t i = 0; i < outcomes.size(); ++i) {
+    r.info.cell_transitions = outcomes[i];
+    learner.Observe(r);
+    if (i < 3) half.Observe(r);
+  }
+  EXPECT_GT(half.Reading().removal[1], 0.1) << "three outcomes: not decisive";
+  const ReadingModel m = learner.Reading();
+  const double sd = std::sqrt(m.removal_variance[1]);
+  EXPECT_GT(m.measured[1], 0.05);
+  EXPECT_GT(m.measured[1] + 1.645 * sd, 0.05 * m.removal[2]) << "the bound of the first rule keeps it";
+  EXPECT_EQ(m.removal[1], 0.0) << "measured " << m.measured[1] << " ± " << sd;
+  EXPECT_GT(m.removal[2], 0.7);
+  EXPECT_EQ(learner.Act(t.state).index, t.spec.stop_action()) << "no bean on the table";
+}
+
 // A camera that sways moves a surface's border across a cell from frame to frame, and the cell
 // is chosen on a frame that shows more of the surface than it holds: measured against that
 // frame, every clean would remove some of it (a rate of 0.07 on paper-env-2's red checks, and
