@@ -33,6 +33,16 @@ struct Readings {
 
 ReadingModel Removes(double rho) { return ReadingModel{.removal = {0.0, rho}, .pixels = 100.0, .removal_variance = {}, .measured = {}}; }
 
+// A 10 x 10 table, k = 3: the table, a second surface (a patch, a stain), dirt; all zero until set.
+struct ThreeClasses {
+  std::vector<float> probs = std::vector<float>(3 * kN, 0.0f);
+  void Set(int cell, float table, float surface, float dirt) {
+    probs[static_cast<size_t>(3 * cell)] = table;
+    probs[static_cast<size_t>(3 * cell + 1)] = surface;
+    probs[static_cast<size_t>(3 * cell + 2)] = dirt;
+  }
+};
+
 TEST(DirtBeliefTest, NoiseOnEveryCellIsNotDirt) {
   Readings r(0.01f);
   r.Set(55, 0.4f);
@@ -200,26 +210,21 @@ TEST(DirtBeliefTest, AClassACleanHardlyRemovesIsNotCountedAsDirtPixels) {
 TEST(DirtBeliefTest, EachSurfaceHasItsOwnNoiseFloor) {
   constexpr int k = 3;
   constexpr int kPatchCounts[] = {6, 7, 8, 8, 9, 9, 10, 10, 10, 11, 11, 12, 12, 13, 14};  // mean 10
-  std::vector<float> probs(static_cast<size_t>(k * kN), 0.0f);
-  auto set = [&](int c, float table, float patch, float dirt) {
-    probs[static_cast<size_t>(k * c)] = table;
-    probs[static_cast<size_t>(k * c + 1)] = patch;
-    probs[static_cast<size_t>(k * c + 2)] = dirt;
-  };
+  ThreeClasses r;
   for (int c = 0; c < kN; ++c) {
     if (c % kCols < 3) {
       const float dirt = 0.01f * static_cast<float>(kPatchCounts[(c * 7) % 15]);
-      set(c, 0.0f, 1.0f - dirt, dirt);
+      r.Set(c, 0.0f, 1.0f - dirt, dirt);
     } else {
       const float dirt = c % 5 == 0 ? 0.01f : 0.0f;
-      set(c, 1.0f - dirt, 0.0f, dirt);
+      r.Set(c, 1.0f - dirt, 0.0f, dirt);
     }
   }
-  set(55, 0.88f, 0.0f, 0.12f);   // twelve pixels of dirt on the table: dirt
-  set(30, 0.0f, 0.88f, 0.12f);   // twelve on the patch: its noise
-  set(33, 0.47f, 0.47f, 0.06f);  // half patch, half table, six: about the mix's noise (5.1)
+  r.Set(55, 0.88f, 0.0f, 0.12f);   // twelve pixels of dirt on the table: dirt
+  r.Set(30, 0.0f, 0.88f, 0.12f);   // twelve on the patch: its noise
+  r.Set(33, 0.47f, 0.47f, 0.06f);  // half patch, half table, six: about the mix's noise (5.1)
   DirtBelief belief;
-  belief.Reset(probs, k, kRows, kCols);
+  belief.Reset(r.probs, k, kRows, kCols);
   const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}, .measured = {}};
   const auto e = belief.Update(model);
   const double pixel = 0.9 / 100.0;
@@ -237,24 +242,19 @@ TEST(DirtBeliefTest, EachSurfaceHasItsOwnNoiseFloor) {
 // it still is.
 TEST(DirtBeliefTest, ASmallStainsNoiseIsItsOwnNotDirt) {
   constexpr int k = 3;
-  std::vector<float> probs(static_cast<size_t>(k * kN), 0.0f);
-  auto set = [&](int c, float table, float stain, float dirt) {
-    probs[static_cast<size_t>(k * c)] = table;
-    probs[static_cast<size_t>(k * c + 1)] = stain;
-    probs[static_cast<size_t>(k * c + 2)] = dirt;
-  };
+  ThreeClasses r;
   for (int c = 0; c < kN; ++c) {
     const float dirt = c % 5 == 0 ? 0.01f : 0.0f;
-    set(c, 1.0f - dirt, 0.0f, dirt);
+    r.Set(c, 1.0f - dirt, 0.0f, dirt);
   }
-  set(44, 0.0f, 0.91f, 0.09f);
-  set(45, 0.0f, 0.89f, 0.11f);
-  set(54, 0.0f, 0.63f, 0.37f);   // thirty pixels of dirt on the stain, and its seventy pixels' noise
-  set(46, 0.47f, 0.47f, 0.06f);  // half stain: half its noise
-  set(34, 0.48f, 0.48f, 0.04f);
-  set(77, 0.90f, 0.0f, 0.10f);   // ten pixels on the table: dirt
+  r.Set(44, 0.0f, 0.91f, 0.09f);
+  r.Set(45, 0.0f, 0.89f, 0.11f);
+  r.Set(54, 0.0f, 0.63f, 0.37f);   // thirty pixels of dirt on the stain, and its seventy pixels' noise
+  r.Set(46, 0.47f, 0.47f, 0.06f);  // half stain: half its noise
+  r.Set(34, 0.48f, 0.48f, 0.04f);
+  r.Set(77, 0.90f, 0.0f, 0.10f);   // ten pixels on the table: dirt
   DirtBelief belief;
-  belief.Reset(probs, k, kRows, kCols);
+  belief.Reset(r.probs, k, kRows, kCols);
   const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}, .measured = {}};
   const auto e = belief.Update(model);
   const double pixel = 0.9 / 100.0;
