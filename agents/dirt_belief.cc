@@ -441,7 +441,11 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
       };
       double& f = table_floor[j];
       f = 0.0;
-      if (quantile(0.5, false) >= 0.5f) continue;  // most cells show it
+      // most cells show it — or, for a surface (a class a clean does not remove), a third of them
+      // do: a two-tone table's other half, whose floor fitted over its own cells and the rest
+      // came out near half its pixels, flipping from step to step with the median, and took the
+      // dirt pixels' gain (1 − Σ floors) to nothing
+      if (quantile(model.removal[j] < 0.5 * u_max ? 2.0 / 3.0 : 0.5, false) >= 0.5f) continue;
       // a first guess of λ: from the share showing none while it is a fair count, else the
       // median (a Poisson's lies about a third above its mean)
       double none = 0.0;

@@ -263,6 +263,37 @@ TEST(DirtBeliefTest, ASmallStainsNoiseIsItsOwnNotDirt) {
   EXPECT_NEAR(e.now[77], 0.9 * 0.10, 2.0 * pixel) << "dirt on the table";
 }
 
+// A two-tone table: 45 of its 100 cells the second surface, ten along the border between, every
+// cell showing a pixel or three of the other surface (noise). Each surface's readings have their
+// median on the border, under half, and fitted as noise over their own cells and the rest their
+// floors came out at a tenth of the pixels (paper-tables-864: half, flipping with the median from
+// step to step), which the dirt pixels' gain (1 − Σ floors) took as misreads: a cell with thirty
+// pixels of dirt read as thirty-eight (on 864 the estimate of the table's dirt jumped fourfold). A
+// surface a third of the table shows has no floor.
+TEST(DirtBeliefTest, ATwoToneTablesSurfacesHaveNoFloor) {
+  constexpr int k = 3;
+  ThreeClasses r;
+  for (int c = 0; c < kN; ++c) {
+    const float other = 0.01f * static_cast<float>(1 + c % 3), dirt = c % 5 == 0 ? 0.01f : 0.0f;
+    if (c < 45) {
+      r.Set(c, other, 1.0f - other - dirt, dirt);
+    } else if (c < 55) {  // the border between the two: 45–54 % the second surface
+      const float second = 0.01f * static_cast<float>(c);
+      r.Set(c, 1.0f - second - dirt, second, dirt);
+    } else {
+      r.Set(c, 1.0f - other - dirt, other, dirt);
+    }
+  }
+  r.Set(77, 0.68f, 0.02f, 0.30f);  // thirty pixels of dirt
+  DirtBelief belief;
+  belief.Reset(r.probs, k, kRows, kCols);
+  const ReadingModel model{.removal = {0.0, 0.0, 0.9}, .pixels = 100.0, .removal_variance = {}, .measured = {}};
+  const auto e = belief.Update(model);
+  EXPECT_EQ(e.floor[0], 0.0);
+  EXPECT_EQ(e.floor[1], 0.0);
+  EXPECT_NEAR(e.now[77], 0.9 * 0.30, 3.0 * 0.9 / 100.0);
+}
+
 // A cell's surface mix is counted in eighths that sum to eight, whatever its shares: here
 // five shares of 3/16 and one of 1/16, each exactly halfway between two eighths (rounded one by
 // one they would make eleven). k = 8: seven surfaces, surface 1 noisy (ten dirt pixels a cell),
