@@ -170,10 +170,9 @@ int RunPerceive(const PerceiveOptions& opt) {
   cv::Mat labelled = camera * 0.3;
   for (size_t i = 0; i < obs.labels.size(); ++i) {
     if (obs.labels[i] == perception::kNoLabel) continue;
-    labelled.at<cv::Vec3b>(static_cast<int>(i) / frame.rgb.width, static_cast<int>(i) % frame.rgb.width) = [&] {
-      const cv::Scalar c = Bgr(classes.mean_rgb(obs.labels[i]));
-      return cv::Vec3b(static_cast<uint8_t>(c[0]), static_cast<uint8_t>(c[1]), static_cast<uint8_t>(c[2]));
-    }();
+    const cv::Scalar c = Bgr(classes.mean_rgb(obs.labels[i]));
+    labelled.at<cv::Vec3b>(static_cast<int>(i) / frame.rgb.width, static_cast<int>(i) % frame.rgb.width) =
+        cv::Vec3b(cv::saturate_cast<uint8_t>(c[0]), cv::saturate_cast<uint8_t>(c[1]), cv::saturate_cast<uint8_t>(c[2]));
   }
   WritePng(opt.out + "/labels.png", labelled);
 
