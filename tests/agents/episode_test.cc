@@ -4,8 +4,8 @@
 
 #include <atomic>
 #include <memory>
-#include <mutex>
-#include <set>
+#include <string>
+#include <vector>
 
 #include "agents/random_agent.h"
 #include "agents/tournament.h"
@@ -96,8 +96,6 @@ TEST(RunTournamentTest, AThreadHoldsOneEnvAtATime) {
   plan.seeds = {0, 1};
   plan.threads = 2;
   std::atomic<int> alive{0}, most{0}, built{0};
-  std::mutex mutex;
-  std::set<std::string> seen;
   std::vector<EpisodeRecord> records;
   RunTournament(
       plan,
