@@ -501,13 +501,17 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // (from the floors as they are: again once the second fit has moved them)
   auto build_noise = [&] {
     noise.assign(G, Noise{});
+    // a dirt pixel read as dirt: its own colour's misreads, the whole table's floors, whatever
+    // surface it lies on
+    double floor_sum = 0.0;
+    for (size_t j = 0; j < k; ++j) floor_sum += floors[0][j];
+    const double gain = std::max(0.05, 1.0 - floor_sum);
     for (size_t g = 0; g < G; ++g) {
       Noise& nz = noise[g];
-      double floor_sum = 0.0, var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
+      double var = 0.0, counted = 0.0, second = 0.0, blur = 0.0;
       for (size_t j = 0; j < k; ++j) {
         const double rho = model.removal[j], f = floors[g][j];
         nz.offset += rho * f;
-        floor_sum += floors[0][j];  // a dirt pixel's misreads: its own colour's, not the surface's
         var += rho * rho * f * (1.0 - f) / model.pixels;
         if (rho >= 0.5 * u_max) {
           counted += rho * f;
@@ -517,7 +521,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
         }
       }
       nz.sd = std::sqrt(var);
-      nz.gain = std::max(0.05, 1.0 - floor_sum);
+      nz.gain = gain;
       nz.step = counted > 0.0 ? second / counted : 0.0;        // z of one noise count
       nz.lambda = nz.step > 0.0 ? counted / nz.step : 0.0;     // noise counts on a clean cell
       nz.shift = nz.offset - counted;                          // the continuous part's mean
