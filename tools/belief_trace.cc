@@ -1,6 +1,8 @@
 // belief_trace: one episode of a learner, step by step, its belief against the simulator's
 // truth — what showed why the occluded learner stopped late (docs/mdp.md#noise-aware-value-and-
-// stopping: a clean's reach, hidden cells, Uncover).
+// stopping: a clean's reach, hidden cells, Uncover). SEED is the episode's, as a tournament's
+// episodes.jsonl records it: the env and the agent are seeded as in a tournament, so the trace
+// is that episode.
 //
 //   belief_trace SCENARIO SEED [--fidelity physics|grid] [--mode retract|occluded]
 //                [--agent transition-learner|lookahead] [--actions N]
@@ -9,7 +11,7 @@
 // statistic (the bound over what the first observation showed, stop at <= 0.05), E[Σu] and its
 // sd, the bound, the rate a clean leaves (± sd), the reaches, the cells in view, the pending
 // cells, the outcomes seen; then every cell the belief holds dirt in, or the truth does:
-// "cell: E[u]/sd (efficacy, true dirt share, in view)". Privileged: a study tool, never an agent.
+// "cell: E[u]/sd (efficacy, true dirt share, in view, p observed class shares)". Privileged: a study tool, never an agent.
 
 #include <cmath>
 #include <cstdio>
@@ -17,6 +19,7 @@
 #include <memory>
 #include <string>
 
+#include "agents/episode.h"
 #include "agents/lookahead_planner.h"
 #include "agents/transition_learner.h"
 #include "env/core/scenario.h"
@@ -83,7 +86,7 @@ int main(int argc, char** argv) {
       agent = std::make_unique<agents::TransitionLearner>();
     }
     core::StepResult r = env->Reset(seed);
-    agent->Reset(env->spec(), r, seed);
+    agent->Reset(env->spec(), r, agents::AgentSeed(seed));  // as RunEpisode seeds it
     const int n = env->spec().num_cells();
     for (long t = 0; t < actions; ++t) {
       const core::Action a = agent->Act(r);
@@ -115,9 +118,16 @@ int main(int argc, char** argv) {
         const double true_share = i < truth.size() ? truth[i] : 0.0;
         if (d.now.size() <= i || (d.now[i] < 0.002 && true_share <= 0.0)) continue;
         char cell[128];
-        std::snprintf(cell, sizeof cell, " %d:%.3f/%.3f(e%.2f,t%.2f,%s)", c, d.now[i], std::sqrt(d.var[i]), d.efficacy[i], true_share,
+        std::snprintf(cell, sizeof cell, " %d:%.3f/%.3f(e%.2f,t%.2f,%s,p", c, d.now[i], std::sqrt(d.var[i]), d.efficacy[i], true_share,
                       r.observation.observed[i] ? "seen" : "hidden");
         cells += cell;
+        const int k = env->spec().num_classes;
+        for (int j = 0; j < k; ++j) {  // the cell's observed class distribution
+          char prob[16];
+          std::snprintf(prob, sizeof prob, "%s%.3f", j == 0 ? "" : "/", r.observation.class_probs[i * static_cast<size_t>(k) + static_cast<size_t>(j)]);
+          cells += prob;
+        }
+        cells += ")";
       }
       std::printf("   %s\n", cells.c_str());
       if (a.index == env->spec().stop_action() || !env->episode_running()) break;
