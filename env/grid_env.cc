@@ -189,61 +189,66 @@ void GridEnv::PaintTruth() {
 
 template <int K>
 void GridEnv::ReobserveK(uint16_t* joint, int32_t* transitions) {
-  constexpr int groups = K * K;  // group g = (true class g / k, previous observed class g % k)
-  int next[groups] = {};
+  int next[K * K] = {};  // group t * K + o: pixels of true class t now read as class o
   const core::BinomialSampler& noise = samplers_[static_cast<size_t>(noise_sampler_)];
-  // Each pixel's label flips on its own with probability noise, so the flips among `count`
-  // pixels of true class t are Binomial(count, noise), independently of any other pixels';
-  // each flipped pixel reads a uniform one of the k-1 other classes. `o`: the pixels' previous
-  // label, whose move to the new one is counted in `transitions` when `track` is true.
-  auto reread = [&](auto track, int t, int o, int count) {
+  // Each pixel's label flips on its own with probability noise, so the flips among the `count`
+  // pixels of true class t are Binomial(count, noise), whatever they read before; each flipped
+  // pixel reads a uniform one of the k-1 other classes.
+  for (int t = 0; t < K; ++t) {
+    uint16_t* before = &joint[t * K];  // pixels of true class t by their previous label
+    int count = 0;
+    for (int o = 0; o < K; ++o) count += before[o];
+    if (count == 0) continue;
     const int flips = noise.Sample(rng_, count);
-    next[t * K + t] += count - flips;
-    if constexpr (track) transitions[o * K + t] += count - flips;
-    if constexpr (K == 2) {  // one other class: every flipped pixel reads it
-      next[t * K + 1 - t] += flips;
-      if constexpr (track) transitions[o * K + 1 - t] += flips;
-    } else if constexpr (K == 3) {
-      // two other classes, each flipped pixel one of them by a fair bit: how many read the
-      // second is the number of ones among `flips` random bits (64 per draw)
-      for (int left = flips; left > 0; left -= 64) {
-        const int bits = left < 64 ? left : 64;
-        const uint64_t draw = rng_.NextU64();
-        const int second = core::CountOnes(bits == 64 ? draw : draw & ((uint64_t{1} << bits) - 1));
-        const int seen_first = 0 + (0 >= t), seen_second = 1 + (1 >= t);
-        next[t * K + seen_first] += bits - second;
-        next[t * K + seen_second] += second;
-        if constexpr (track) {
-          transitions[o * K + seen_first] += bits - second;
-          transitions[o * K + seen_second] += second;
+    if (transitions == nullptr) {  // the previous labels need not be paired with the new ones
+      next[t * K + t] += count - flips;
+      if constexpr (K == 2) {  // one other class: every flipped pixel reads it
+        next[t * K + 1 - t] += flips;
+      } else if constexpr (K == 3) {
+        // two other classes, each flipped pixel one of them by a fair bit: how many read the
+        // second is the number of ones among `flips` random bits (64 per draw)
+        for (int left = flips; left > 0; left -= 64) {
+          const int bits = left < 64 ? left : 64;
+          const uint64_t draw = rng_.NextU64();
+          const int second = core::CountOnes(bits == 64 ? draw : draw & ((uint64_t{1} << bits) - 1));
+          next[t * K + (t == 0 ? 1 : 0)] += bits - second;
+          next[t * K + (t == 2 ? 1 : 2)] += second;
+        }
+      } else {
+        for (int f = 0; f < flips; f += 2) {  // two flipped pixels' classes from one 64-bit draw
+          uint32_t first, second;
+          rng_.UniformInt2(K - 1, K - 1, first, second);
+          ++next[t * K + static_cast<int>(first) + (static_cast<int>(first) >= t)];
+          if (f + 1 < flips) ++next[t * K + static_cast<int>(second) + (static_cast<int>(second) >= t)];
         }
       }
-    } else {
-      auto flip = [&](uint32_t shift) {
-        const int seen = static_cast<int>(shift) + (static_cast<int>(shift) >= t);
-        ++next[t * K + seen];
-        if constexpr (track) ++transitions[o * K + seen];
-      };
-      for (int f = 0; f < flips; f += 2) {  // two flipped pixels' classes from one 64-bit draw
-        uint32_t first, second;
-        rng_.UniformInt2(K - 1, K - 1, first, second);
-        flip(first);
-        if (f + 1 < flips) flip(second);
+      continue;
+    }
+    // Paired: which pixels flipped, drawn without replacement from the `count` (given their
+    // number, the flips per previous label are multivariate hypergeometric — the same law as
+    // a Binomial(pixels, noise) per previous label, at one draw per flip, not one per label).
+    int kept[K];
+    for (int o = 0; o < K; ++o) kept[o] = before[o];
+    for (int f = 0, left = count; f < flips; ++f, --left) {
+      uint32_t pixel, shift = 0;  // the flipped pixel's rank among those left; its new class
+      if constexpr (K == 2) {
+        pixel = static_cast<uint32_t>(rng_.UniformInt(static_cast<uint64_t>(left)));
+      } else {
+        rng_.UniformInt2(static_cast<uint32_t>(left), K - 1, pixel, shift);
       }
+      int o = 0;  // its previous label: the group its rank falls in
+      for (int below = kept[0], q = 1; q < K; below += kept[q], ++q) o += static_cast<int>(pixel) >= below;
+      --kept[o];
+      const int seen = K == 2 ? 1 - t : static_cast<int>(shift) + (static_cast<int>(shift) >= t);
+      ++next[t * K + seen];
+      ++transitions[o * K + seen];
     }
-  };
-  if (transitions == nullptr) {  // a true class's pixels at once, whatever they read before
-    for (int t = 0; t < K; ++t) {
-      int count = 0;
-      for (int o = 0; o < K; ++o) count += joint[t * K + o];
-      if (count > 0) reread(std::false_type{}, t, -1, count);
-    }
-  } else {  // group by group (most cells hold one to three)
-    for (int g = 0; g < groups; ++g) {
-      if (joint[g] > 0) reread(std::true_type{}, g / K, g % K, joint[g]);
+    for (int o = 0; o < K; ++o) {
+      next[t * K + t] += kept[o];
+      transitions[o * K + t] += kept[o];
     }
   }
-  for (int g = 0; g < groups; ++g) joint[g] = static_cast<uint16_t>(next[g]);
+  for (int g = 0; g < K * K; ++g) joint[g] = static_cast<uint16_t>(next[g]);
 }
 
 template <int K>

@@ -19,10 +19,11 @@
 /// Speed. A cell is held as counts of pixels per (true class, observed class), and every
 /// change is sampled as counts, never pixel by pixel: true transitions as binomials (by
 /// table-driven inversion) per group, observation noise as a Binomial(pixels, noise) number of
-/// flips per group (pixels flip independently) — per true class where the previous labels
-/// need not be paired with the new ones (every cell but the acted one) — each flip to a
-/// uniform other class. A step costs O(k² + expected flips) plus the update of one cell of the
-/// observation (of every cell, O(n·(k² + expected flips)), with EVERY_CELL).
+/// flips per true class (pixels flip independently), each flip to a uniform other class; where
+/// the previous labels are paired with the new ones (the acted cell's cell_transitions), which
+/// pixels flipped is drawn without replacement, one draw per flip (per previous label that is
+/// a Binomial(pixels, noise) too). A step costs O(k² + expected flips) plus the update of one
+/// cell of the observation (of every cell, O(n·(k² + expected flips)), with EVERY_CELL).
 
 #include <cstdint>
 #include <vector>

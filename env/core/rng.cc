@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <vector>
 
@@ -61,6 +62,12 @@ int BinomialSampler::Invert(Rng& rng, int n) const {
   int x = 0;
   if (small_p_ > 0.0 && n > 0) {
     double u = rng.Uniform01();
+    if (static_cast<size_t>(n) * kWindow < window_.size()) {
+      const double* cdf = &window_[static_cast<size_t>(n) * kWindow];
+      for (int i = 0; i < kWindow; ++i) x += u >= cdf[i] ? 1 : 0;
+      if (x < kWindow) return flipped_ ? n - x : x;
+      x = 0;  // beyond the window: the walk, from the start, with the same u
+    }
     double f = q_pow_[static_cast<size_t>(n)];
     while (u >= f && x < n) {
       u -= f;
@@ -91,6 +98,20 @@ BinomialSampler::BinomialSampler(double p, int max_n) : p_(p) {
   if (q_pow_.back() < 1e-300) {
     throw std::invalid_argument(FieldError("max_n", max_n, "too large for p = " +
                                            std::to_string(p) + ": (1 - p)^max_n underflows"));
+  }
+  // the window: the first kWindow values of each n's cumulative distribution, summed in the
+  // walk's order
+  if (small_p_ > 0.0) {
+    const int rows = std::min(max_n, kWindowMaxN) + 1;
+    window_.assign(static_cast<size_t>(rows) * kWindow, std::numeric_limits<double>::infinity());
+    for (int n = 1; n < rows; ++n) {
+      double f = q_pow_[static_cast<size_t>(n)], cdf = 0.0;
+      for (int x = 0; x < std::min(n, kWindow); ++x) {
+        cdf += f;
+        window_[static_cast<size_t>(n) * kWindow + static_cast<size_t>(x)] = cdf;
+        f *= static_cast<double>(n - x) * step_[static_cast<size_t>(x)];
+      }
+    }
   }
   // the alias table of Binomial(max_n, small_p) (Vose): each column x holds 1/(max_n + 1) of
   // the mass, pmf(x) · (max_n + 1) of it x's own, the rest one other value's

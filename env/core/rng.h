@@ -82,14 +82,22 @@ constexpr int CountOnes(uint64_t x) {
   return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
 }
 
-/// Exact Binomial(n, p) sampling for a fixed p and n <= max_n, by inversion from a table of
-/// (1 - p)^n: expected cost n * min(p, 1 - p) + 1 multiply-adds, no pow/log per sample. For
-/// n = max_n (a whole cell's pixels, the count most draws have) with max_n <= kAliasMaxN, from
-/// an alias table (Walker/Vose) instead: one 64-bit draw and one lookup.
+/// Exact Binomial(n, p) sampling for a fixed p and n <= max_n, by inversion: one uniform u
+/// against the cumulative distribution. For n <= kWindowMaxN the first kWindow values of each
+/// n's cumulative distribution are tabled, and u is compared with all of them at once
+/// (branch-free: where the draw lands is not a branch to mispredict); only a u beyond them
+/// (rare where n * min(p, 1 - p) is small, as pixel counts and noise rates make it) walks the
+/// pmf from a table of (1 - p)^n: n * min(p, 1 - p) + 1 multiply-adds, no pow/log per sample.
+/// For n = max_n (a whole cell's pixels, the count most draws have) with max_n <= kAliasMaxN,
+/// from an alias table (Walker/Vose) instead: one 64-bit draw and one lookup.
 class BinomialSampler {
  public:
   /// max_n up to which n = max_n draws use the alias table (its size: 16 bytes per value).
   static constexpr int kAliasMaxN = 4096;
+  /// Values of the cumulative distribution tabled per n (8 doubles: a cache line a row).
+  static constexpr int kWindow = 8;
+  /// n up to which the window is tabled (its size: 64 bytes per n).
+  static constexpr int kWindowMaxN = 1024;
 
   /// p in [0, 1], max_n in [0, 100000].
   BinomialSampler(double p, int max_n);
@@ -119,7 +127,10 @@ class BinomialSampler {
   bool flipped_;              // p > 0.5: sample failures
   std::vector<double> q_pow_; // (1 - small_p)^n for n in [0, max_n]
   std::vector<double> step_;  // ratio / (x + 1) for x in [0, max_n): the pmf recurrence
-  // inversion: walk the pmf f(x) = C(n, x) p^x q^(n-x) until the cumulative sum passes u
+  // window_[n * kWindow + x]: P(X <= x) of Binomial(n, small_p) for x < n, +inf for x >= n
+  std::vector<double> window_;
+  // inversion: u against the window, or past it the walk of the pmf f(x) = C(n, x) p^x q^(n-x)
+  // until the cumulative sum passes u
   int Invert(Rng& rng, int n) const;
   struct Alias {
     uint64_t threshold;  // column x is x below it (of 2^64), `other` above

@@ -396,6 +396,49 @@ TEST(GridEnvTest, ACleanCellReadsMultinomialNoise) {
   EXPECT_NEAR(cross / n - (sum[0] / n) * (sum[1] / n), cov, 5 * var / std::sqrt(n));
 }
 
+// The acted cell's re-read pairs each pixel's old label with its new one: a pixel of true class
+// t reads t again with probability 1 - noise whatever it read before, so among the pixels that
+// read o before, the number that flip is Binomial(pixels, noise), per old label on its own.
+// Over 3000 cleans of paper-env-1's table-only cells (nothing moves, k = 3), per old label, the
+// flips' standardised residuals have mean 0 and variance 1, and a flipped pixel reads either
+// other class alike.
+TEST(GridEnvTest, ARereadPixelsNewLabelDoesNotDependOnItsOld) {
+  Scenario s = core::LoadScenario("paper-env-1");
+  constexpr double kNoise = 0.05;
+  s.mutable_grid_fidelity()->set_observation_noise(kNoise);
+  s.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::ACTED_CELL);
+  s.mutable_mdp()->set_max_actions(4000);
+  GridEnv env(s);
+  const int m = s.grid_fidelity().pixels_per_cell(), k = 3;
+  env.Reset(5);
+  std::vector<int> clean;
+  for (int c = 0; c < env.spec().num_cells(); ++c) {
+    if (env.TruePixels(c, 0) == m) clean.push_back(c);
+  }
+  ASSERT_GT(clean.size(), 60u);
+  double n[3] = {}, z_sum[3] = {}, z_sq[3] = {};
+  int64_t to_first[3] = {}, to_second[3] = {};
+  for (int step = 0; step < 3000; ++step) {
+    const auto& t = env.Step({clean[static_cast<size_t>(step) % clean.size()]}).info.cell_transitions;
+    for (int o = 0; o < k; ++o) {
+      const int before = t[o * k + 0] + t[o * k + 1] + t[o * k + 2];
+      if (before == 0) continue;
+      const int flips = before - t[o * k + 0];  // true class 0: a flip reads 1 or 2
+      const double z = (flips - before * kNoise) / std::sqrt(before * kNoise * (1 - kNoise));
+      n[o] += 1, z_sum[o] += z, z_sq[o] += z * z;
+      to_first[o] += t[o * k + 1], to_second[o] += t[o * k + 2];
+    }
+  }
+  for (int o = 0; o < k; ++o) {
+    ASSERT_GT(n[o], 1000) << "old label " << o;
+    const double mean = z_sum[o] / n[o];
+    EXPECT_NEAR(mean, 0.0, 5 / std::sqrt(n[o])) << "old label " << o;
+    EXPECT_NEAR(z_sq[o] / n[o] - mean * mean, 1.0, 0.15) << "old label " << o;
+    const double flipped = static_cast<double>(to_first[o] + to_second[o]);
+    EXPECT_NEAR(static_cast<double>(to_first[o]) / flipped, 0.5, 5 * 0.5 / std::sqrt(flipped)) << "old label " << o;
+  }
+}
+
 TEST(GridEnvTest, RejectsAnInvalidScenario) {
   Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_grid_fidelity()->set_pixels_per_cell(0);

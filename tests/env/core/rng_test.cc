@@ -82,11 +82,15 @@ INSTANTIATE_TEST_SUITE_P(Probabilities, BinomialTest,
 
 // Every value's frequency against the exact pmf, within 5 sd, small and large n and p on both
 // sides of 1/2 (sampled as failures).
-// Both ways of drawing: inversion (n below max_n) and the alias table (n = max_n, up to
+// Every way of drawing: inversion (n below max_n) from the tabled window of the cumulative
+// distribution and past it (n < kWindow: the window is the whole range; means of 3 to 14: both)
+// or, for n beyond kWindowMaxN, by the walk alone; and the alias table (n = max_n, up to
 // kAliasMaxN).
 TEST(BinomialSamplerTest, EachValueIsDrawnWithItsProbability) {
+  static_assert(BinomialSampler::kWindowMaxN < 2000);
   for (const auto& [p, n, max_n] : std::vector<std::tuple<double, int, int>>{
            {0.3, 5, 600}, {0.3, 20, 600}, {0.03, 100, 600}, {0.6, 40, 600}, {0.02, 700, 800},  // inversion
+           {0.002, 2000, 3000},  // inversion beyond the window's n
            {0.3, 5, 5}, {0.3, 20, 20}, {0.03, 100, 100}, {0.6, 40, 40}, {0.02, 700, 700}, {0.5, 1, 1}}) {  // alias
     BinomialSampler sampler(p, max_n);
     Rng rng(static_cast<uint64_t>(n + max_n));
