@@ -81,7 +81,9 @@ int RunPerceive(const PerceiveOptions& opt) {
   const auto t0 = Clock::now();
   const robot::RgbdFrame frame = robot.Capture();
   const auto t1 = Clock::now();
-  const perception::TableEstimate table = perception::DetectTable(frame);
+  perception::TableDetectorOptions detector;
+  detector.seed = opt.seed;  // as an env's Reset seeds it: the same seed, the same perception
+  const perception::TableEstimate table = perception::DetectTable(frame, detector);
   const core::CellGrid grid = core::MakeCellGrid(scenario);
   const perception::CellStateEstimator estimator(frame, table, grid);
   const std::vector<uint8_t> samples = estimator.CellColours(frame);

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -47,6 +48,13 @@ cv::Mat Subsample(const std::vector<uint8_t>& rgb, int max_samples, uint64_t see
   return LabRows(picked.data(), m);
 }
 
+// One Gaussian of a colour mixture (Lab, ΔE units).
+struct Component {
+  double weight = 0.0;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Identity();
+};
+
 cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double* log_likelihood) {
   cv::theRNG().state = seed | 1;  // EM's k-means start draws from OpenCV's (thread-local) RNG
   cv::Ptr<cv::ml::EM> em = cv::ml::EM::create();
@@ -61,12 +69,33 @@ cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double
   return em;
 }
 
-// One Gaussian of a colour mixture (Lab, ΔE units).
-struct Component {
-  double weight = 0.0;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Identity();
-};
+
+// EM from a given mixture (its E step first) instead of a k-means start.
+cv::Ptr<cv::ml::EM> TrainEmFrom(const cv::Mat& samples, const std::vector<Component>& start, double* log_likelihood) {
+  const int k = static_cast<int>(start.size());
+  cv::Mat means(k, 3, CV_64F), weights(1, k, CV_64F);
+  std::vector<cv::Mat> covs;
+  for (int j = 0; j < k; ++j) {
+    const Component& c = start[static_cast<size_t>(j)];
+    for (int r = 0; r < 3; ++r) means.at<double>(j, r) = c.mean(r);
+    weights.at<double>(0, j) = c.weight;
+    cv::Mat cov(3, 3, CV_64F);
+    for (int r = 0; r < 3; ++r) {
+      for (int q = 0; q < 3; ++q) cov.at<double>(r, q) = c.cov(r, q);
+    }
+    covs.push_back(cov);
+  }
+  cv::Ptr<cv::ml::EM> em = cv::ml::EM::create();
+  em->setClustersNumber(k);
+  em->setCovarianceMatrixType(cv::ml::EM::COV_MAT_GENERIC);
+  em->setTermCriteria(cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-4));
+  cv::Mat ll;
+  if (!em->trainE(samples, means, covs, weights, ll, cv::noArray(), cv::noArray())) {
+    throw std::runtime_error("ColorClassifier: EM did not converge");
+  }
+  if (log_likelihood) *log_likelihood = cv::sum(ll)[0];
+  return em;
+}
 
 std::vector<Component> Components(const cv::ml::EM& em) {
   const cv::Mat means = em.getMeans(), weights = em.getWeights();
@@ -99,6 +128,20 @@ double Overlap(const Component& a, const Component& b) {
 // and merges two real ones (beans into a green patch).
 constexpr double kSameSurfaceOverlap = 0.5;
 
+// One Gaussian with the two's weight, mean and covariance (moment-matched).
+Component Merged(const Component& a, const Component& b) {
+  Component m;
+  m.weight = a.weight + b.weight;
+  m.mean = (a.weight * a.mean + b.weight * b.mean) / m.weight;
+  m.cov.setZero();
+  for (const Component* x : {&a, &b}) {
+    const Eigen::Vector3d d = x->mean - m.mean;
+    m.cov += x->weight * (x->cov + d * d.transpose());
+  }
+  m.cov /= m.weight;
+  return m;
+}
+
 // Merges the two most overlapping components (moment-matched) until `k` remain.
 void MergeTo(std::vector<Component>& c, size_t k) {
   while (c.size() > k) {
@@ -109,16 +152,7 @@ void MergeTo(std::vector<Component>& c, size_t k) {
         if (const double o = Overlap(c[i], c[j]); o > most) most = o, a = i, b = j;
       }
     }
-    Component m;
-    m.weight = c[a].weight + c[b].weight;
-    m.mean = (c[a].weight * c[a].mean + c[b].weight * c[b].mean) / m.weight;
-    m.cov.setZero();
-    for (const Component* x : {&c[a], &c[b]}) {
-      const Eigen::Vector3d d = x->mean - m.mean;
-      m.cov += x->weight * (x->cov + d * d.transpose());
-    }
-    m.cov /= m.weight;
-    c[a] = m;
+    c[a] = Merged(c[a], c[b]);
     c.erase(c.begin() + static_cast<std::ptrdiff_t>(b));
   }
 }
@@ -129,6 +163,88 @@ double MostOverlap(const std::vector<Component>& c) {
     for (size_t j = i + 1; j < c.size(); ++j) most = std::max(most, Overlap(c[i], c[j]));
   }
   return most;
+}
+
+// The log-likelihood of the samples (n x 3, Lab) under a mixture of the components.
+double MixtureLogLikelihood(const std::vector<Component>& c, const cv::Mat& samples) {
+  std::vector<Eigen::Matrix3d> inv(c.size());
+  std::vector<double> norm(c.size()), l(c.size());
+  for (size_t j = 0; j < c.size(); ++j) {
+    inv[j] = c[j].cov.inverse();
+    norm[j] = std::log(c[j].weight) - 0.5 * std::log(c[j].cov.determinant()) - 1.5 * std::log(2 * std::numbers::pi);
+  }
+  double total = 0.0;
+  for (int i = 0; i < samples.rows; ++i) {
+    const Eigen::Vector3d x(samples.at<float>(i, 0), samples.at<float>(i, 1), samples.at<float>(i, 2));
+    double best = -std::numeric_limits<double>::infinity();
+    for (size_t j = 0; j < c.size(); ++j) {
+      const Eigen::Vector3d d = x - c[j].mean;
+      l[j] = norm[j] - 0.5 * d.dot(inv[j] * d);
+      best = std::max(best, l[j]);
+    }
+    double sum = 0.0;
+    for (double v : l) sum += std::exp(v - best);
+    total += best + std::log(sum);
+  }
+  return total;
+}
+
+// Split-and-merge EM (Ueda et al., 2000) where two classes are one surface. EM from a k-means
+// start can end with one broad surface fitted twice and two real ones in one class: a table
+// whose pixels spread widely under a noisy sensor (ΔE 10 in a and b) draws two of k-means'
+// starts, and a few beans (2 % of the pixels) fall to the stain's class — a local optimum,
+// below the fit that gives the table one class (log-likelihood lower by ~200 on 4000 samples).
+// A move merges the two most overlapping classes and splits another along its widest axis
+// (means ± one sd there, that axis's variance quartered), EM running from there; the best move
+// by log-likelihood is kept where it raises it, and moves go on while they do (at most 3).
+// `moved`: whether a move was kept.
+std::vector<Component> SplitAndMerge(const cv::Mat& samples, std::vector<Component> fit, double log_likelihood,
+                                     bool& moved) {
+  moved = false;
+  const size_t k = fit.size();
+  if (k < 3) return fit;  // a merge and a split need three classes
+  for (int round = 0; round < 3; ++round) {
+    size_t a = 0, b = 1;
+    double most = -1.0;
+    for (size_t i = 0; i < k; ++i) {
+      for (size_t j = i + 1; j < k; ++j) {
+        if (const double o = Overlap(fit[i], fit[j]); o > most) most = o, a = i, b = j;
+      }
+    }
+    if (most <= kSameSurfaceOverlap) break;
+    std::vector<Component> best;
+    double best_ll = log_likelihood;
+    for (size_t split = 0; split < k; ++split) {
+      if (split == a || split == b) continue;
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(fit[split].cov);
+      const Eigen::Vector3d axis = eig.eigenvectors().col(2) * std::sqrt(std::max(eig.eigenvalues()(2), 0.0));
+      Component half = fit[split];
+      half.weight /= 2;
+      half.cov -= 0.75 * axis * axis.transpose();
+      std::vector<Component> start;
+      for (size_t i = 0; i < k; ++i) {
+        if (i != a && i != b && i != split) start.push_back(fit[i]);
+      }
+      start.push_back(Merged(fit[a], fit[b]));
+      half.mean = fit[split].mean + axis;
+      start.push_back(half);
+      half.mean = fit[split].mean - axis;
+      start.push_back(half);
+      double ll = 0.0;
+      std::vector<Component> after;
+      try {
+        after = Components(*TrainEmFrom(samples, start, &ll));
+      } catch (const std::exception&) {
+        continue;  // a move EM cannot fit is not taken
+      }
+      if (ll > best_ll) best = std::move(after), best_ll = ll;
+    }
+    if (best.empty()) break;
+    fit = std::move(best);
+    log_likelihood = best_ll;
+    moved = true;
+  }
+  return fit;
 }
 
 // The sRGB transfer function: an encoded channel value in [0, 1] (or beyond) to linear light.
@@ -233,15 +349,25 @@ ColorClassifier ColorClassifier::Fit(const std::vector<uint8_t>& rgb, int k, uin
   CheckSamples(rgb, k);
   std::vector<uint8_t> picked;
   const cv::Mat samples = Fittable(Subsample(rgb, max_samples, seed, picked), picked, seed);
-  std::vector<Component> fitted = Components(*TrainEm(samples, k, seed, nullptr));
-  // two of the k classes one surface: fit more components and merge the ones that overlap,
-  // until no two classes left overlap that much (or three more did not part them)
+  double log_likelihood = 0.0;
+  std::vector<Component> fitted = Components(*TrainEm(samples, k, seed, &log_likelihood));
+  // two of the k classes one surface: merge them and split another while that fits better;
+  // where two still overlap, fit more components and merge the ones that overlap, until no two
+  // classes left overlap that much (or three more did not part them)
+  bool moved = false;
+  fitted = SplitAndMerge(samples, std::move(fitted), log_likelihood, moved);
+  // after a move the fit is a better optimum than EM's start found, and what still overlaps
+  // two real surfaces alike (beans and a stain under a noisy sensor): a merged fit of more
+  // components replaces it only where it also explains the pixels as well
+  const double floor_ll = moved ? MixtureLogLikelihood(fitted, samples) : -std::numeric_limits<double>::infinity();
   double overlap = MostOverlap(fitted);
   for (int extra = 1; extra <= 3 && k > 1 && overlap > kSameSurfaceOverlap; ++extra) {
     if (samples.rows < 10 * (k + extra)) break;
     std::vector<Component> more = Components(*TrainEm(samples, k + extra, seed, nullptr));
     MergeTo(more, static_cast<size_t>(k));
-    if (const double o = MostOverlap(more); o < overlap) fitted = std::move(more), overlap = o;
+    if (const double o = MostOverlap(more); o < overlap && (!moved || MixtureLogLikelihood(more, samples) >= floor_ll)) {
+      fitted = std::move(more), overlap = o;
+    }
   }
 
   // order classes by weight, commonest first

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <set>
 #include <stdexcept>
 #include <vector>
@@ -217,6 +218,50 @@ TEST(ColorClassifierTest, ANoisyCamerasSaturatedTableIsOneClassAndTheBeansTheirO
   EXPECT_NEAR(c.weight(t), 0.9, 0.03);
   EXPECT_EQ(c.Classify(255, 255, 255), t) << "a saturated table pixel is the table";
   EXPECT_EQ(c.Classify(255, 240, 255), t);
+}
+
+// The family's paper-tables-885: a mid-blue table under a noisy camera (pixel noise 15.8: ΔE
+// ~11 in a and b), dark stains, a few purple beans (2 % of the pixels). EM from k-means' start
+// split the broad table into two classes and put the beans into the stains' — a local optimum
+// (log-likelihood ~120 below the better fit), from which the learners never reached 5 % dirt
+// in two seed sets. A split-and-merge move (merge the table's two classes, split the stains')
+// finds the better fit: for the episodes' seeds, the table is one class and over a third of
+// the beans' pixels are a class of their own (their shaded sides read as the stains' class:
+// 40 % of them, at this noise, in the fit that was right before too).
+TEST(ColorClassifierTest, ABroadNoisyTableIsOneClassWhateverEmsStart) {
+  const core::Scenario s = core::GenerateFromFamily(core::LoadFamily("paper-tables"), 885);
+  ASSERT_GT(s.camera().pixel_noise(), 15.0);
+  const int k = s.mdp().num_classes();
+  for (uint64_t seed : {1, 2}) {  // the seeds of two seed sets' episodes, as an env's Reset seeds
+    sim::SimRobot robot(s);
+    robot.Reset(seed);
+    ASSERT_TRUE(robot.Retract().ok());
+    const robot::RgbdFrame frame = robot.Capture();
+    TableDetectorOptions detector;
+    detector.seed = seed;
+    const CellStateEstimator estimator(frame, DetectTable(frame, detector), core::MakeCellGrid(s));
+    const ColorClassifier classes = ColorClassifier::Fit(estimator.CellColours(frame), k, seed);
+    const auto& labels = robot.true_labels().data;
+    std::vector<std::vector<int>> seen(static_cast<size_t>(k), std::vector<int>(static_cast<size_t>(k), 0));  // [true][fitted]
+    for (const auto& pixels : estimator.cell_pixels()) {
+      for (int32_t i : pixels) {
+        const uint8_t* px = &frame.rgb.data[static_cast<size_t>(i) * 3];
+        const int truth = labels[static_cast<size_t>(i)] - 1;
+        if (truth >= 0 && truth < k) ++seen[static_cast<size_t>(truth)][static_cast<size_t>(classes.Classify(px[0], px[1], px[2]))];
+      }
+    }
+    auto commonest = [&](int truth) {
+      const auto& row = seen[static_cast<size_t>(truth)];
+      return static_cast<int>(std::max_element(row.begin(), row.end()) - row.begin());
+    };
+    const int table = commonest(0), stain = commonest(1);
+    EXPECT_GT(classes.weight(table), 0.85) << "seed " << seed << ": the table split";
+    ASSERT_NE(stain, table) << "seed " << seed;
+    const int third = k * (k - 1) / 2 - table - stain;  // the class neither is
+    const auto& beans = seen[2];
+    EXPECT_GT(3 * beans[static_cast<size_t>(third)], std::accumulate(beans.begin(), beans.end(), 0))
+        << "seed " << seed << ": under a third of the beans' pixels are a class of their own";
+  }
 }
 
 // A table one channel of which lies within the camera's noise of 255 (the family's
