@@ -69,7 +69,6 @@ cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double
   return em;
 }
 
-
 // EM from a given mixture (its E step first) instead of a k-means start.
 cv::Ptr<cv::ml::EM> TrainEmFrom(const cv::Mat& samples, const std::vector<Component>& start, double* log_likelihood) {
   const int k = static_cast<int>(start.size());
@@ -142,27 +141,31 @@ Component Merged(const Component& a, const Component& b) {
   return m;
 }
 
+// The two most overlapping components (a < b; at least two) and their overlap.
+double MostOverlappingPair(const std::vector<Component>& c, size_t& a, size_t& b) {
+  double most = -1.0;
+  a = 0, b = 1;
+  for (size_t i = 0; i < c.size(); ++i) {
+    for (size_t j = i + 1; j < c.size(); ++j) {
+      if (const double o = Overlap(c[i], c[j]); o > most) most = o, a = i, b = j;
+    }
+  }
+  return most;
+}
+
 // Merges the two most overlapping components (moment-matched) until `k` remain.
 void MergeTo(std::vector<Component>& c, size_t k) {
   while (c.size() > k) {
     size_t a = 0, b = 1;
-    double most = -1.0;
-    for (size_t i = 0; i < c.size(); ++i) {
-      for (size_t j = i + 1; j < c.size(); ++j) {
-        if (const double o = Overlap(c[i], c[j]); o > most) most = o, a = i, b = j;
-      }
-    }
+    MostOverlappingPair(c, a, b);
     c[a] = Merged(c[a], c[b]);
     c.erase(c.begin() + static_cast<std::ptrdiff_t>(b));
   }
 }
 
 double MostOverlap(const std::vector<Component>& c) {
-  double most = 0.0;
-  for (size_t i = 0; i < c.size(); ++i) {
-    for (size_t j = i + 1; j < c.size(); ++j) most = std::max(most, Overlap(c[i], c[j]));
-  }
-  return most;
+  size_t a = 0, b = 1;
+  return c.size() < 2 ? 0.0 : MostOverlappingPair(c, a, b);
 }
 
 // The log-likelihood of the samples (n x 3, Lab) under a mixture of the components.
@@ -193,7 +196,7 @@ double MixtureLogLikelihood(const std::vector<Component>& c, const cv::Mat& samp
 // start can end with one broad surface fitted twice and two real ones in one class: a table
 // whose pixels spread widely under a noisy sensor (ΔE 10 in a and b) draws two of k-means'
 // starts, and a few beans (2 % of the pixels) fall to the stain's class — a local optimum,
-// below the fit that gives the table one class (log-likelihood lower by ~200 on 4000 samples).
+// below the fit that gives the table one class (log-likelihood lower by 120–180 on 4000 samples).
 // A move merges the two most overlapping classes and splits another along its widest axis
 // (means ± one sd there, that axis's variance quartered), EM running from there; the best move
 // by log-likelihood is kept where it raises it, and moves go on while they do (at most 3).
@@ -205,13 +208,7 @@ std::vector<Component> SplitAndMerge(const cv::Mat& samples, std::vector<Compone
   if (k < 3) return fit;  // a merge and a split need three classes
   for (int round = 0; round < 3; ++round) {
     size_t a = 0, b = 1;
-    double most = -1.0;
-    for (size_t i = 0; i < k; ++i) {
-      for (size_t j = i + 1; j < k; ++j) {
-        if (const double o = Overlap(fit[i], fit[j]); o > most) most = o, a = i, b = j;
-      }
-    }
-    if (most <= kSameSurfaceOverlap) break;
+    if (MostOverlappingPair(fit, a, b) <= kSameSurfaceOverlap) break;
     std::vector<Component> best;
     double best_ll = log_likelihood;
     for (size_t split = 0; split < k; ++split) {
