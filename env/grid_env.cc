@@ -236,9 +236,14 @@ void GridEnv::ReobserveK(uint16_t* joint, int32_t* transitions) {
       } else {
         rng_.UniformInt2(static_cast<uint32_t>(left), K - 1, pixel, shift);
       }
-      int o = 0;  // its previous label: the group its rank falls in
-      for (int below = kept[0], q = 1; q < K; below += kept[q], ++q) o += static_cast<int>(pixel) >= below;
-      --kept[o];
+      // its previous label: the group its rank falls in (kept[] indexed by constants only, so
+      // that it stays in registers: through memory, each flip waited on the last one's store)
+      int o = 0;
+      for (int q = 0, below = 0; q < K - 1; ++q) {
+        below += kept[q];
+        o += static_cast<int>(pixel) >= below;
+      }
+      for (int q = 0; q < K; ++q) kept[q] -= q == o ? 1 : 0;
       const int seen = K == 2 ? 1 - t : static_cast<int>(shift) + (static_cast<int>(shift) >= t);
       ++next[t * K + seen];
       ++transitions[o * K + seen];
