@@ -95,8 +95,8 @@ struct NoiseCell {
 // is the Poisson's truncated at T, as PoissonNoiseRate's. T follows the fit (a few rounds);
 // each round's rates by the fixed point of the score, f_s ← f_s·Σ n_s y/μ / Σ n_s (1 − p(T)/F(T)).
 // The first guess per surface is the median count per pixel over the cells it covers half of.
-std::vector<double> SurfaceNoiseRates(const std::vector<NoiseCell>& cells, double table_rate, double pixels) {
-  const size_t k = cells.empty() ? 0 : cells.front().exposure.size();
+// k rates (the cells' exposures have k entries); with no cells, each the table's.
+std::vector<double> SurfaceNoiseRates(const std::vector<NoiseCell>& cells, size_t k, double table_rate, double pixels) {
   std::vector<double> f(k, table_rate), exposed(k, 0.0);
   for (const NoiseCell& c : cells) {
     for (size_t s = 0; s < k; ++s) exposed[s] += c.exposure[s];
@@ -474,7 +474,7 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
         }
         noise_cells.push_back(std::move(cell));
       }
-      const std::vector<double> rates = SurfaceNoiseRates(noise_cells, table_floor[j], model.pixels);
+      const std::vector<double> rates = SurfaceNoiseRates(noise_cells, k, table_floor[j], model.pixels);
       for (size_t s = 0; s < k; ++s) surface_floor[s][j] = rates[s];
     }
   };
