@@ -15,12 +15,16 @@
 namespace cleanarena::agents {
 namespace {
 
-// The standard normal quantile: z with Φ(z) = p, p in (0, 1) (bisection on erfc).
+// The standard normal's distribution function Φ and density φ.
+double NormalCdf(double z) { return 0.5 * std::erfc(-z / std::numbers::sqrt2); }
+double NormalPdf(double z) { return std::exp(-0.5 * z * z) / std::sqrt(2.0 * std::numbers::pi); }
+
+// The standard normal quantile: z with Φ(z) = p, p in (0, 1) (bisection).
 double NormalQuantile(double p) {
   double lo = -10.0, hi = 10.0;
   for (int i = 0; i < 100; ++i) {
     const double mid = 0.5 * (lo + hi);
-    (0.5 * std::erfc(-mid / std::numbers::sqrt2) < p ? lo : hi) = mid;
+    (NormalCdf(mid) < p ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
 }
@@ -34,9 +38,8 @@ double NormalQuantile(double p) {
 constexpr double kSurfaceEvidence = 3.0;
 bool SurfaceByTheEvidence(double rate, double sd) {
   if (!(sd > 0.0)) return !(rate > 0.0);
-  const double z = rate / sd;
-  const double at_zero = std::exp(-0.5 * z * z) / (sd * std::sqrt(2.0 * std::numbers::pi));
-  const double dirt = 0.5 * (std::erfc(-(1.0 - rate) / (sd * std::numbers::sqrt2)) - std::erfc(rate / (sd * std::numbers::sqrt2)));
+  const double at_zero = NormalPdf(rate / sd) / sd;
+  const double dirt = NormalCdf((1.0 - rate) / sd) - NormalCdf(-rate / sd);
   return at_zero >= kSurfaceEvidence * dirt;
 }
 
