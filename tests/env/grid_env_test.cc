@@ -359,24 +359,36 @@ TEST(GridEnvTest, EveryCellReobservedDrawsTheUntouchedCellsNoiseAnew) {
   EXPECT_EQ(again.class_probs, fresh.class_probs) << "same seed, same trajectory";
 }
 
+// paper-env-1 at observation noise kNoise, re-read as `reobserve` says, for `max_actions`.
+constexpr double kNoise = 0.05;
+Scenario NoisyPaperEnv1(v1::GridFidelity::Reobserve reobserve, int max_actions) {
+  Scenario s = core::LoadScenario("paper-env-1");
+  s.mutable_grid_fidelity()->set_observation_noise(kNoise);
+  s.mutable_grid_fidelity()->set_reobserve(reobserve);
+  s.mutable_mdp()->set_max_actions(max_actions);
+  return s;
+}
+
+// The cells all `m` of whose pixels are the table's (class 0) now.
+std::vector<int> TableOnlyCells(const GridEnv& env, int m) {
+  std::vector<int> cells;
+  for (int c = 0; c < env.spec().num_cells(); ++c) {
+    if (env.TruePixels(c, 0) == m) cells.push_back(c);
+  }
+  return cells;
+}
+
 // What a clean cell reads: each of its m pixels on its own as one of the k - 1 other classes
 // with probability noise / (k - 1) each — per other class Binomial(m, noise / 2) at k = 3, the
 // two negatively correlated (a multinomial's -m (noise/2)^2). Over 150 fresh frames of
 // paper-env-1's table-only cells (the alias table draws a whole cell's flips, the ones of a
 // random word split them) the sample mean, variance and covariance are the multinomial's.
 TEST(GridEnvTest, ACleanCellReadsMultinomialNoise) {
-  Scenario s = core::LoadScenario("paper-env-1");
-  constexpr double kNoise = 0.05;
-  s.mutable_grid_fidelity()->set_observation_noise(kNoise);
-  s.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::EVERY_CELL);
-  s.mutable_mdp()->set_max_actions(1000);
+  const Scenario s = NoisyPaperEnv1(v1::GridFidelity::EVERY_CELL, 1000);
   GridEnv env(s);
   const int m = s.grid_fidelity().pixels_per_cell();
   env.Reset(3);
-  std::vector<int> clean;
-  for (int c = 0; c < env.spec().num_cells(); ++c) {
-    if (env.TruePixels(c, 0) == m) clean.push_back(c);
-  }
+  const std::vector<int> clean = TableOnlyCells(env, m);
   ASSERT_GT(clean.size(), 60u);
   double n = 0, sum[2] = {0, 0}, sq[2] = {0, 0}, cross = 0;
   for (int step = 0; step < 150; ++step) {
@@ -403,18 +415,11 @@ TEST(GridEnvTest, ACleanCellReadsMultinomialNoise) {
 // flips' standardised residuals have mean 0 and variance 1, and a flipped pixel reads either
 // other class alike.
 TEST(GridEnvTest, ARereadPixelsNewLabelDoesNotDependOnItsOld) {
-  Scenario s = core::LoadScenario("paper-env-1");
-  constexpr double kNoise = 0.05;
-  s.mutable_grid_fidelity()->set_observation_noise(kNoise);
-  s.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::ACTED_CELL);
-  s.mutable_mdp()->set_max_actions(4000);
+  const Scenario s = NoisyPaperEnv1(v1::GridFidelity::ACTED_CELL, 4000);
   GridEnv env(s);
   const int m = s.grid_fidelity().pixels_per_cell(), k = 3;
   env.Reset(5);
-  std::vector<int> clean;
-  for (int c = 0; c < env.spec().num_cells(); ++c) {
-    if (env.TruePixels(c, 0) == m) clean.push_back(c);
-  }
+  const std::vector<int> clean = TableOnlyCells(env, m);
   ASSERT_GT(clean.size(), 60u);
   double n[3] = {}, z_sum[3] = {}, z_sq[3] = {};
   int64_t to_first[3] = {}, to_second[3] = {};
