@@ -39,9 +39,9 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
       // all re-drawn each step; a Reset paints and draws every pixel
       const v1::GridFidelity& g = s.grid_fidelity();
       const int64_t m = g.pixels_per_cell();
-      // and its binomial samplers, 32 bytes per pixel count in [0, m] each (two tables of doubles
-      // and the alias table: env/core/rng.h): one for the noise and one per transition-row stage
-      // but the last of each row
+      // and its binomial samplers, 96 bytes per pixel count in [0, m] each (two tables of doubles,
+      // the alias table and the window of the cumulative distribution: env/core/rng.h): one for
+      // the noise and one per transition-row stage but the last of each row
       const std::vector<double> t = core::TrueTransition(s);
       int64_t samplers = 1;
       for (int64_t i = 0; i < k; ++i) {
@@ -49,7 +49,7 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
         for (int64_t j = 0; j < k; ++j) nonzero += t[static_cast<size_t>(i * k + j)] > 0.0;
         samplers += std::max<int64_t>(0, nonzero - 1);
       }
-      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64) + n * m + samplers * 32 * (m + 1);
+      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64) + n * m + samplers * 96 * (m + 1);
       const double cells = static_cast<double>(n), noise = g.observation_noise();
       const double step = g.reobserve() == v1::GridFidelity::EVERY_CELL ? cells * (35e-9 + 10e-9 * static_cast<double>(m) * noise)
                                                                          : 1e-7 + 5e-9 * cells;

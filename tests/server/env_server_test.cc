@@ -555,9 +555,9 @@ TEST(AdmissionTest, TheCostGrowsWithEnvsPixelsAndBodies) {
   core::Scenario grid = core::LoadScenario("paper-env-1");
   const SessionCost small = EstimateCost(grid, v1::GRID, 1, false);
   grid.mutable_grid_fidelity()->set_pixels_per_cell(1000);
-  // a byte per pixel, and 32 bytes per pixel count for each of its three binomial samplers (the
+  // a byte per pixel, and 96 bytes per pixel count for each of its three binomial samplers (the
   // noise's; the bean row's first two stages of three)
-  EXPECT_EQ(EstimateCost(grid, v1::GRID, 1, false).memory_bytes - small.memory_bytes, 135 * 900 + 3 * 32 * 900);
+  EXPECT_EQ(EstimateCost(grid, v1::GRID, 1, false).memory_bytes - small.memory_bytes, 135 * 900 + 3 * 96 * 900);
   grid.mutable_grid()->set_rows(200);
   grid.mutable_grid()->set_cols(200);
   const SessionCost huge = EstimateCost(grid, v1::GRID, 10, false);
