@@ -103,7 +103,7 @@ cleanarena_add_test(render_test
   DEPS cleanarena_render cleanarena_sim)
 cleanarena_add_test(perception_test
   SOURCES env/perception/perception_test.cc
-  DEPS cleanarena_perception cleanarena_sim cleanarena_apps
+  DEPS cleanarena_perception cleanarena_sim cleanarena_sim_env cleanarena_apps
   TIMEOUT 300)
 cleanarena_add_test(robot_seam_test
   SOURCES env/robot_seam_test.cc

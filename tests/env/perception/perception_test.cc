@@ -1,4 +1,5 @@
 // Table detection, colour classes and cell states on simulated frames (the paper's four steps).
+#include <google/protobuf/text_format.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -19,6 +20,7 @@
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
 #include "env/perception/table_detector.h"
+#include "env/sim/sim_env.h"
 #include "env/sim/sim_robot.h"
 
 namespace cleanarena::perception {
@@ -28,7 +30,9 @@ nlohmann::json Perceive(const std::string& scenario, uint64_t seed) {
   apps::PerceiveOptions opt;
   opt.scenario = scenario;
   opt.seed = seed;
-  opt.out = (std::filesystem::temp_directory_path() / ("cleanarena_perceive_" + scenario + "_" + std::to_string(seed))).string();
+  opt.out = (std::filesystem::temp_directory_path() /
+             ("cleanarena_perceive_" + std::filesystem::path(scenario).filename().string() + "_" + std::to_string(seed)))
+                .string();
   testing::internal::CaptureStdout();
   apps::RunPerceive(opt);
   testing::internal::GetCapturedStdout();
@@ -57,6 +61,34 @@ TEST(PerceptionTest, PaperScenariosTableClassesAndCells) {
       EXPECT_EQ(true_classes.size(), 3u) << j["classes"].dump();
     }
   }
+}
+
+// `cleanarena perceive --seed S` shows the perception an env's Reset(S) builds — the table
+// detector seeded alike — so that a tournament episode's perception can be looked at: the same
+// colour classes, on a table whose fit depends on it (paper-tables-885, whose EM start the
+// detector's pixels decide: unseeded, perceive showed a right fit where the episodes had split
+// the table).
+TEST(PerceptionTest, PerceiveShowsTheEpisodesPerception) {
+  const core::Scenario s = core::GenerateFromFamily(core::LoadFamily("paper-tables"), 885);
+  const std::string file = (std::filesystem::temp_directory_path() / "cleanarena_perceive_885.textproto").string();
+  {
+    std::string text;
+    ASSERT_TRUE(google::protobuf::TextFormat::PrintToString(s, &text));
+    std::ofstream(file) << text;
+  }
+  for (uint64_t seed : {1, 2}) {
+    const nlohmann::json j = Perceive(file, seed);
+    std::unique_ptr<env::CleaningEnv> env = sim::MakeSimCleaningEnv(s, env::ObservationMode::kRetract);
+    env->Reset(seed);
+    const std::vector<float> colors = env->class_colors();
+    ASSERT_EQ(colors.size(), 3 * j["classes"].size());
+    for (size_t c = 0; c < j["classes"].size(); ++c) {
+      for (size_t ch = 0; ch < 3; ++ch) {
+        EXPECT_NEAR(j["classes"][c]["mean_rgb"][ch].get<double>(), colors[3 * c + ch], 1e-6) << "seed " << seed << " class " << c;
+      }
+    }
+  }
+  std::filesystem::remove(file);
 }
 
 struct Pipeline {
