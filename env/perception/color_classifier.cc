@@ -55,18 +55,28 @@ struct Component {
   Eigen::Matrix3d cov = Eigen::Matrix3d::Identity();
 };
 
-cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double* log_likelihood) {
-  cv::theRNG().state = seed | 1;  // EM's k-means start draws from OpenCV's (thread-local) RNG
+// An EM of k full-covariance Gaussians, as every fit here runs it.
+cv::Ptr<cv::ml::EM> MakeEm(int k) {
   cv::Ptr<cv::ml::EM> em = cv::ml::EM::create();
   em->setClustersNumber(k);
   em->setCovarianceMatrixType(cv::ml::EM::COV_MAT_GENERIC);
   em->setTermCriteria(cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-4));
-  cv::Mat ll;
-  if (!em->trainEM(samples, ll, cv::noArray(), cv::noArray())) {
-    throw std::runtime_error("ColorClassifier: EM did not converge");
-  }
+  return em;
+}
+
+// The trained EM, its samples' log-likelihood summed into `log_likelihood` (unless null).
+cv::Ptr<cv::ml::EM> Trained(cv::Ptr<cv::ml::EM> em, bool converged, const cv::Mat& ll, double* log_likelihood) {
+  if (!converged) throw std::runtime_error("ColorClassifier: EM did not converge");
   if (log_likelihood) *log_likelihood = cv::sum(ll)[0];
   return em;
+}
+
+cv::Ptr<cv::ml::EM> TrainEm(const cv::Mat& samples, int k, uint64_t seed, double* log_likelihood) {
+  cv::theRNG().state = seed | 1;  // EM's k-means start draws from OpenCV's (thread-local) RNG
+  cv::Ptr<cv::ml::EM> em = MakeEm(k);
+  cv::Mat ll;
+  const bool converged = em->trainEM(samples, ll, cv::noArray(), cv::noArray());
+  return Trained(std::move(em), converged, ll, log_likelihood);
 }
 
 // EM from a given mixture (its E step first) instead of a k-means start.
@@ -84,16 +94,10 @@ cv::Ptr<cv::ml::EM> TrainEmFrom(const cv::Mat& samples, const std::vector<Compon
     }
     covs.push_back(cov);
   }
-  cv::Ptr<cv::ml::EM> em = cv::ml::EM::create();
-  em->setClustersNumber(k);
-  em->setCovarianceMatrixType(cv::ml::EM::COV_MAT_GENERIC);
-  em->setTermCriteria(cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-4));
+  cv::Ptr<cv::ml::EM> em = MakeEm(k);
   cv::Mat ll;
-  if (!em->trainE(samples, means, covs, weights, ll, cv::noArray(), cv::noArray())) {
-    throw std::runtime_error("ColorClassifier: EM did not converge");
-  }
-  if (log_likelihood) *log_likelihood = cv::sum(ll)[0];
-  return em;
+  const bool converged = em->trainE(samples, means, covs, weights, ll, cv::noArray(), cv::noArray());
+  return Trained(std::move(em), converged, ll, log_likelihood);
 }
 
 std::vector<Component> Components(const cv::ml::EM& em) {
