@@ -19,7 +19,7 @@
 #include "env/core/atomic_file.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
-#include "env/perception/table_detector.h"
+#include "env/perception/reset_perception.h"
 #include "env/robot/cleaning_motion.h"
 #include "env/sim/sim_robot.h"
 
@@ -81,19 +81,14 @@ int RunPerceive(const PerceiveOptions& opt) {
   const auto t0 = Clock::now();
   const robot::RgbdFrame frame = robot.Capture();
   const auto t1 = Clock::now();
-  perception::TableDetectorOptions detector;
-  detector.seed = opt.seed;  // as an env's Reset seeds it: the same seed, the same perception
-  const perception::TableEstimate table = perception::DetectTable(frame, detector);
   const core::CellGrid grid = core::MakeCellGrid(scenario);
-  const perception::CellStateEstimator estimator(frame, table, grid);
-  const std::vector<uint8_t> samples = estimator.CellColours(frame);
   const int k = scenario.mdp().num_classes();
-  const auto t2 = Clock::now();
-  const perception::ColorClassifier classes = perception::ColorClassifier::Fit(samples, k, opt.seed);
-  const auto t3 = Clock::now();
-  perception::CellObservation obs;
-  estimator.Estimate(frame, classes, obs);
-  const auto t4 = Clock::now();
+  // as an env's Reset perceives: the same seed, the same perception
+  const perception::ResetPerception perceived = perception::PerceiveAtReset(frame, grid, k, opt.seed);
+  const perception::CellStateEstimator& estimator = *perceived.estimator;
+  const perception::TableEstimate& table = estimator.table();
+  const perception::ColorClassifier& classes = *perceived.classes;
+  const perception::CellObservation& obs = perceived.first;
 
   // truth: table corners and heading, and the true class under each cell (noise-free labels)
   const sim::SimWorld& world = robot.world();
@@ -115,22 +110,12 @@ int RunPerceive(const PerceiveOptions& opt) {
   }
   const Eigen::Vector3d x_true = world.X_BT().linear().col(0), x_est = table.X_BT.linear().col(0);
   double angle = std::acos(std::clamp(std::abs(x_true.dot(x_est)), 0.0, 1.0)) * 180.0 / std::numbers::pi;
-  // perceived class -> true class by nearest mean colour (Lab)
-  std::vector<int> to_true(static_cast<size_t>(k));
-  for (int j = 0; j < k; ++j) {
-    double best = std::numeric_limits<double>::infinity();
-    for (int t = 0; t < scenario.classes_size(); ++t) {
-      const auto& col = scenario.classes(t).color();
-      const Eigen::Vector3d lab = perception::ColorClassifier::ToLab(
-          Eigen::Vector3f(static_cast<float>(col.r()), static_cast<float>(col.g()), static_cast<float>(col.b())));
-      const double d = (lab - classes.mean_lab(j)).norm();
-      if (d < best) {
-        best = d;
-        to_true[static_cast<size_t>(j)] = t;
-      }
-    }
-  }
   const auto& labels = robot.true_labels().data;  // the nominal pose's: what the pixel map means
+  std::vector<Eigen::Vector3f> nominal;
+  for (const auto& c : scenario.classes()) {
+    nominal.emplace_back(static_cast<float>(c.color().r()), static_cast<float>(c.color().g()), static_cast<float>(c.color().b()));
+  }
+  const std::vector<int> to_true = perception::MatchTrueClasses(obs, &labels, classes, nominal);
   int judged = 0, correct = 0;
   for (int cell = 0; cell < grid.num_cells(); ++cell) {
     std::vector<int> truth(static_cast<size_t>(scenario.classes_size()), 0);
@@ -226,9 +211,9 @@ int RunPerceive(const PerceiveOptions& opt) {
       {"cells", grid.num_cells()},
       {"classes", classes_json},
       {"render_ms", Ms(t0, t1)},
-      {"em_fit_ms", Ms(t2, t3)},
-      {"perception_ms", Ms(t3, t4)},
-      {"table_detection_ms", Ms(t1, t2)},
+      {"em_fit_ms", perceived.fit_ms},
+      {"perception_ms", perceived.observe_ms},
+      {"table_detection_ms", perceived.detect_ms},
       {"histogram_cell", cell},
       {"images", {opt.out + "/camera.png", opt.out + "/table.png", opt.out + "/labels.png", opt.out + "/histogram.png"}}};
   core::WriteFileAtomically(opt.out + "/perceive.json", summary.dump(2) + "\n");

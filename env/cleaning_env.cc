@@ -11,7 +11,7 @@
 #include "env/model/reward.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
-#include "env/perception/table_detector.h"
+#include "env/perception/reset_perception.h"
 #include "env/robot/cleaning_motion.h"
 
 namespace cleanarena::env {
@@ -148,6 +148,30 @@ struct CleaningEnv::Impl {
         g.dirt_fraction, g.fallen_fraction + (g.on_table.empty() ? 0.0 : on_table * static_cast<double>(off_grid) / g.on_table.size()));
   }
 
+  // Privileged, for evaluation, from the reset frame: which true class each perceived class is
+  // (perception::MatchTrueClasses), as dirt_class and perceived_of_true.
+  void MatchClasses() {
+    const robot::GroundTruthSource* source = robot.ground_truth();
+    robot::EvalTruth g;
+    const std::vector<uint8_t>* labels = source != nullptr && source->Truth(g).ok() ? g.labels : nullptr;
+    std::vector<Eigen::Vector3f> nominal;
+    for (const auto& c : scenario.classes()) {
+      nominal.emplace_back(static_cast<float>(c.color().r()), static_cast<float>(c.color().g()), static_cast<float>(c.color().b()));
+    }
+    const std::vector<int> true_of = perception::MatchTrueClasses(now, labels, *classes, nominal);
+    dirt_class.assign(static_cast<size_t>(k), 0);
+    perceived_of_true.assign(nominal.size(), -1);
+    for (int j = 0; j < k; ++j) {
+      const int t = true_of[static_cast<size_t>(j)];
+      dirt_class[static_cast<size_t>(j)] = scenario.classes(t).dirt();
+      int& slot = perceived_of_true[static_cast<size_t>(t)];
+      slot = slot < 0 ? j : -2;  // -2: two perceived classes are one true class
+    }
+    if (std::any_of(perceived_of_true.begin(), perceived_of_true.end(), [](int j) { return j < 0; })) {
+      perceived_of_true.clear();
+    }
+  }
+
   // The true classes' moves over the pixels cell_transitions counted (both perceived labels
   // valid), from the labels of when each cell was last seen to the frame's now; then the
   // observed cells' labels become their last seen. Empty without labels or a one-to-one match.
@@ -246,57 +270,15 @@ void CleaningEnv::DoReset(uint64_t seed, core::StepResult& result) {
   require(e.robot.Retract(), "retract");
   robot::RgbdFrame frame;
   require(e.Capture(frame), "capture");
-  perception::TableDetectorOptions detector;
-  detector.seed = seed;
-  // the frame was validated (Capture): a table perception cannot find is the scene's state
-  // (a camera that does not see it), not a bad argument
-  std::optional<perception::TableEstimate> table;
-  try {
-    table = perception::DetectTable(frame, detector);
-  } catch (const std::invalid_argument& err) {
-    throw core::FailedPrecondition(std::string("perception at reset: ") + err.what() +
-                                   ": check the scenario's camera pose against its table");
-  }
-  e.estimator = std::make_unique<perception::CellStateEstimator>(frame, *table, e.grid);
+  perception::ResetPerception p = perception::PerceiveAtReset(frame, e.grid, e.k, seed);
+  e.estimator = std::move(p.estimator);
+  e.classes = std::move(p.classes);
+  e.now = std::move(p.first);
   e.robot.SetTable(e.estimator->table().X_BT, e.estimator->table().size_x_m, e.estimator->table().size_y_m);
-  const std::vector<uint8_t> samples = e.estimator->CellColours(frame);
-  // the camera sees the grid's cells: too few of their pixels is the scene's state, not a bad argument
-  if (samples.size() / 3 < static_cast<size_t>(10 * e.k)) {
-    throw core::FailedPrecondition("perception at reset: the camera sees " + std::to_string(samples.size() / 3) +
-                                   " pixels of the table's cells, fewer than 10 per class (" + std::to_string(10 * e.k) +
-                                   "): check the scenario's camera pose against its table");
-  }
-  e.classes = std::make_unique<perception::ColorClassifier>(perception::ColorClassifier::Fit(samples, e.k, seed));
-  e.estimator->Estimate(frame, *e.classes, e.now);
   result.observation.rgb = std::move(frame.rgb);  // the frame's last use
   result.observation.depth = std::move(frame.depth);
 
-  // which perceived classes look like dirt (privileged, for evaluation): nearest true class
-  e.dirt_class.assign(static_cast<size_t>(e.k), 0);
-  std::vector<int> true_of_perceived(static_cast<size_t>(e.k), -1);
-  for (int j = 0; j < e.k; ++j) {
-    double best = std::numeric_limits<double>::infinity();
-    for (int t = 0; t < e.scenario.classes_size(); ++t) {
-      const auto& c = e.scenario.classes(t).color();
-      const double d = (perception::ColorClassifier::ToLab(Eigen::Vector3f(static_cast<float>(c.r()), static_cast<float>(c.g()),
-                                                                            static_cast<float>(c.b()))) -
-                        e.classes->mean_lab(j))
-                           .norm();
-      if (d < best) {
-        best = d;
-        e.dirt_class[static_cast<size_t>(j)] = e.scenario.classes(t).dirt();
-        true_of_perceived[static_cast<size_t>(j)] = t;
-      }
-    }
-  }
-  e.perceived_of_true.assign(static_cast<size_t>(e.k), -1);
-  for (int j = 0; j < e.k; ++j) {
-    int& slot = e.perceived_of_true[static_cast<size_t>(true_of_perceived[static_cast<size_t>(j)])];
-    slot = slot < 0 ? j : -2;  // -2: two perceived classes look like one true class
-  }
-  if (std::any_of(e.perceived_of_true.begin(), e.perceived_of_true.end(), [](int j) { return j < 0; })) {
-    e.perceived_of_true.clear();
-  }
+  e.MatchClasses();
 
   const size_t n = static_cast<size_t>(e.grid.num_cells()), k = static_cast<size_t>(e.k);
   result.observation.tool_cell = e.scenario.mdp().start_cell();

@@ -19,6 +19,7 @@
 #include "env/core/scenario_family.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
+#include "env/perception/reset_perception.h"
 #include "env/perception/table_detector.h"
 #include "env/sim/sim_env.h"
 #include "env/sim/sim_robot.h"
@@ -91,18 +92,79 @@ TEST(PerceptionTest, PerceiveShowsTheEpisodesPerception) {
   std::filesystem::remove(file);
 }
 
-struct Pipeline {
-  TableEstimate table;
-  std::unique_ptr<CellStateEstimator> estimator;
-  std::unique_ptr<ColorClassifier> classes;
-};
+// Evaluation matches perceived classes to true ones. A class fitted to dark debris — darker than
+// the debris' nominal colour, as beans' shaded sides are, and nearer a stain's — is the debris:
+// the true class under which it is likeliest, the share of that class's labelled pixels it
+// holds. Not the class most of its pixels are labelled: small debris' pixels miss their labels
+// by a pixel or two under the camera's sway, and then the table's numbers win. Nominal colours
+// decide only where there are no labels (a remote driver), or a class has no labelled pixel.
+TEST(MatchTrueClassesTest, AClassIsTheTrueClassUnderWhichItIsLikeliest) {
+  const uint8_t white[3] = {240, 240, 235}, dark[3] = {60, 45, 40}, brown[3] = {150, 100, 60};
+  std::vector<uint8_t> px;
+  for (int i = 0; i < 1000; ++i) {
+    const uint8_t* c = i < 800 ? white : i < 900 ? dark : brown;
+    px.insert(px.end(), c, c + 3);
+  }
+  const ColorClassifier classes = ColorClassifier::Fit(px, 3, 1);
+  const int w = classes.Classify(white[0], white[1], white[2]), d = classes.Classify(dark[0], dark[1], dark[2]),
+            b = classes.Classify(brown[0], brown[1], brown[2]);
+  ASSERT_EQ(std::set<int>({w, d, b}).size(), 3u);
+  // true classes: table (white), a stain this table does not have (dark grey-brown), beans (a
+  // light brown, lighter than their shaded sides)
+  const std::vector<Eigen::Vector3f> nominal = {{0.95f, 0.95f, 0.93f}, {0.25f, 0.2f, 0.18f}, {0.7f, 0.45f, 0.25f}};
+  CellObservation obs;
+  std::vector<uint8_t> truth;  // 1 + the true class
+  auto add = [&](int perceived, uint8_t label, int n) {
+    obs.labels.insert(obs.labels.end(), static_cast<size_t>(n), static_cast<uint8_t>(perceived));
+    truth.insert(truth.end(), static_cast<size_t>(n), label);
+  };
+  add(w, 1, 800);  // the table
+  add(w, 3, 15);   // beans' labels where the image shows table
+  add(d, 1, 20);   // beans' shaded pixels on the table's labels: more than on their own
+  add(d, 3, 15);
+  add(b, 1, 10);
+  add(b, 3, 25);   // beans' lit sides
+  add(kNoLabel, 2, 30);  // off the grid: not counted
+  std::vector<int> expected(3);
+  expected[static_cast<size_t>(w)] = 0;
+  expected[static_cast<size_t>(d)] = 2;
+  expected[static_cast<size_t>(b)] = 2;
+  EXPECT_EQ(MatchTrueClasses(obs, &truth, classes, nominal), expected) << "by the label image";
+  expected[static_cast<size_t>(d)] = 1;
+  EXPECT_EQ(MatchTrueClasses(obs, nullptr, classes, nominal), expected) << "without labels: the nearest nominal colour";
+  const std::vector<uint8_t> short_truth(truth.begin(), truth.end() - 1);
+  EXPECT_EQ(MatchTrueClasses(obs, &short_truth, classes, nominal), expected) << "labels of another frame size are none";
+  for (size_t i = 815; i < 850; ++i) truth[i] = i % 2 ? 0 : 255;  // the dark pixels: background, the arm
+  EXPECT_EQ(MatchTrueClasses(obs, &truth, classes, nominal)[static_cast<size_t>(d)], 1) << "no labelled pixel: the nearest colour";
+}
 
-Pipeline Build(const robot::RgbdFrame& frame, const core::Scenario& s) {
-  Pipeline p;
-  p.table = DetectTable(frame);
-  p.estimator = std::make_unique<CellStateEstimator>(frame, p.table, core::MakeCellGrid(s));
-  p.classes = std::make_unique<ColorClassifier>(ColorClassifier::Fit(p.estimator->CellColours(frame), s.mdp().num_classes(), 0));
-  return p;
+// An episode's truth: one class is the beans, and the classes match one to one, so that a
+// step's true transitions are counted. paper-tables-821 at seed 2: a table without stains has
+// a class to spare, and the fit spends it on the beans' shaded sides (3 % of the pixels), whose
+// mean is nearer the unused stain colour than the beans' own; matched by colour, the
+// evaluation called it the stain, no class was dirt and the true transitions were empty.
+// paper-env-1 at seed 5: the camera's sway moves the beans' pixels off their labels, most of
+// the beans' class's pixels lie on the table's (what a match by majority got wrong).
+TEST(MatchTrueClassesTest, OneClassIsTheBeansInAnEpisodesTruth) {
+  const std::pair<core::Scenario, uint64_t> cases[] = {
+      {core::GenerateFromFamily(core::LoadFamily("paper-tables"), 821), 2}, {core::LoadScenario("paper-env-1"), 5}};
+  for (const auto& [s, seed] : cases) {
+    std::unique_ptr<env::CleaningEnv> env = sim::MakeSimCleaningEnv(s, env::ObservationMode::kRetract);
+    const core::StepResult& first = env->Reset(seed);
+    const std::vector<uint8_t> dirt = first.info.privileged.dirt_classes;
+    ASSERT_EQ(dirt.size(), 3u);
+    EXPECT_EQ(dirt[0], 0) << s.name() << ": the table";
+    EXPECT_EQ(std::count(dirt.begin(), dirt.end(), 1), 1) << s.name() << ": one class is the beans";
+    const std::vector<float> beans = first.info.privileged.dirt_per_cell;
+    const int cell = static_cast<int>(std::max_element(beans.begin(), beans.end()) - beans.begin());
+    const core::StepResult& r = env->Step({cell});
+    EXPECT_EQ(r.info.privileged.true_transitions.size(), 9u) << s.name() << ": the classes match one to one";
+  }
+}
+
+// The perception of an episode seeded 0, as an env's Reset builds it.
+ResetPerception Build(const robot::RgbdFrame& frame, const core::Scenario& s) {
+  return PerceiveAtReset(frame, core::MakeCellGrid(s), s.mdp().num_classes(), 0);
 }
 
 TEST(PerceptionTest, CellsUnderTheArmAreUnobservedNotChanged) {
@@ -111,7 +173,7 @@ TEST(PerceptionTest, CellsUnderTheArmAreUnobservedNotChanged) {
   sim::SimRobot robot(s);
   ASSERT_TRUE(robot.Retract().ok());
   const robot::RgbdFrame clear = robot.Capture();
-  const Pipeline p = Build(clear, s);
+  const ResetPerception p = Build(clear, s);
   CellObservation before;
   p.estimator->Estimate(clear, *p.classes, before);
   // the tool over the middle of the table at approach height: the arm hangs over it
@@ -157,7 +219,7 @@ TEST(PerceptionTest, SameSeedSameImageAndDistributions) {
   const robot::RgbdFrame fa = a.Capture(), fb = b.Capture();
   EXPECT_EQ(fa.rgb.data, fb.rgb.data);
   EXPECT_EQ(fa.depth.data, fb.depth.data);
-  const Pipeline pa = Build(fa, s), pb = Build(fb, s);
+  const ResetPerception pa = Build(fa, s), pb = Build(fb, s);
   CellObservation oa, ob;
   pa.estimator->Estimate(fa, *pa.classes, oa);
   pb.estimator->Estimate(fb, *pb.classes, ob);
@@ -269,10 +331,9 @@ TEST(ColorClassifierTest, ABroadNoisyTableIsOneClassWhateverEmsStart) {
     robot.Reset(seed);
     ASSERT_TRUE(robot.Retract().ok());
     const robot::RgbdFrame frame = robot.Capture();
-    TableDetectorOptions detector;
-    detector.seed = seed;
-    const CellStateEstimator estimator(frame, DetectTable(frame, detector), core::MakeCellGrid(s));
-    const ColorClassifier classes = ColorClassifier::Fit(estimator.CellColours(frame), k, seed);
+    const ResetPerception p = PerceiveAtReset(frame, core::MakeCellGrid(s), k, seed);
+    const CellStateEstimator& estimator = *p.estimator;
+    const ColorClassifier& classes = *p.classes;
     const auto& labels = robot.true_labels().data;
     std::vector<std::vector<int>> seen(static_cast<size_t>(k), std::vector<int>(static_cast<size_t>(k), 0));  // [true][fitted]
     for (const auto& pixels : estimator.cell_pixels()) {
@@ -307,7 +368,7 @@ TEST(ColorClassifierTest, AClippedChannelIsNotAClassOfItsOwn) {
   sim::SimRobot robot(s);
   ASSERT_TRUE(robot.Retract().ok());
   const robot::RgbdFrame frame = robot.Capture();
-  const Pipeline p = Build(frame, s);
+  const ResetPerception p = Build(frame, s);
   const auto& labels = robot.true_labels().data;
   const int k = s.mdp().num_classes();
   std::vector<std::vector<int>> seen(static_cast<size_t>(k), std::vector<int>(static_cast<size_t>(k), 0));  // [fitted][true]
