@@ -6,7 +6,16 @@ target_compile_options(cleanarena_warnings INTERFACE
   $<$<BOOL:${CLEANARENA_WERROR}>:-Werror>)
 
 if(CLEANARENA_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link)  # coverage for libFuzzer in every library
+  # coverage for libFuzzer in every library, none in the third-party functions it does not
+  # explore (fuzz/coverage-ignorelist.txt). The compiler reads a copy named by the list's hash:
+  # ninja and ccache hash the options, not the files they name, so an edited list is a new
+  # option and rebuilds (a -D of the hash would not: ccache's preprocessor mode drops it)
+  set(_ignorelist ${PROJECT_SOURCE_DIR}/fuzz/coverage-ignorelist.txt)
+  file(MD5 ${_ignorelist} _ignorelist_md5)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${_ignorelist})
+  configure_file(${_ignorelist} ${CMAKE_BINARY_DIR}/coverage-ignorelist-${_ignorelist_md5}.txt COPYONLY)
+  add_compile_options(-fsanitize=fuzzer-no-link
+                      -fsanitize-coverage-ignorelist=${CMAKE_BINARY_DIR}/coverage-ignorelist-${_ignorelist_md5}.txt)
 endif()
 if(CLEANARENA_SANITIZE)
   string(REPLACE ";" "," _sanitizers "${CLEANARENA_SANITIZE}")
