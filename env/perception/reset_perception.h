@@ -35,12 +35,15 @@ struct ResetPerception {
 ResetPerception PerceiveAtReset(const robot::RgbdFrame& frame, const core::CellGrid& grid, int k, uint64_t seed);
 
 /// Evaluation only (privileged): per perceived class, the index of the true class it is, among
-/// the m whose nominal colours (sRGB, [0, 1]) are given. true_labels: the renderer's label image
-/// of the frame `observation` was perceived from (per pixel 1 + the true class; 0 and values
-/// above m are no surface), or null where the robot has none (a remote driver). A perceived
-/// class is the true class most of its grid pixels are; without labels, or for a class with
-/// no pixel on the grid, the one whose nominal colour is nearest its mean (Lab). Nominal
-/// colours alone mislead where a class is fitted to shaded debris, darker than its colour.
+/// the m whose nominal colours (sRGB, [0, 1]) are given (-1 where m is 0). true_labels: the
+/// renderer's label image of the frame `observation` was perceived from (per pixel 1 + the true
+/// class; 0 and values above m are no surface), or null where the robot has none (a remote
+/// driver). A perceived class is the true class under which it is likeliest: the one the
+/// largest share of whose labelled grid pixels read as it (not the one most of its own pixels
+/// are: under the camera's sway small debris' pixels miss their labels, and the table's numbers
+/// would win). Without labels, or for a class with no labelled pixel, the one whose nominal
+/// colour is nearest its mean (Lab) — which misleads where a class is fitted to shaded debris,
+/// darker than its colour. Two perceived classes may be one true class.
 std::vector<int> MatchTrueClasses(const CellObservation& observation, const std::vector<uint8_t>* true_labels,
                                   const ColorClassifier& classes, const std::vector<Eigen::Vector3f>& nominal_rgb);
 
