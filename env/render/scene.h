@@ -19,8 +19,8 @@ struct Primitive {
     kCylinder,  // along z; size: (radius, radius, length)
     kSphere,    // size: (r, r, r)
     kCapsuleX,  // along x; size: (total length, radius, radius)
-    kEllipse,   // flat, in the xy plane, facing +z; size: full extents (x, y, -)
-    kRectangle, // flat, in the xy plane, facing +z; size: full extents (x, y, -)
+    kEllipse,   // flat, in the xy plane, facing +z; size: full extents (x, y, -); within Scene::flat_clip
+    kRectangle, // flat, in the xy plane, facing +z; size: full extents (x, y, -); within Scene::flat_clip
   };
   Shape shape = Shape::kBox;
   Eigen::Vector3d size = Eigen::Vector3d::Ones();
@@ -51,8 +51,20 @@ struct Lighting {
   bool shadows = false;
 };
 
+/// Where flat primitives (kEllipse, kRectangle: paint on a surface) may show: inside the
+/// rectangle |x| <= half_size.x, |y| <= half_size.y of frame R's xy plane (z is not bounded).
+/// A stain drawn past the table's edge ends at the edge, as paint does, instead of floating
+/// at the table's height beyond it (where the camera's depth saw a ledge: the table detected
+/// a centimetre too wide).
+struct FlatClip {
+  bool enabled = false;
+  Eigen::Isometry3d X_BR = Eigen::Isometry3d::Identity();  // the rectangle's frame in B
+  Eigen::Vector2d half_size_m = Eigen::Vector2d::Zero();    // metres, in R's x and y
+};
+
 struct Scene {
   std::vector<Primitive> primitives;
+  FlatClip flat_clip;
   Eigen::Vector3f background = Eigen::Vector3f(0.12f, 0.12f, 0.14f);
   Lighting light;
 };

@@ -30,6 +30,8 @@ layout(location = 6) in vec3 albedo_in;
 layout(location = 7) in uint label_in;
 layout(location = 8) in vec4 finish_in;  // gloss, shininess, roughness, relief size (m)
 uniform mat4 view_projection;
+uniform vec4 clip_planes[4];  // scene.h's FlatClip: inside where every dot(plane, (p, 1)) >= 0
+out float gl_ClipDistance[4];   // enabled only for flat primitives' draws
 out vec3 world_normal;
 out vec3 world_pos;
 out vec3 albedo;
@@ -42,6 +44,7 @@ void main() {
   finish = finish_in;
   vec4 p = model * vec4(position, 1.0);
   world_pos = p.xyz;
+  for (int i = 0; i < 4; ++i) gl_ClipDistance[i] = dot(clip_planes[i], p);
   gl_Position = view_projection * p;
 })";
 
@@ -56,6 +59,8 @@ layout(location = 2) in mat4 model;   // locations 2-5
 layout(location = 6) in vec3 albedo_in;
 layout(location = 7) in uint label_in;
 uniform mat4 view_projection;
+uniform vec4 clip_planes[4];  // scene.h's FlatClip: inside where every dot(plane, (p, 1)) >= 0
+out float gl_ClipDistance[4];   // enabled only for flat primitives' draws
 out vec3 world_normal;
 out vec3 albedo;
 flat out uint label;
@@ -63,7 +68,9 @@ void main() {
   world_normal = transpose(inverse(mat3(model))) * normal;
   albedo = albedo_in;
   label = label_in;
-  gl_Position = view_projection * model * vec4(position, 1.0);
+  vec4 p = model * vec4(position, 1.0);
+  for (int i = 0; i < 4; ++i) gl_ClipDistance[i] = dot(clip_planes[i], p);
+  gl_Position = view_projection * p;
 })";
 
 const char* kFragmentShader = R"(#version 330 core
@@ -139,7 +146,13 @@ const char* kShadowVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 position;
 layout(location = 2) in mat4 model;
 uniform mat4 view_projection;
-void main() { gl_Position = view_projection * model * vec4(position, 1.0); })";
+uniform vec4 clip_planes[4];  // scene.h's FlatClip: inside where every dot(plane, (p, 1)) >= 0
+out float gl_ClipDistance[4];   // enabled only for flat primitives' draws
+void main() {
+  vec4 p = model * vec4(position, 1.0);
+  for (int i = 0; i < 4; ++i) gl_ClipDistance[i] = dot(clip_planes[i], p);
+  gl_Position = view_projection * p;
+})";
 const char* kShadowFragmentShader = R"(#version 330 core
 void main() {})";
 
@@ -217,8 +230,37 @@ struct Mesh {
   // a closed surface wound counter-clockwise seen from outside: its back faces are always
   // behind its front faces, so they are culled (the same frame, fewer triangles rasterised)
   bool closed = false;
+  bool flat = false;  // paint on a surface (discs, quads): clipped to the scene's FlatClip
   std::vector<Instance> instances;  // this frame's
 };
+
+// The FlatClip's four planes in B (inside: dot(plane, (p, 1)) >= 0), as the vertex shaders'
+// clip_planes; the rasteriser clips a flat primitive's triangles to them, exactly (they are
+// linear), without a discard in the fragment shader (which would cost every draw its early
+// depth test).
+std::array<Eigen::Vector4f, 4> ClipPlanes(const FlatClip& clip) {
+  if (!clip.enabled) return {Eigen::Vector4f(0, 0, 0, 1), Eigen::Vector4f(0, 0, 0, 1), Eigen::Vector4f(0, 0, 0, 1), Eigen::Vector4f(0, 0, 0, 1)};
+  const Eigen::Vector3d o = clip.X_BR.translation(), ex = clip.X_BR.linear().col(0), ey = clip.X_BR.linear().col(1);
+  const double hx = clip.half_size_m.x(), hy = clip.half_size_m.y();
+  auto plane = [](const Eigen::Vector3d& n, double d) {
+    return Eigen::Vector4f(static_cast<float>(n.x()), static_cast<float>(n.y()), static_cast<float>(n.z()), static_cast<float>(d));
+  };
+  return {plane(-ex, hx + ex.dot(o)), plane(ex, hx - ex.dot(o)), plane(-ey, hy + ey.dot(o)), plane(ey, hy - ey.dot(o))};
+}
+
+// The clip planes of one draw (the program's clip_planes uniform): the FlatClip's for a flat
+// mesh, planes every point is inside of (0·p + 1) for any other. (Mesa's llvmpipe clipped by
+// the shaders' distances though GL_CLIP_DISTANCEi were disabled, here: they stay enabled, and each
+// draw sets its planes.)
+void SetClipPlanes(GLint location, const FlatClip& clip, const Mesh& m) {
+  const std::array<Eigen::Vector4f, 4> planes = ClipPlanes(m.flat ? clip : FlatClip{});
+  glUniform4fv(location, 4, planes[0].data());
+}
+
+// GL's four clip distances, on for a frame's draws
+void EnableClip(bool on) {
+  for (GLenum i = 0; i < 4; ++i) on ? glEnable(GL_CLIP_DISTANCE0 + i) : glDisable(GL_CLIP_DISTANCE0 + i);
+}
 
 // Interleaved position + normal triangles.
 using Triangles = std::vector<float>;
@@ -443,7 +485,8 @@ struct SceneRenderer::Impl {
   bool cull_back_faces = true;  // set_cull_back_faces
   struct Program {
     GLuint id = 0;
-    GLint vp = -1, light = -1, ambient = -1, diffuse = -1, eye = -1, use_shadows = -1, light_vp = -1, shadow_map = -1;
+    GLint vp = -1, light = -1, ambient = -1, diffuse = -1, eye = -1, use_shadows = -1, light_vp = -1, shadow_map = -1,
+          clip_planes = -1;
     void Make(const char* vertex, const char* fragment) {
       id = Link(vertex, fragment);
       vp = glGetUniformLocation(id, "view_projection");
@@ -454,11 +497,12 @@ struct SceneRenderer::Impl {
       use_shadows = glGetUniformLocation(id, "use_shadows");
       light_vp = glGetUniformLocation(id, "light_view_projection");
       shadow_map = glGetUniformLocation(id, "shadow_map");
+      clip_planes = glGetUniformLocation(id, "clip_planes");
     }
   };
   Program plain, lit;
   GLuint shadow_program = 0;
-  GLint u_shadow_vp = -1;
+  GLint u_shadow_vp = -1, u_shadow_clip_planes = -1;
   GLuint shadow_fbo = 0, shadow_texture = 0;  // made at the first frame with shadows
   Mesh box, cylinder, sphere, disc, quad;
   // debris capsules, one mesh per shape (half body over radius, as a float's bits): made at the
@@ -541,7 +585,7 @@ struct SceneRenderer::Impl {
   }
 
   // The depth from the light of every primitive into the shadow map (instances uploaded).
-  void ShadowPass(const Eigen::Matrix4f& light_vp, Mesh* const* meshes, size_t count) {
+  void ShadowPass(const Eigen::Matrix4f& light_vp, const FlatClip& clip, Mesh* const* meshes, size_t count) {
     EnsureShadowMap();
     glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
     glViewport(0, 0, kShadowMapSize, kShadowMapSize);
@@ -549,6 +593,7 @@ struct SceneRenderer::Impl {
     glClearBufferfv(GL_DEPTH, 0, &one);
     glUseProgram(shadow_program);
     glUniformMatrix4fv(u_shadow_vp, 1, GL_FALSE, light_vp.data());
+    EnableClip(true);
     glEnable(GL_POLYGON_OFFSET_FILL);
     glPolygonOffset(2.0f, 4.0f);  // against self-shadowing (acne) of the lit faces
     glDepthFunc(GL_LESS);
@@ -558,9 +603,11 @@ struct SceneRenderer::Impl {
     for (size_t i = 0; i < count; ++i) {
       Mesh* m = meshes[i];
       if (m->instances.empty()) continue;
+      SetClipPlanes(u_shadow_clip_planes, clip, *m);
       glBindVertexArray(m->vao);
       glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
     }
+    EnableClip(false);
     glDisable(GL_POLYGON_OFFSET_FILL);
   }
 
@@ -635,12 +682,14 @@ SceneRenderer::SceneRenderer() : impl_(std::make_unique<Impl>()) {
   r.lit.Make(kLitVertexShader, kLitFragmentShader);
   r.shadow_program = Link(kShadowVertexShader, kShadowFragmentShader);
   r.u_shadow_vp = glGetUniformLocation(r.shadow_program, "view_projection");
+  r.u_shadow_clip_planes = glGetUniformLocation(r.shadow_program, "clip_planes");
   r.box = Upload(UnitBox());
   r.cylinder = Upload(UnitCylinder());
   r.sphere = Upload(UnitSphere());
   r.box.closed = r.cylinder.closed = r.sphere.closed = true;
   r.disc = Upload(UnitDisc());
   r.quad = Upload(UnitQuad());
+  r.disc.flat = r.quad.flat = true;
   r.context.Release();  // the first frame may be rendered on another thread (a server's pool)
 }
 
@@ -737,7 +786,7 @@ void SceneRenderer::Impl::Draw(const Scene& scene, const CameraModel& camera, bo
   Eigen::Matrix4f light_vp = Eigen::Matrix4f::Identity();
   if (scene.light.shadows && shade) {  // (the labels do not depend on the light)
     light_vp = LightViewProjection(scene);
-    r.ShadowPass(light_vp, meshes.data(), meshes.size());
+    r.ShadowPass(light_vp, scene.flat_clip, meshes.data(), meshes.size());
   }
   const bool finishes = std::any_of(scene.primitives.begin(), scene.primitives.end(),
                                     [](const Primitive& p) { return p.gloss > 0.0f || p.roughness > 0.0f; });
@@ -759,15 +808,18 @@ void SceneRenderer::Impl::Draw(const Scene& scene, const CameraModel& camera, bo
   glBindTexture(GL_TEXTURE_2D, shaded ? r.shadow_texture : 0);
   const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
   glUniformMatrix4fv(program.vp, 1, GL_FALSE, VP.data());
+  EnableClip(true);
   // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
   // in scene order, so that depth ties resolve to the later patch
   glDepthFunc(GL_LEQUAL);
   for (Mesh* m : meshes) {
     if (m->instances.empty()) continue;
     Cull(*m, r.cull_back_faces);
+    SetClipPlanes(program.clip_planes, scene.flat_clip, *m);
     glBindVertexArray(m->vao);
     glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
   }
+  EnableClip(false);
 }
 
 }  // namespace cleanarena::render

@@ -93,7 +93,10 @@ render::Scene MakeScene(const SimWorld& world) {
   scene.light.ambient = static_cast<float>(light.ambient());
   scene.light.diffuse = static_cast<float>(light.diffuse());
   scene.light.shadows = light.shadows();
-  // stains: flat patches just above the top, later ones over earlier ones
+  // stains: flat patches just above the top, later ones over earlier ones, ending at its edges
+  scene.flat_clip.enabled = true;
+  scene.flat_clip.X_BR = world.X_BT();
+  scene.flat_clip.half_size_m = Eigen::Vector2d(s.table().size_x_m(), s.table().size_y_m()) / 2;
   double lift = 0.0002;
   for (const auto& stain : s.stains()) {
     Primitive p;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "env/core/scenario.h"
@@ -52,6 +53,46 @@ TEST(SceneRendererTest, KnownColourDepthAndLabelAtKnownPixels) {
   EXPECT_EQ(out.labels.data[0], kBackgroundLabel);
   EXPECT_EQ(out.depth.data[0], 0.0f);
   EXPECT_NEAR(out.rgb.data[0], scene.background.x() * 255.0f, 1.01);
+}
+
+// Paint (flat primitives: stains) ends at the edge of the surface it is on: with the scene's
+// FlatClip on the table's top, a stain drawn across the edge shows only its half on the table —
+// its other half is background, not a patch floating at the table's height (which the depth
+// camera saw as a ledge: the table detected a centimetre too wide, paper-tables-937), in
+// every program (plain, lit, with shadows).
+TEST(SceneRendererTest, PaintEndsAtTheTablesEdge) {
+  SceneRenderer renderer;
+  Scene scene;
+  Primitive top;
+  top.shape = Primitive::Shape::kBox;
+  top.size = Eigen::Vector3d(0.4, 0.3, 0.1);
+  top.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, 0.70));  // top face at z = 0.75
+  top.label = 1;
+  Primitive stain;
+  stain.shape = Primitive::Shape::kRectangle;
+  stain.size = Eigen::Vector3d(0.1, 0.1, 0.0);
+  stain.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.7, 0.0, 0.7502));  // across the +x edge
+  stain.color = Eigen::Vector3f(0.1f, 0.6f, 0.2f);
+  stain.label = 2;
+  scene.primitives = {top, stain};
+  const CameraModel cam = LookingDown(128, 96);
+  auto count = [&](uint8_t label) {
+    RenderOutput out;
+    renderer.Render(scene, cam, out);
+    return std::count(out.labels.data.begin(), out.labels.data.end(), label);
+  };
+  const auto whole = count(2), background = count(kBackgroundLabel);
+  ASSERT_GT(whole, 100);
+  scene.flat_clip.enabled = true;
+  scene.flat_clip.X_BR = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, 0.75));
+  scene.flat_clip.half_size_m = Eigen::Vector2d(0.2, 0.15);
+  for (const char* program : {"plain", "lit", "lit with shadows"}) {
+    scene.primitives[1].gloss = std::string(program) == "plain" ? 0.0f : 0.3f;
+    scene.light.shadows = std::string(program) == "lit with shadows";
+    const auto clipped = count(2);
+    EXPECT_NEAR(static_cast<double>(clipped), whole / 2.0, whole * 0.06) << program;
+    EXPECT_EQ(count(kBackgroundLabel) - background, whole - clipped) << program << ": the rest is background";
+  }
 }
 
 // A debris capsule is drawn as a closed mesh of its own shape (length over radius), made the
