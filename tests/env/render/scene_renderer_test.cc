@@ -27,15 +27,22 @@ CameraModel LookingDown(int w, int h) {
   return MakeCamera(c);
 }
 
-TEST(SceneRendererTest, KnownColourDepthAndLabelAtKnownPixels) {
-  SceneRenderer renderer;
-  Scene scene;
+// A 0.4 × 0.3 m table top under LookingDown's camera: a box centred at (0.5, 0), its top face
+// at z = 0.75 m.
+Primitive TableTop(uint8_t label) {
   Primitive top;
   top.shape = Primitive::Shape::kBox;
   top.size = Eigen::Vector3d(0.4, 0.3, 0.1);
-  top.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, 0.70));  // top face at z = 0.75
+  top.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, 0.70));
+  top.label = label;
+  return top;
+}
+
+TEST(SceneRendererTest, KnownColourDepthAndLabelAtKnownPixels) {
+  SceneRenderer renderer;
+  Scene scene;
+  Primitive top = TableTop(7);
   top.color = Eigen::Vector3f(0.8f, 0.2f, 0.4f);
-  top.label = 7;
   scene.primitives.push_back(top);
   const CameraModel cam = LookingDown(64, 48);
   RenderOutput out;
@@ -63,11 +70,7 @@ TEST(SceneRendererTest, KnownColourDepthAndLabelAtKnownPixels) {
 TEST(SceneRendererTest, PaintEndsAtTheTablesEdge) {
   SceneRenderer renderer;
   Scene scene;
-  Primitive top;
-  top.shape = Primitive::Shape::kBox;
-  top.size = Eigen::Vector3d(0.4, 0.3, 0.1);
-  top.X_BP = Eigen::Isometry3d(Eigen::Translation3d(0.5, 0.0, 0.70));  // top face at z = 0.75
-  top.label = 1;
+  const Primitive top = TableTop(1);
   Primitive stain;
   stain.shape = Primitive::Shape::kRectangle;
   stain.size = Eigen::Vector3d(0.1, 0.1, 0.0);
