@@ -31,7 +31,7 @@ layout(location = 7) in uint label_in;
 layout(location = 8) in vec4 finish_in;  // gloss, shininess, roughness, relief size (m)
 uniform mat4 view_projection;
 uniform vec4 clip_planes[4];  // scene.h's FlatClip: inside where every dot(plane, (p, 1)) >= 0
-out float gl_ClipDistance[4];   // enabled only for flat primitives' draws
+out float gl_ClipDistance[4];   // against this draw's planes (none outside but for flat meshes)
 out vec3 world_normal;
 out vec3 world_pos;
 out vec3 albedo;
@@ -60,7 +60,7 @@ layout(location = 6) in vec3 albedo_in;
 layout(location = 7) in uint label_in;
 uniform mat4 view_projection;
 uniform vec4 clip_planes[4];  // scene.h's FlatClip: inside where every dot(plane, (p, 1)) >= 0
-out float gl_ClipDistance[4];   // enabled only for flat primitives' draws
+out float gl_ClipDistance[4];   // against this draw's planes (none outside but for flat meshes)
 out vec3 world_normal;
 out vec3 albedo;
 flat out uint label;
@@ -147,7 +147,7 @@ layout(location = 0) in vec3 position;
 layout(location = 2) in mat4 model;
 uniform mat4 view_projection;
 uniform vec4 clip_planes[4];  // scene.h's FlatClip: inside where every dot(plane, (p, 1)) >= 0
-out float gl_ClipDistance[4];   // enabled only for flat primitives' draws
+out float gl_ClipDistance[4];   // against this draw's planes (none outside but for flat meshes)
 void main() {
   vec4 p = model * vec4(position, 1.0);
   for (int i = 0; i < 4; ++i) gl_ClipDistance[i] = dot(clip_planes[i], p);
