@@ -111,10 +111,7 @@ int RunPerceive(const PerceiveOptions& opt) {
   const Eigen::Vector3d x_true = world.X_BT().linear().col(0), x_est = table.X_BT.linear().col(0);
   double angle = std::acos(std::clamp(std::abs(x_true.dot(x_est)), 0.0, 1.0)) * 180.0 / std::numbers::pi;
   const auto& labels = robot.true_labels().data;  // the nominal pose's: what the pixel map means
-  std::vector<Eigen::Vector3f> nominal;
-  for (const auto& c : scenario.classes()) {
-    nominal.emplace_back(static_cast<float>(c.color().r()), static_cast<float>(c.color().g()), static_cast<float>(c.color().b()));
-  }
+  const std::vector<Eigen::Vector3f> nominal = perception::NominalColours(scenario);
   const std::vector<int> to_true = perception::MatchTrueClasses(obs, &labels, classes, nominal);
   int judged = 0, correct = 0;
   for (int cell = 0; cell < grid.num_cells(); ++cell) {

@@ -154,10 +154,7 @@ struct CleaningEnv::Impl {
     const robot::GroundTruthSource* source = robot.ground_truth();
     robot::EvalTruth g;
     const std::vector<uint8_t>* labels = source != nullptr && source->Truth(g).ok() ? g.labels : nullptr;
-    std::vector<Eigen::Vector3f> nominal;
-    for (const auto& c : scenario.classes()) {
-      nominal.emplace_back(static_cast<float>(c.color().r()), static_cast<float>(c.color().g()), static_cast<float>(c.color().b()));
-    }
+    const std::vector<Eigen::Vector3f> nominal = perception::NominalColours(scenario);
     const std::vector<int> true_of = perception::MatchTrueClasses(now, labels, *classes, nominal);
     dirt_class.assign(static_cast<size_t>(k), 0);
     perceived_of_true.assign(nominal.size(), -1);

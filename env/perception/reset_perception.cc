@@ -88,4 +88,12 @@ std::vector<int> MatchTrueClasses(const CellObservation& observation, const std:
   return true_of;
 }
 
+std::vector<Eigen::Vector3f> NominalColours(const core::Scenario& scenario) {
+  std::vector<Eigen::Vector3f> colours;
+  for (const auto& c : scenario.classes()) {
+    colours.emplace_back(static_cast<float>(c.color().r()), static_cast<float>(c.color().g()), static_cast<float>(c.color().b()));
+  }
+  return colours;
+}
+
 }  // namespace cleanarena::perception

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "env/core/cell_grid.h"
+#include "env/core/scenario.h"
 #include "env/perception/cell_state_estimator.h"
 #include "env/perception/color_classifier.h"
 #include "env/robot/rgbd_frame.h"
@@ -46,5 +47,8 @@ ResetPerception PerceiveAtReset(const robot::RgbdFrame& frame, const core::CellG
 /// darker than its colour. Two perceived classes may be one true class.
 std::vector<int> MatchTrueClasses(const CellObservation& observation, const std::vector<uint8_t>* true_labels,
                                   const ColorClassifier& classes, const std::vector<Eigen::Vector3f>& nominal_rgb);
+
+/// The scenario's classes' nominal colours (sRGB, [0, 1]), in class order: MatchTrueClasses's.
+std::vector<Eigen::Vector3f> NominalColours(const core::Scenario& scenario);
 
 }  // namespace cleanarena::perception

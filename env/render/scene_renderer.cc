@@ -252,9 +252,9 @@ std::array<Eigen::Vector4f, 4> ClipPlanes(const FlatClip& clip) {
 // mesh, planes every point is inside of (0·p + 1) for any other. (Mesa's llvmpipe clipped by
 // the shaders' distances though GL_CLIP_DISTANCEi were disabled, here: they stay enabled, and each
 // draw sets its planes.)
-void SetClipPlanes(GLint location, const FlatClip& clip, const Mesh& m) {
-  const std::array<Eigen::Vector4f, 4> planes = ClipPlanes(m.flat ? clip : FlatClip{});
-  glUniform4fv(location, 4, planes[0].data());
+void SetClipPlanes(GLint location, const std::array<Eigen::Vector4f, 4>& flat_planes, const Mesh& m) {
+  static const std::array<Eigen::Vector4f, 4> kNone = ClipPlanes(FlatClip{});
+  glUniform4fv(location, 4, (m.flat ? flat_planes : kNone)[0].data());
 }
 
 // GL's four clip distances, on for a frame's draws
@@ -594,6 +594,7 @@ struct SceneRenderer::Impl {
     glUseProgram(shadow_program);
     glUniformMatrix4fv(u_shadow_vp, 1, GL_FALSE, light_vp.data());
     EnableClip(true);
+    const std::array<Eigen::Vector4f, 4> flat_planes = ClipPlanes(clip);
     glEnable(GL_POLYGON_OFFSET_FILL);
     glPolygonOffset(2.0f, 4.0f);  // against self-shadowing (acne) of the lit faces
     glDepthFunc(GL_LESS);
@@ -603,7 +604,7 @@ struct SceneRenderer::Impl {
     for (size_t i = 0; i < count; ++i) {
       Mesh* m = meshes[i];
       if (m->instances.empty()) continue;
-      SetClipPlanes(u_shadow_clip_planes, clip, *m);
+      SetClipPlanes(u_shadow_clip_planes, flat_planes, *m);
       glBindVertexArray(m->vao);
       glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
     }
@@ -809,13 +810,14 @@ void SceneRenderer::Impl::Draw(const Scene& scene, const CameraModel& camera, bo
   const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
   glUniformMatrix4fv(program.vp, 1, GL_FALSE, VP.data());
   EnableClip(true);
+  const std::array<Eigen::Vector4f, 4> flat_planes = ClipPlanes(scene.flat_clip);
   // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
   // in scene order, so that depth ties resolve to the later patch
   glDepthFunc(GL_LEQUAL);
   for (Mesh* m : meshes) {
     if (m->instances.empty()) continue;
     Cull(*m, r.cull_back_faces);
-    SetClipPlanes(program.clip_planes, scene.flat_clip, *m);
+    SetClipPlanes(program.clip_planes, flat_planes, *m);
     glBindVertexArray(m->vao);
     glDrawElementsInstanced(GL_TRIANGLES, m->indices, GL_UNSIGNED_INT, nullptr, static_cast<GLsizei>(m->instances.size()));
   }
