@@ -176,8 +176,11 @@ double EarlierWeight(int readings, double fresh) {
   return (n_eff - 1.0) / (n - 1.0);
 }
 
-// A cell's own cleans against what the model expects of them: its seen outcomes' drop in the
-// reading z, max(0, z_before − z_after), over the drop the model expects, (1 − stay^c) of what
+// A cell's own cleans against what the model expects of them: its seen outcomes' drops in the
+// reading z, Σ (z_before − z_after) — signed, so that noise, which moves single drops both ways,
+// adds nothing on average (clipped at 0 one by one, a stain cell's noise alone summed to 1.6
+// over 129 futile cleans where the signed drops summed to 0.025), the sum clamped at 0 — over
+// the drop the model expects, (1 − stay^c) of what
 // z_before shows above the noise's mean `offset` — shrunk to 1 by one expected outcome's worth
 // (the first one's, and never less than three sd of a difference of two readings, so that
 // noise alone cannot move a cell of a few pixels of dirt) on each side: a Beta-like posterior
@@ -198,10 +201,11 @@ Efficacy CellEfficacy(const ReadingModel& model, const std::vector<DirtBelief::C
     const double before = model.Reading(h[r].probs), after = model.Reading(h[r + 1].probs);
     const double drop = (1.0 - std::pow(stay, h[r].cleans_after)) * std::max(0.0, before - offset);
     if (prior < 0.0) prior = std::max(drop, 3.0 * std::sqrt(2.0) * noise_sd);  // a drop noise cannot fake
-    seen += std::max(0.0, before - after);
+    seen += before - after;
     expected += drop;
   }
   if (!(prior > 0.0)) return {};
+  seen = std::max(0.0, seen);
   // a Beta's mean and sd, in units of the prior's outcome: (prior + expected) / prior trials
   const double mean = std::clamp((prior + seen) / (prior + expected), 0.0, 1.0);
   const double trials = (prior + expected) / prior;

@@ -599,5 +599,32 @@ TEST(DirtBeliefTest, ACellWhoseCleansChangeNothingStopsPromisingChange) {
   EXPECT_EQ(belief.Update(model).efficacy[44], 1.0);
 }
 
+// The same stuck cell under a noisy camera: its readings jitter around what it holds, so that
+// every other clean seems to take something and the next gives it back. Noise moves the drops
+// both ways and adds nothing to what the cell's cleans are seen to remove (summed with their
+// signs: taken one by one and clipped at 0, this cell kept about a quarter of its promise after
+// six cleans), while a cell whose cleans remove dirt keeps all of it through the same jitter.
+TEST(DirtBeliefTest, NoiseThatJittersAStuckCellIsNotSeenAsRemoval) {
+  Readings r(0.0f);
+  r.Set(22, 0.3f);
+  r.Set(77, 0.3f);
+  DirtBelief belief;
+  belief.Reset(r.probs, 2, kRows, kCols);
+  const ReadingModel model = Removes(0.9);
+  r.Set(77, 0.03f);
+  belief.Observe(77, r.Observation());
+  std::vector<double> efficacy;
+  for (int k = 1; k <= 6; ++k) {
+    r.Set(22, k % 2 == 1 ? 0.25f : 0.35f);  // 0.3 -> 0.25 -> 0.35 -> 0.25 ...
+    belief.Observe(22, r.Observation());
+    efficacy.push_back(belief.Update(model).efficacy[22]);
+  }
+  // after an even number of cleans the drops nearly cancel (the first took 0.05): about 1/(1 + k)
+  EXPECT_LT(efficacy[3], efficacy[1]);
+  EXPECT_LT(efficacy[5], efficacy[3]);
+  EXPECT_NEAR(efficacy[5], 1.0 / 7.0, 0.01) << "clipped drops: 0.28";
+  EXPECT_NEAR(belief.Update(model).efficacy[77], 1.0, 0.05);
+}
+
 }  // namespace
 }  // namespace cleanarena::agents
