@@ -18,9 +18,13 @@ double InterquartileMean(std::vector<double> v) {
   return sum / static_cast<double>(n - 2 * cut);
 }
 
-Estimate Summarize(const std::vector<double>& v, uint64_t seed, int resamples) {
+Estimate Summarize(const std::vector<double>& values, uint64_t seed, int resamples) {
   Estimate e;
-  if (v.empty()) return e;
+  if (values.empty()) return e;
+  // the sample in a fixed order: the bootstrap draws indices, and a tournament's episodes arrive
+  // in the order its threads finish them, so the same episodes gave different intervals
+  std::vector<double> v = values;
+  std::sort(v.begin(), v.end());
   const double n = static_cast<double>(v.size());
   e.mean = std::accumulate(v.begin(), v.end(), 0.0) / n;
   e.iqm = InterquartileMean(v);

@@ -15,7 +15,7 @@ struct Estimate {
   double ci95_hi = 0.0;
 };
 
-/// All zero for an empty sample.
+/// All zero for an empty sample. The same values in any order give the same estimate.
 Estimate Summarize(const std::vector<double>& values, uint64_t seed = 0, int resamples = 2000);
 
 /// Interquartile mean (for n < 4 the plain mean).

@@ -18,6 +18,7 @@ cleanarena_add_test(grid_env_test
   DEPS cleanarena_grid_env cleanarena_agents)
 cleanarena_add_test(agents_test
   SOURCES agents/random_agent_test.cc agents/episode_test.cc agents/learners_test.cc agents/dirt_belief_test.cc agents/generated_tables_test.cc
+          agents/stats_test.cc
   DEPS cleanarena_agents cleanarena_grid_env)
 
 # scripts/setup against stand-ins for dpkg-query, apt-get, id and sudo (a fresh machine's case).
