@@ -381,6 +381,38 @@ core::Action TransitionLearner::DoAct(const core::StepResult& latest) {
   return {Worthwhile(latest, best, gain)};
 }
 
+bool TransitionLearner::SurfaceWhereAlone(int j, int first, double pseudo) const {
+  const size_t k = static_cast<size_t>(spec().num_classes), stride = 2 * k + 1;
+  const size_t cj = static_cast<size_t>(j), cf = static_cast<size_t>(first);
+  const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[cj];
+  const double first_floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[cf];
+  // the outcomes of cleans whose cells showed the most removable class within its noise before
+  // (at most the Poisson mean of its floor over the outcome's pixels, plus z of its sd)
+  std::vector<size_t> alone;
+  double before = 0.0, after = 0.0, truly = 0.0;
+  for (size_t at = 0; at < outcomes_.size(); at += stride) {
+    const double pixels = outcomes_[at + stride - 1], noise = first_floor * pixels;
+    if (outcomes_[at + cf] > noise + upper_z_ * std::sqrt(noise)) continue;
+    const double b = outcomes_[at + cj];
+    if (!(b > 0.0)) continue;
+    alone.push_back(at);
+    before += b;
+    after += outcomes_[at + k + cj];
+    truly += std::max(b - floor * pixels, 0.1 * b);
+  }
+  // one outcome has no scatter to measure: what a clean takes moves in debris, not in pixels
+  if (alone.size() < 2) return false;
+  const double rate = (before - after + pseudo * static_cast<double>(k - 1) / static_cast<double>(k)) / (truly + pseudo);
+  const double rho = std::clamp(rate, 0.0, 1.0);
+  double scatter = 0.0;
+  for (size_t at : alone) {
+    const double b = outcomes_[at + cj], t = std::max(b - floor * outcomes_[at + stride - 1], 0.1 * b);
+    const double e = (b - outcomes_[at + k + cj]) - rho * t;
+    scatter += e * e;
+  }
+  return SurfaceByTheEvidence(rate, std::sqrt(scatter) / (truly + pseudo));
+}
+
 ReadingModel TransitionLearner::Reading() const {
   const int k = spec().num_classes;
   ReadingModel m;
@@ -434,7 +466,8 @@ ReadingModel TransitionLearner::Reading() const {
   for (int j = 0; j < k; ++j) {
     const size_t i = static_cast<size_t>(j);
     const double sd = std::sqrt(m.removal_variance[i]);
-    if (m.removal[i] + upper_z_ * sd <= config_.stop_fraction * most || (i != first && SurfaceByTheEvidence(m.measured[i], sd))) {
+    if (m.removal[i] + upper_z_ * sd <= config_.stop_fraction * most || (i != first && SurfaceByTheEvidence(m.measured[i], sd)) ||
+        (i != first && m.removal[i] > 0.0 && SurfaceWhereAlone(j, static_cast<int>(first), pseudo))) {
       m.removal[i] = 0.0;
     }
   }

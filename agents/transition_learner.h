@@ -153,6 +153,13 @@ class TransitionLearner : public Agent {
   void UpdateAfter(size_t c, bool exclude_latest);
   /// Ends cell c's window (its open outcome's "after" as UpdateAfter leaves it) and starts anew.
   void CloseWindow(size_t c, bool exclude_latest);
+  /// Whether class j ≠ `first` (the most removable) is a surface's where it lies alone: its
+  /// removal rate over the seen cleans of cells that showed `first` within its noise before
+  /// (two or more of them) is a surface's by the evidence. A class that cleans take only
+  /// together with the most removable one — a debris' shadow read as a stain's colour — is no
+  /// dirt of its own; its rate over all cleans, applied to the stain's every pixel, promised
+  /// what no clean of the stain removes. `pseudo`: the prior's pixels, as in Reading().
+  bool SurfaceWhereAlone(int j, int first, double pseudo) const;
   core::Action DoAct(const core::StepResult& latest) override;
   void DoObserve(const core::StepResult& result) override;
 

@@ -236,6 +236,40 @@ TEST(TransitionLearnerTest, AStainWhoseRateIsASurfacesByTheEvidenceRemovesNothin
   EXPECT_EQ(learner.Act(t.state).index, t.spec.stop_action()) << "no bean on the table";
 }
 
+// A class that cleans take only together with the dirt is no dirt of its own: beans whose
+// shadows read as a dark stain's class take a few of its pixels with every bean clean, and the
+// stain's rate over all cleans (0.125 here, kept by both rules above) would make every stain
+// cell promise what no clean of the stain removes — a family table's learner cleaned forty
+// stain cells before its beans. Two cleans of stain cells without beans that change nothing
+// show the class a surface's where it lies alone; one is not decisive (what a clean takes moves
+// in debris, not in pixels), and a second kind of dirt that cleans take where it lies alone
+// (paper bits) stays removable.
+TEST(TransitionLearnerTest, AClassTakenOnlyWithTheDirtIsNoDirtOfItsOwn) {
+  Table t;
+  for (int c = 0; c < 40; ++c) t.Set(c, {0.3f, 0.7f, 0.0f});    // the stain
+  for (int c = 60; c < 64; ++c) t.Set(c, {0.8f, 0.05f, 0.15f});  // beans and their shadows
+  const std::vector<int32_t> bean = {80, 0, 0, 5, 0, 0, 15, 0, 0};       // shadow and bean both go
+  const std::vector<int32_t> stain = {30, 0, 0, 0, 70, 0, 0, 0, 0};      // nothing goes
+  const std::vector<int32_t> paper = {30, 0, 0, 50, 20, 0, 0, 0, 0};     // class 1 alone, mostly taken
+  auto learn = [&](const std::vector<std::vector<int32_t>>& outcomes) {
+    TransitionLearner learner;
+    learner.Reset(t.spec, t.state, 0);
+    core::StepResult r = t.state;
+    for (const auto& o : outcomes) {
+      r.info.cell_transitions = o;
+      learner.Observe(r);
+    }
+    return learner.Reading();
+  };
+  const ReadingModel two = learn({bean, bean, bean, bean, stain, stain});
+  EXPECT_GT(two.measured[1], 0.1);
+  EXPECT_FALSE(two.removal_variance.empty());
+  EXPECT_EQ(two.removal[1], 0.0) << "measured " << two.measured[1] << " ± " << std::sqrt(two.removal_variance[1]);
+  EXPECT_GT(two.removal[2], 0.7);
+  EXPECT_GT(learn({bean, bean, bean, bean, stain}).removal[1], 0.0) << "one clean of the stain alone: not decisive";
+  EXPECT_GT(learn({bean, bean, bean, bean, paper, paper}).removal[1], 0.5) << "taken where it lies alone: dirt";
+}
+
 // A camera that sways moves a surface's border across a cell from frame to frame, and the cell
 // is chosen on a frame that shows more of the surface than it holds: measured against that
 // frame, every clean would remove some of it (a rate of 0.07 on paper-env-2's red checks, and
