@@ -56,6 +56,23 @@ bool AllAround(const core::CellGrid& grid, int cell, F f) {
   return true;
 }
 
+// The measured removal rate of a class: pixels seen as it before the seen cleans minus after,
+// over the pixels truly it before, with the prior's pseudo-observation of `pseudo` pixels of
+// which (k − 1)/k leave (eq. 10's uniform start).
+double MeasuredRate(double before, double after, double truly, double pseudo, int k) {
+  return (before - after + pseudo * (k - 1) / k) / (truly + pseudo);
+}
+
+// One seen outcome of class j (TransitionLearner::outcomes_, 2k + 1 numbers from `at`): its
+// pixels before, after, and truly j before (less what the floor f shows on its pixels).
+struct ClassOutcome {
+  double before, after, truly;
+};
+ClassOutcome OutcomeOf(const std::vector<double>& outcomes, size_t at, size_t k, size_t j, double floor) {
+  const double b = outcomes[at + j];
+  return {b, outcomes[at + k + j], std::max(b - floor * outcomes[at + 2 * k], 0.1 * b)};
+}
+
 }  // namespace
 
 std::string_view StopRuleName(StopRule rule) {
@@ -388,26 +405,25 @@ bool TransitionLearner::SurfaceWhereAlone(int j, int first, double pseudo) const
   const double first_floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[cf];
   // the outcomes of cleans whose cells showed the most removable class within its noise before
   // (at most the Poisson mean of its floor over the outcome's pixels, plus z of its sd)
-  std::vector<size_t> alone;
+  std::vector<ClassOutcome> alone;
   double before = 0.0, after = 0.0, truly = 0.0;
   for (size_t at = 0; at < outcomes_.size(); at += stride) {
-    const double pixels = outcomes_[at + stride - 1], noise = first_floor * pixels;
+    const double noise = first_floor * outcomes_[at + stride - 1];
     if (outcomes_[at + cf] > noise + upper_z_ * std::sqrt(noise)) continue;
-    const double b = outcomes_[at + cj];
-    if (!(b > 0.0)) continue;
-    alone.push_back(at);
-    before += b;
-    after += outcomes_[at + k + cj];
-    truly += std::max(b - floor * pixels, 0.1 * b);
+    const ClassOutcome o = OutcomeOf(outcomes_, at, k, cj, floor);
+    if (!(o.before > 0.0)) continue;
+    alone.push_back(o);
+    before += o.before;
+    after += o.after;
+    truly += o.truly;
   }
   // one outcome has no scatter to measure: what a clean takes moves in debris, not in pixels
   if (alone.size() < 2) return false;
-  const double rate = (before - after + pseudo * static_cast<double>(k - 1) / static_cast<double>(k)) / (truly + pseudo);
+  const double rate = MeasuredRate(before, after, truly, pseudo, static_cast<int>(k));
   const double rho = std::clamp(rate, 0.0, 1.0);
   double scatter = 0.0;
-  for (size_t at : alone) {
-    const double b = outcomes_[at + cj], t = std::max(b - floor * outcomes_[at + stride - 1], 0.1 * b);
-    const double e = (b - outcomes_[at + k + cj]) - rho * t;
+  for (const ClassOutcome& o : alone) {
+    const double e = (o.before - o.after) - rho * o.truly;
     scatter += e * e;
   }
   return SurfaceByTheEvidence(rate, std::sqrt(scatter) / (truly + pseudo));
@@ -439,14 +455,13 @@ ReadingModel TransitionLearner::Reading() const {
     after = std::max(after + after_shift_[static_cast<size_t>(j)], 0.0);
     const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[static_cast<size_t>(j)];  // the last update's
     const double truly = std::max(before - floor * counted, 0.1 * before);
-    m.measured.push_back((before - after + pseudo * (k - 1) / k) / (truly + pseudo));
+    m.measured.push_back(MeasuredRate(before, after, truly, pseudo, k));
     const double rho = std::clamp(m.measured.back(), 0.0, 1.0);
     m.removal[static_cast<size_t>(j)] = rho;
     double scatter = 0.0;
     for (size_t at = 0; at < outcomes_.size(); at += stride) {
-      const double b = outcomes_[at + static_cast<size_t>(j)], a = outcomes_[at + static_cast<size_t>(k + j)];
-      const double t = std::max(b - floor * outcomes_[at + stride - 1], 0.1 * b);
-      const double e = (b - a) - rho * t;
+      const ClassOutcome o = OutcomeOf(outcomes_, at, static_cast<size_t>(k), static_cast<size_t>(j), floor);
+      const double e = (o.before - o.after) - rho * o.truly;
       scatter += e * e;
     }
     m.removal_variance[static_cast<size_t>(j)] = scatter / ((truly + pseudo) * (truly + pseudo));
