@@ -177,18 +177,18 @@ double EarlierWeight(int readings, double fresh) {
 }
 
 // A cell's own cleans against what the model expects of them: its seen outcomes' drops in the
-// reading z, Σ (z_before − z_after) — signed, so that noise, which moves single drops both ways,
-// adds nothing on average (clipped at 0 one by one, a stain cell's noise alone summed to 1.6
-// over 129 futile cleans where the signed drops summed to 0.025), the sum clamped at 0 — over
-// the drop the model expects, (1 − stay^c) of what
+// reading z, Σ (z_before − z_after), over the drop the model expects, (1 − stay^c) of what
 // z_before shows above the noise's mean `offset` — shrunk to 1 by one expected outcome's worth
 // (the first one's, and never less than three sd of a difference of two readings, so that
 // noise alone cannot move a cell of a few pixels of dirt) on each side: a Beta-like posterior
 // mean that one unlucky clean moves to 1/2 at most, and k cleans that change nothing to about
 // 1/(1 + k), with its sd. In [0, 1]; 1 (sd 0) for a cell never cleaned, or whose outcomes are
-// not seen yet. Noise moves single drops both ways; dirt that stays where every clean leaves it
-// (a bean stuck where the nozzle's path never passes close, a stain the classifier takes for
-// dirt) drives it down, and the cell stops promising a change its cleans do not make.
+// not seen yet. The drops are summed with their signs (the sum clamped at 0): noise moves a
+// single drop both ways and adds nothing on average — clipped at 0 one by one, a stain cell's
+// noise alone summed to 1.6 over 129 futile cleans where the signed drops summed to 0.025. Dirt
+// that stays where every clean leaves it (a bean stuck where the nozzle's path never passes
+// close, a stain the classifier takes for dirt) drives it down, and the cell stops promising a
+// change its cleans do not make.
 struct Efficacy {
   double mean = 1.0;
   double sd = 0.0;
