@@ -584,8 +584,10 @@ struct SceneRenderer::Impl {
     }
   }
 
-  // The depth from the light of every primitive into the shadow map (instances uploaded).
-  void ShadowPass(const Eigen::Matrix4f& light_vp, const FlatClip& clip, Mesh* const* meshes, size_t count) {
+  // The depth from the light of every primitive into the shadow map (instances uploaded; flat
+  // meshes clipped to flat_planes, ClipPlanes).
+  void ShadowPass(const Eigen::Matrix4f& light_vp, const std::array<Eigen::Vector4f, 4>& flat_planes, Mesh* const* meshes,
+                  size_t count) {
     EnsureShadowMap();
     glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
     glViewport(0, 0, kShadowMapSize, kShadowMapSize);
@@ -594,7 +596,6 @@ struct SceneRenderer::Impl {
     glUseProgram(shadow_program);
     glUniformMatrix4fv(u_shadow_vp, 1, GL_FALSE, light_vp.data());
     EnableClip(true);
-    const std::array<Eigen::Vector4f, 4> flat_planes = ClipPlanes(clip);
     glEnable(GL_POLYGON_OFFSET_FILL);
     glPolygonOffset(2.0f, 4.0f);  // against self-shadowing (acne) of the lit faces
     glDepthFunc(GL_LESS);
@@ -785,9 +786,10 @@ void SceneRenderer::Impl::Draw(const Scene& scene, const CameraModel& camera, bo
                  m->instances.data(), GL_STREAM_DRAW);
   }
   Eigen::Matrix4f light_vp = Eigen::Matrix4f::Identity();
+  const std::array<Eigen::Vector4f, 4> flat_planes = ClipPlanes(scene.flat_clip);  // both passes'
   if (scene.light.shadows && shade) {  // (the labels do not depend on the light)
     light_vp = LightViewProjection(scene);
-    r.ShadowPass(light_vp, scene.flat_clip, meshes.data(), meshes.size());
+    r.ShadowPass(light_vp, flat_planes, meshes.data(), meshes.size());
   }
   const bool finishes = std::any_of(scene.primitives.begin(), scene.primitives.end(),
                                     [](const Primitive& p) { return p.gloss > 0.0f || p.roughness > 0.0f; });
@@ -810,7 +812,6 @@ void SceneRenderer::Impl::Draw(const Scene& scene, const CameraModel& camera, bo
   const Eigen::Matrix4f VP = Projection(camera) * camera.X_BC.inverse().matrix().cast<float>();
   glUniformMatrix4fv(program.vp, 1, GL_FALSE, VP.data());
   EnableClip(true);
-  const std::array<Eigen::Vector4f, 4> flat_planes = ClipPlanes(scene.flat_clip);
   // flat patches (stains) lie a fraction of a millimetre above the table: draw them after it,
   // in scene order, so that depth ties resolve to the later patch
   glDepthFunc(GL_LEQUAL);
