@@ -42,6 +42,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
   bool true_counts = !first.info.privileged.true_transitions.empty();
   record.true_transition_counts.assign(first.info.privileged.true_transitions.size(), 0);
   record.dirt_fraction.push_back(first.info.privileged.dirt_fraction);
+  record.unreachable_fraction.push_back(first.info.privileged.unreachable_fraction);
   if (sink) sink->OnReset(env, seed, first);
   agent.Reset(env.spec(), first, AgentSeed(seed));
   while (env.episode_running()) {
@@ -52,6 +53,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
     record.actions.push_back(action.index);
     record.truth_available = record.truth_available && result.info.privileged.available;
     record.dirt_fraction.push_back(result.info.privileged.dirt_fraction);
+    record.unreachable_fraction.push_back(result.info.privileged.unreachable_fraction);
     const std::vector<int32_t>& moved = result.info.privileged.true_transitions;
     true_counts = true_counts && moved.size() == record.true_transition_counts.size();
     if (true_counts) {
@@ -69,6 +71,7 @@ EpisodeRecord RunEpisode(core::Env& env, Agent& agent, uint64_t seed, StepSink* 
   if (!true_counts || !record.truth_available) record.true_transition_counts.clear();
   if (!record.truth_available) {  // zeros would read as a clean table
     record.dirt_fraction.clear();
+    record.unreachable_fraction.clear();
     record.final_dirt_fraction = std::numeric_limits<double>::quiet_NaN();
     record.final_unreachable_fraction = std::numeric_limits<double>::quiet_NaN();
   }

@@ -23,6 +23,9 @@ struct EpisodeRecord {
   bool truth_available = true;
   /// Privileged dirt fraction: [0] at reset, [t] after action t (STOP included).
   std::vector<double> dirt_fraction;
+  /// Of it, what no clean could reach (GroundTruth::unreachable_fraction: fallen off the table,
+  /// or on it off the grid), at the same steps; empty with dirt_fraction.
+  std::vector<double> unreachable_fraction;
   /// The action index of each step (n = STOP).
   std::vector<int32_t> actions;
   double total_reward = 0.0;

@@ -13,6 +13,7 @@ nlohmann::json EpisodeJson(const agents::EpisodeRecord& r) {
           {"seed", r.seed},
           {"actions", r.actions},
           {"dirt_fraction", r.dirt_fraction},
+          {"unreachable_fraction", r.unreachable_fraction},
           {"total_reward", r.total_reward},
           {"travel_m", r.travel_m},
           {"seconds", r.seconds},
@@ -76,6 +77,16 @@ std::string CheckEpisodeJson(const nlohmann::json& e) {
   // optional: episodes written before they existed have none
   if (e.contains("final_unreachable_fraction") && !(number(e["final_unreachable_fraction"]) || (e["final_unreachable_fraction"].is_null() && !truth))) {
     return "final_unreachable_fraction: must be a number (null only without ground truth)";
+  }
+  // a value a step as dirt_fraction's, each at most that step's dirt; optional (episodes
+  // written before it existed), empty where a record has none
+  if (e.contains("unreachable_fraction") && !(e["unreachable_fraction"].is_array() && e["unreachable_fraction"].empty())) {
+    const nlohmann::json& u = e["unreachable_fraction"];
+    bool ok = all(u, number) && u.size() == e["dirt_fraction"].size();
+    for (size_t t = 0; ok && t < u.size(); ++t) {
+      ok = u[t].get<double>() >= 0.0 && u[t].get<double>() <= e["dirt_fraction"][t].get<double>();
+    }
+    if (!ok) return "unreachable_fraction: must be numbers in [0, dirt_fraction], one per dirt_fraction value";
   }
   if (e.contains("learned_removal") && !all(e["learned_removal"], [&](const nlohmann::json& v) {
         return number(v) && v.get<double>() >= 0.0 && v.get<double>() <= 1.0;

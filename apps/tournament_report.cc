@@ -49,14 +49,19 @@ nlohmann::json EstimateJson(const std::vector<double>& v, uint64_t seed) {
   return {{"mean", e.mean}, {"iqm", e.iqm}, {"ci95", {e.ci95_lo, e.ci95_hi}}};
 }
 
-// First action index after which the dirt fraction is at most 5 %, or the action limit.
 // Whether a robot fault ended the episode, or did not let it start (EpisodeRecord::fault).
 bool RobotFaulted(const nlohmann::json& ep) { return !ep["fault"].get<std::string>().empty(); }
 
-int ActionsTo5Pct(const nlohmann::json& ep, bool* reached) {
+// First action index after which the dirt fraction is at most 5 %, or the action limit.
+// `of_reachable`: of the dirt a clean could reach — the dirt fraction less that step's
+// unreachable_fraction (fallen off the table, off the grid); records written before it was
+// recorded per step count all their dirt.
+int ActionsTo5Pct(const nlohmann::json& ep, bool* reached, bool of_reachable = false) {
   const auto& dirt = ep["dirt_fraction"];
+  const nlohmann::json* out_of_reach = of_reachable && ep.contains("unreachable_fraction") ? &ep["unreachable_fraction"] : nullptr;
   for (size_t t = 0; t < dirt.size(); ++t) {
-    if (dirt[t].get<double>() <= 0.05) {
+    const double left = dirt[t].get<double>() - (out_of_reach != nullptr ? (*out_of_reach)[t].get<double>() : 0.0);
+    if (left <= 0.05) {
       *reached = true;
       return static_cast<int>(t);
     }
@@ -345,20 +350,26 @@ bool StuckRecleaning(const nlohmann::json& e) {
 }  // namespace
 
 nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
-  // the oracle's actions to <= 5 % per (scenario, seed): the reference each episode is paired with
-  std::map<std::pair<std::string, uint64_t>, double> oracle;
+  // the oracle's actions to <= 5 % per (scenario, seed): the reference each episode is paired
+  // with, where the oracle reached it (an oracle that never did is no reference: such pairs
+  // are counted apart); [1] the same of the reachable dirt
+  std::map<std::pair<std::string, uint64_t>, double> oracle[2];
   for (const auto& e : episodes) {
     if (e["agent"] != "oracle" || (e.contains("truth_available") && !e["truth_available"].get<bool>())) continue;
-    bool hit = false;
-    oracle[{e["scenario"].get<std::string>(), e["seed"].get<uint64_t>()}] = ActionsTo5Pct(e, &hit);
+    for (int reach = 0; reach < 2; ++reach) {
+      bool hit = false;
+      const int t5 = ActionsTo5Pct(e, &hit, reach == 1);
+      if (hit) oracle[reach][{e["scenario"].get<std::string>(), e["seed"].get<uint64_t>()}] = t5;
+    }
   }
   std::map<std::string, std::vector<const nlohmann::json*>> by_agent;
   for (const auto& e : episodes) by_agent[e["agent"].get<std::string>()].push_back(&e);
   nlohmann::json out = nlohmann::json::object();
   for (const auto& [agent, eps] : by_agent) {
-    std::vector<double> to5, ratio;
+    std::vector<double> to5, ratio, ratio_of_reachable;
     std::set<std::string> scenarios;
-    int correct = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0, faulted = 0, with_truth = 0;
+    int correct = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0, faulted = 0, with_truth = 0,
+        unpaired = 0;
     bool privileged = false;
     for (const auto* e : eps) {
       scenarios.insert((*e)["scenario"].get<std::string>());
@@ -373,8 +384,14 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
       bool hit = false;
       const int t5 = ActionsTo5Pct(*e, &hit);
       to5.push_back(t5);
-      const auto ref = oracle.find({(*e)["scenario"].get<std::string>(), (*e)["seed"].get<uint64_t>()});
-      if (ref != oracle.end() && ref->second > 0) ratio.push_back(t5 / ref->second);
+      const std::pair<std::string, uint64_t> key = {(*e)["scenario"].get<std::string>(), (*e)["seed"].get<uint64_t>()};
+      const auto ref = oracle[0].find(key);
+      if (ref != oracle[0].end() && ref->second > 0) ratio.push_back(t5 / ref->second);
+      unpaired += ref == oracle[0].end();
+      if (const auto ref_r = oracle[1].find(key); ref_r != oracle[1].end() && ref_r->second > 0) {
+        bool hit_r = false;
+        ratio_of_reachable.push_back(ActionsTo5Pct(*e, &hit_r, true) / ref_r->second);
+      }
       if ((*e)["stopped"].get<bool>()) {
         const double left = (*e)["final_dirt_fraction"].get<double>();
         const double out_of_reach = UnreachableLeft(*e);
@@ -391,6 +408,12 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
                   {"privileged", privileged},
                   {"actions_to_5pct", EstimateJson(to5, 11)},
                   {"ratio_to_oracle", EstimateJson(ratio, 12)},
+                  // the same of the dirt a clean could reach: a bean the airflow blew off the
+                  // table is not scored as the action limit
+                  {"ratio_to_oracle_of_reachable", EstimateJson(ratio_of_reachable, 13)},
+                  // episodes with ground truth whose oracle (same scenario and seed) never
+                  // reached 5 % or did not run: in no ratio
+                  {"unpaired_with_oracle", unpaired},
                   {"stopped_within_5_of_clean_share", share(correct)},
                   {"failures",
                    {{"stopped_with_dirt_left", early},
@@ -584,10 +607,10 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // the table on the terminal: per scenario, or for a family per agent over its scenarios
   if (family) {
     std::printf("family %s, %s split, %d scenarios x %d seeds\n", family->name().c_str(), opt.split.c_str(), opt.family_scenarios, opt.seeds);
-    std::printf("%-28s %4s %18s %18s %8s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle", "stop ok", "early",
-                "unreach", "late", "never", "stuck", "fault");
+    std::printf("%-28s %4s %18s %18s %18s %8s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle",
+                "x oracle, reach", "stop ok", "early", "unreach", "late", "never", "stuck", "fault");
     for (const auto& [agent, s] : summary["family"]["agents"].items()) {
-      char to5[40] = "n/a", ratio[40] = "n/a", ok[16] = "n/a";
+      char to5[40] = "n/a", ratio[40] = "n/a", ratio_r[40] = "n/a", ok[16] = "n/a";
       if (!s["actions_to_5pct"].is_null()) {
         std::snprintf(to5, sizeof to5, "%8.1f [%4.0f,%4.0f]", s["actions_to_5pct"]["mean"].get<double>(),
                       s["actions_to_5pct"]["ci95"][0].get<double>(), s["actions_to_5pct"]["ci95"][1].get<double>());
@@ -597,11 +620,20 @@ int RunTournamentCommand(const TournamentOptions& opt) {
         std::snprintf(ratio, sizeof ratio, "%5.2f [%4.2f,%4.2f]", s["ratio_to_oracle"]["mean"].get<double>(),
                       s["ratio_to_oracle"]["ci95"][0].get<double>(), s["ratio_to_oracle"]["ci95"][1].get<double>());
       }
+      if (!s["ratio_to_oracle_of_reachable"].is_null()) {
+        std::snprintf(ratio_r, sizeof ratio_r, "%5.2f [%4.2f,%4.2f]", s["ratio_to_oracle_of_reachable"]["mean"].get<double>(),
+                      s["ratio_to_oracle_of_reachable"]["ci95"][0].get<double>(), s["ratio_to_oracle_of_reachable"]["ci95"][1].get<double>());
+      }
       const auto& f = s["failures"];
-      std::printf("%-28s %4d %18s %18s %8s %8d %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
-                  s["episodes"].get<int>(), to5, ratio, ok, f["stopped_with_dirt_left"].get<int>(),
+      std::printf("%-28s %4d %18s %18s %18s %8s %8d %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
+                  s["episodes"].get<int>(), to5, ratio, ratio_r, ok, f["stopped_with_dirt_left"].get<int>(),
                   f["stopped_with_only_unreachable_dirt_left"].get<int>(), f["stopped_late"].get<int>(),
                   f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>(), f["robot_fault"].get<int>());
+    }
+    for (const auto& [agent, s] : summary["family"]["agents"].items()) {
+      if (const int unpaired = s["unpaired_with_oracle"].get<int>(); unpaired > 0 && agent != "oracle") {
+        std::printf("x oracle of %s: %d episodes left out, their oracle never reached 5 %% (or did not run)\n", agent.c_str(), unpaired);
+      }
     }
   }
   if (!family) {

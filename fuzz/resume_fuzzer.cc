@@ -11,20 +11,34 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <string>
 
 #include "apps/tournament_report.h"
+
+namespace {
+const std::string* made_dir = nullptr;
+}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const std::string dir = [] {
     // the tournament's table goes to stdout: not the fuzzer's
     const int null = open("/dev/null", O_WRONLY);
     if (null >= 0) dup2(null, STDOUT_FILENO);
-    char pattern[] = "/tmp/cleanarena-resume-fuzz-XXXXXX";
-    const char* made = mkdtemp(pattern);
-    if (!made) std::abort();
-    return std::string(made);
+    // in memory where there is a tmpfs: the tournament writes its files atomically (fsync each),
+    // and on a disk that is most of an input's time (30 → 75 inputs/s under ASan on this VM)
+    for (const char* base : {"/dev/shm", "/tmp"}) {
+      std::string pattern = std::string(base) + "/cleanarena-resume-fuzz-XXXXXX";
+      if (const char* made = mkdtemp(pattern.data())) {
+        // memory, on a tmpfs: not left behind (a copy the exit handler owns: the static below
+        // is destroyed before handlers registered during its initialisation run)
+        made_dir = new std::string(made);
+        std::atexit([] { std::filesystem::remove_all(*made_dir); });
+        return *made_dir;
+      }
+    }
+    std::abort();
   }();
   {
     std::ofstream out(dir + "/episodes.jsonl", std::ios::binary | std::ios::trunc);

@@ -341,6 +341,47 @@ TEST(TournamentTest, AStopWithOnlyUnreachableDirtLeftIsCleanOfWhatCleansReach) {
   EXPECT_DOUBLE_EQ(s["stopped_clean_of_reachable_share"].get<double>(), 0.75);
 }
 
+// The ratio to the oracle pairs an episode with the oracle's on the same scenario and seed where
+// that oracle reached 5 % (one that never did is no reference: counted apart, not scored as the
+// action limit); of the reachable dirt, each step's fallen and off-grid dirt does not count.
+TEST(TournamentTest, TheOraclesRatioPairsOnlyWhereTheOracleReachedFivePercent) {
+  env::GridEnv env(core::LoadScenario("paper-env-1"));
+  agents::TransitionLearner learner;
+  // as a line of episodes.jsonl reads (what the checks are for)
+  nlohmann::json e = nlohmann::json::parse(report::EpisodeJson(agents::RunEpisode(env, learner, 1)).dump());
+  e["scenario"] = "f-1", e["max_actions"] = uint64_t{20};
+  e["actions"] = {1, 2, 3, 4, 5, 6};
+  e["stopped"] = true, e["truncated"] = false;
+  e.erase("unreachable_fraction");  // as written before it was recorded per step: all the dirt counts
+  nlohmann::json o = e;
+  o["agent"] = "oracle";
+  std::vector<nlohmann::json> episodes;
+  // seed 0: the oracle reaches 5 % after 2 actions, the learner after 4
+  o["seed"] = uint64_t{0}, o["dirt_fraction"] = {1.0, 0.3, 0.04, 0.0, 0.0, 0.0, 0.0};
+  e["seed"] = uint64_t{0}, e["dirt_fraction"] = {1.0, 0.5, 0.3, 0.1, 0.05, 0.0, 0.0};
+  episodes.push_back(o), episodes.push_back(e);
+  // seed 1: 8 % blew off the table at the first clean; the oracle never reaches 5 % of all the
+  // dirt, of what it could reach after 3 actions; the learner after 6 — in neither ratio of all
+  // the dirt, in the one of the reachable dirt at 6 / 3
+  o["seed"] = uint64_t{1}, o["dirt_fraction"] = {1.0, 0.5, 0.2, 0.1, 0.08, 0.08, 0.08};
+  o["unreachable_fraction"] = {0.0, 0.08, 0.08, 0.08, 0.08, 0.08, 0.08};
+  e["seed"] = uint64_t{1}, e["dirt_fraction"] = {1.0, 0.6, 0.4, 0.3, 0.2, 0.15, 0.1};
+  e["unreachable_fraction"] = {0.0, 0.08, 0.08, 0.08, 0.08, 0.08, 0.08};
+  episodes.push_back(o), episodes.push_back(e);
+  for (const auto& ep : episodes) ASSERT_EQ(report::CheckEpisodeJson(ep), "") << ep.dump();
+  const nlohmann::json s = SummarizeFamily(episodes)["transition-learner"];
+  EXPECT_DOUBLE_EQ(s["ratio_to_oracle"]["mean"].get<double>(), 2.0);  // seed 0 alone: 4 / 2
+  EXPECT_EQ(s["unpaired_with_oracle"].get<int>(), 1);
+  EXPECT_DOUBLE_EQ(s["ratio_to_oracle_of_reachable"]["mean"].get<double>(), (2.0 + 6.0 / 3.0) / 2.0);
+  EXPECT_EQ(SummarizeFamily(episodes)["oracle"]["unpaired_with_oracle"].get<int>(), 1);
+  // a record's unreachable dirt is checked: one value a step, none above that step's dirt
+  nlohmann::json bad = e;
+  bad["unreachable_fraction"] = {0.0, 0.08};
+  EXPECT_NE(report::CheckEpisodeJson(bad).find("unreachable_fraction"), std::string::npos);
+  bad["unreachable_fraction"] = {0.0, 0.08, 0.08, 0.08, 0.08, 0.08, 0.2};
+  EXPECT_NE(report::CheckEpisodeJson(bad).find("unreachable_fraction"), std::string::npos);
+}
+
 // An episode a robot fault ended, or did not let start (a Reset out of reach: no steps, no
 // truth), is counted as a fault, per scenario and per family agent — not as never stopped, and
 // not silently left out of the shares that need the truth.
