@@ -41,6 +41,19 @@ void GridEnvStep(benchmark::State& state, v1::GridFidelity::Reobserve reobserve)
   state.SetItemsProcessed(state.iterations());
 }
 
+// Reset: the truth painted anew (stains, debris placed by the scenario's clusters), every cell
+// read once. A training run pays it once an episode: on the default scenario's 200-action limit,
+// about as much as the episode's steps (docs/platform.md).
+void GridEnvReset(benchmark::State& state) {
+  env::GridEnv env(core::LoadScenario(core::kDefaultScenario));
+  uint64_t seed = 0;
+  for (auto _ : state) {
+    const core::StepResult& r = env.Reset(seed++);
+    benchmark::DoNotOptimize(r.observation.class_probs.data());
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
 // The floor: copying one observation (class_probs, observed mask, tool cell) — the least a
 // step can cost when it hands the observation over.
 void ObservationMemcpy(benchmark::State& state) {
@@ -70,6 +83,7 @@ int main(int argc, char** argv) {
   benchmark::RegisterBenchmark("grid_env_step_every_cell/ours", cleanarena::GridEnvStep,
                                cleanarena::v1::GridFidelity::EVERY_CELL);
   benchmark::RegisterBenchmark("grid_env_step/floor", cleanarena::ObservationMemcpy);
+  benchmark::RegisterBenchmark("grid_env_reset/ours", cleanarena::GridEnvReset)->Unit(benchmark::kMicrosecond);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

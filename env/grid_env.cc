@@ -82,13 +82,33 @@ GridEnv::GridEnv(const core::Scenario& scenario)
   // pixel sub-grid: side columns, ceil(m / side) rows
   const int side = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(m_))));
   const int px_rows = (m_ + side - 1) / side;
+  pixel_cols_ = side;
+  pixel_rows_ = px_rows;
   const double s = spec().grid.cell_size_m();
   for (int p = 0; p < m_; ++p) {
     pixel_offset_.push_back({((p % side) + 0.5) / side * s - s / 2,
                              ((p / side) + 0.5) / px_rows * s - s / 2});
   }
 
+  // the table and its stains: the same in every episode
+  stain_class_.assign(static_cast<size_t>(n_ * m_), static_cast<uint8_t>(scenario_.table().surface_class()));
+  stain_count_.assign(static_cast<size_t>(n_ * k_), 0);
+  for (int cell = 0; cell < n_; ++cell) stain_count_[static_cast<size_t>(cell * k_ + scenario_.table().surface_class())] = m_;
+  constexpr double kDegToRad = std::numbers::pi / 180.0;
+  for (const auto& stain : scenario_.stains()) {
+    const Unrotation unrotate(stain.yaw_deg() * kDegToRad);
+    const double radius = std::hypot(stain.size_x_m(), stain.size_y_m()) / 2;
+    Paint(
+        {stain.center_x_m(), stain.center_y_m()}, radius, static_cast<uint8_t>(stain.surface_class()),
+        [&](Vec2 d) {
+          const Vec2 u = unrotate(d);
+          return InShape(stain.shape(), u.x, u.y, stain.size_x_m(), stain.size_y_m());
+        },
+        stain_class_, stain_count_);
+  }
+
   pixel_class_.resize(static_cast<size_t>(n_ * m_));
+  true_count_.resize(static_cast<size_t>(n_ * k_));
   joint_.resize(static_cast<size_t>(n_ * k_ * k_));
   dirt_pixels_.resize(static_cast<size_t>(n_));
 }
@@ -139,51 +159,64 @@ int GridEnv::TruePixels(int cell, int cls) const {
   return count;
 }
 
-void GridEnv::PaintTruth() {
+template <typename Inside>
+void GridEnv::Paint(Vec2 centre, double radius, uint8_t cls, Inside inside, std::vector<uint8_t>& pixels,
+                    std::vector<int32_t>& counts) const {
   const core::CellGrid& grid = spec().grid;
-  std::fill(pixel_class_.begin(), pixel_class_.end(),
-            static_cast<uint8_t>(scenario_.table().surface_class()));
-  // paints class `cls` into every pixel within `radius` of `centre` for which inside(p) holds
-  auto paint = [&](Vec2 centre, double radius, uint8_t cls, auto inside) {
-    const double s = grid.cell_size_m();
-    const int c0 = std::max(0, static_cast<int>(std::floor((centre.x - radius) / s + grid.cols() / 2.0)));
-    const int c1 = std::min(grid.cols() - 1, static_cast<int>(std::floor((centre.x + radius) / s + grid.cols() / 2.0)));
-    const int r0 = std::max(0, static_cast<int>(std::floor((centre.y - radius) / s + grid.rows() / 2.0)));
-    const int r1 = std::min(grid.rows() - 1, static_cast<int>(std::floor((centre.y + radius) / s + grid.rows() / 2.0)));
-    for (int r = r0; r <= r1; ++r) {
-      for (int c = c0; c <= c1; ++c) {
-        const int cell = grid.Index(r, c);
-        const Vec2 cell_centre = grid.Centre(cell);
-        for (int p = 0; p < m_; ++p) {
+  const double s = grid.cell_size_m();
+  const int c0 = std::max(0, static_cast<int>(std::floor((centre.x - radius) / s + grid.cols() / 2.0)));
+  const int c1 = std::min(grid.cols() - 1, static_cast<int>(std::floor((centre.x + radius) / s + grid.cols() / 2.0)));
+  const int r0 = std::max(0, static_cast<int>(std::floor((centre.y - radius) / s + grid.rows() / 2.0)));
+  const int r1 = std::min(grid.rows() - 1, static_cast<int>(std::floor((centre.y + radius) / s + grid.rows() / 2.0)));
+  // a pixel's offset is ((i + 0.5) / cols) s - s/2 along x (rows along y): the indices whose
+  // offsets can lie within the radius, a pixel more on each side (rounding must not drop one)
+  const double pitch_x = s / pixel_cols_, pitch_y = s / pixel_rows_;
+  auto span = [](double lo, double hi, double pitch, int count) {
+    const int first = std::max(0, static_cast<int>(std::floor(lo / pitch - 0.5)) - 1);
+    const int last = std::min(count - 1, static_cast<int>(std::ceil(hi / pitch - 0.5)) + 1);
+    return std::pair<int, int>{first, last};
+  };
+  for (int r = r0; r <= r1; ++r) {
+    for (int c = c0; c <= c1; ++c) {
+      const int cell = grid.Index(r, c);
+      const Vec2 cell_centre = grid.Centre(cell);
+      // the centre relative to the cell's corner (where offset + s/2 is 0)
+      const double x = centre.x - cell_centre.x + s / 2, y = centre.y - cell_centre.y + s / 2;
+      const auto [i0, i1] = span(x - radius, x + radius, pitch_x, pixel_cols_);
+      const auto [j0, j1] = span(y - radius, y + radius, pitch_y, pixel_rows_);
+      for (int j = j0; j <= j1; ++j) {
+        for (int i = i0; i <= i1; ++i) {
+          const int p = j * pixel_cols_ + i;
+          if (p >= m_) break;  // the last row of pixels may be short
           const Vec2 o = pixel_offset_[static_cast<size_t>(p)];
           const Vec2 q{cell_centre.x + o.x, cell_centre.y + o.y};
-          if (inside(Vec2{q.x - centre.x, q.y - centre.y})) {
-            pixel_class_[static_cast<size_t>(cell * m_ + p)] = cls;
-          }
+          if (!inside(Vec2{q.x - centre.x, q.y - centre.y})) continue;
+          uint8_t& was = pixels[static_cast<size_t>(cell * m_ + p)];
+          --counts[static_cast<size_t>(cell * k_ + was)];
+          ++counts[static_cast<size_t>(cell * k_ + cls)];
+          was = cls;
         }
       }
     }
-  };
-  constexpr double kDegToRad = std::numbers::pi / 180.0;
-  for (const auto& stain : scenario_.stains()) {
-    const Unrotation unrotate(stain.yaw_deg() * kDegToRad);
-    const double radius = std::hypot(stain.size_x_m(), stain.size_y_m()) / 2;
-    paint({stain.center_x_m(), stain.center_y_m()}, radius,
-          static_cast<uint8_t>(stain.surface_class()), [&](Vec2 d) {
-            const Vec2 u = unrotate(d);
-            return InShape(stain.shape(), u.x, u.y, stain.size_x_m(), stain.size_y_m());
-          });
   }
+}
+
+void GridEnv::PaintTruth() {
+  pixel_class_ = stain_class_;
+  true_count_ = stain_count_;
   for (const core::DebrisPlacement& d : core::PlaceDebris(scenario_, rng_)) {
     const v1::DebrisKind& kind = scenario_.debris_kinds(d.kind);
     const v1::Shape footprint = kind.shape() == v1::BOX ? v1::RECTANGLE : v1::ELLIPSE;
     const double sx = kind.size_x_m();
     const double sy = kind.shape() == v1::SPHERE ? sx : kind.size_y_m();
     const Unrotation unrotate(d.yaw_rad);
-    paint(d.p_T, std::hypot(sx, sy) / 2, static_cast<uint8_t>(kind.surface_class()), [&](Vec2 v) {
-      const Vec2 u = unrotate(v);
-      return InShape(footprint, u.x, u.y, sx, sy);
-    });
+    Paint(
+        d.p_T, std::hypot(sx, sy) / 2, static_cast<uint8_t>(kind.surface_class()),
+        [&](Vec2 v) {
+          const Vec2 u = unrotate(v);
+          return InShape(footprint, u.x, u.y, sx, sy);
+        },
+        pixel_class_, true_count_);
   }
 }
 
@@ -293,12 +326,10 @@ void GridEnv::DoReset(uint64_t seed, StepResult& result) {
   std::fill(dirt_pixels_.begin(), dirt_pixels_.end(), 0);
   dirt_total_ = 0;
   dirt_initial_ = 0;
-  std::vector<int> true_count(k);
   for (int cell = 0; cell < n_; ++cell) {
-    std::fill(true_count.begin(), true_count.end(), 0);
-    for (int p = 0; p < m_; ++p) ++true_count[pixel_class_[static_cast<size_t>(cell * m_ + p)]];
+    const int32_t* true_count = &true_count_[static_cast<size_t>(cell * k_)];
     uint16_t* joint = &joint_[static_cast<size_t>(cell) * k * k];
-    for (int t = 0; t < k_; ++t) joint[t * k_ + t] = static_cast<uint16_t>(true_count[static_cast<size_t>(t)]);
+    for (int t = 0; t < k_; ++t) joint[t * k_ + t] = static_cast<uint16_t>(true_count[t]);
     (this->*reobserve_)(joint, nullptr);
     (this->*publish_)(cell, result);
   }

@@ -59,7 +59,14 @@ class GridEnv final : public core::Env {
   };
 
   int AddSampler(double p);
-  // Paints the true classes of every pixel of the grid for a new episode (pixel_class_).
+  // Paints class `cls` into every pixel within `radius` (m) of `centre` (table frame, m) for
+  // which inside(offset from centre) holds, into `pixels` (n*m) and its per-cell class counts
+  // `counts` (n*k). Only the pixels of each cell that can lie within the radius are tested.
+  template <typename Inside>
+  void Paint(core::Vec2 centre, double radius, uint8_t cls, Inside inside, std::vector<uint8_t>& pixels,
+             std::vector<int32_t>& counts) const;
+  // Paints the true classes of every pixel of the grid for a new episode (pixel_class_ and
+  // true_count_): the stains' image, painted once (stain_class_), and the debris placed anew.
   void PaintTruth();
   // The hot loops, compiled for each k = K (SelectKernels picks them for the scenario's k).
   void SelectKernels();
@@ -93,7 +100,11 @@ class GridEnv final : public core::Env {
   std::vector<core::Vec2> pixel_offset_;  // m: pixel position relative to its cell's centre, m
 
   core::Rng rng_;
-  std::vector<uint8_t> pixel_class_;  // n*m, scratch for PaintTruth
+  int pixel_cols_ = 0, pixel_rows_ = 0;  // the pixel sub-grid of a cell (m of its cols x rows)
+  std::vector<uint8_t> stain_class_;   // n*m: the table and its stains, which no seed changes
+  std::vector<int32_t> stain_count_;   // n*k: its pixels per cell and class
+  std::vector<uint8_t> pixel_class_;   // n*m, scratch for PaintTruth: stains and debris
+  std::vector<int32_t> true_count_;    // n*k: pixel_class_'s pixels per cell and class
   std::vector<uint16_t> joint_;       // n*k*k: pixels per (true class, observed class)
   std::vector<int32_t> dirt_pixels_;  // n
   int64_t dirt_total_ = 0;

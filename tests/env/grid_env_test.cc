@@ -211,6 +211,49 @@ TEST(GridEnvTest, TrueTransitionsCountEveryPixelOfTheCleanedCell) {
   }
 }
 
+// The true image: a stain covers exactly the pixels of the cells' pixel lattices that lie in
+// its (rotated) shape — counted here over every pixel of every cell, against the env's, which
+// tests only the pixels near each shape (GridEnv::Paint) — also where a cell's last row of
+// pixels is short (m not a square).
+TEST(GridEnvTest, AStainCoversExactlyThePixelsInItsShape) {
+  for (int m : {100, 95}) {
+    SCOPED_TRACE(m);
+    Scenario s = core::LoadScenario("paper-env-1");
+    s.mutable_grid_fidelity()->set_observation_noise(0.0);
+    s.mutable_grid_fidelity()->set_pixels_per_cell(m);
+    s.clear_debris();
+    auto* corner = s.add_stains();  // small, rotated, across a cell's corner
+    corner->set_shape(v1::RECTANGLE), corner->set_center_x_m(0.0), corner->set_center_y_m(0.0);
+    corner->set_size_x_m(0.011), corner->set_size_y_m(0.007), corner->set_yaw_deg(37);
+    corner->set_surface_class(1);
+    GridEnv env(s);
+    const StepResult& r = env.Reset(0);
+    const core::CellGrid& grid = env.spec().grid;
+    const int side = static_cast<int>(std::ceil(std::sqrt(m))), rows = (m + side - 1) / side;
+    const double size = grid.cell_size_m();
+    int painted = 0;
+    for (int cell = 0; cell < grid.num_cells(); ++cell) {
+      int expected = 0;
+      for (int p = 0; p < m; ++p) {
+        const double x = grid.Centre(cell).x + ((p % side) + 0.5) / side * size - size / 2;
+        const double y = grid.Centre(cell).y + ((p / side) + 0.5) / rows * size - size / 2;
+        bool in = false;
+        for (const auto& stain : s.stains()) {
+          const double yaw = stain.yaw_deg() * M_PI / 180, dx = x - stain.center_x_m(), dy = y - stain.center_y_m();
+          const double u = std::cos(yaw) * dx + std::sin(yaw) * dy, v = -std::sin(yaw) * dx + std::cos(yaw) * dy;
+          in = in || (stain.shape() == v1::ELLIPSE
+                          ? std::pow(2 * u / stain.size_x_m(), 2) + std::pow(2 * v / stain.size_y_m(), 2) <= 1.0
+                          : std::abs(u) <= stain.size_x_m() / 2 && std::abs(v) <= stain.size_y_m() / 2);
+        }
+        expected += in;
+      }
+      painted += expected;
+      EXPECT_EQ(std::lround(r.observation.class_probs[static_cast<size_t>(cell * 3 + 1)] * m), expected) << "cell " << cell;
+    }
+    EXPECT_GT(painted, 5 * m);  // the shipped stains cover several cells
+  }
+}
+
 TEST(GridEnvTest, NoNoiseAndNothingCleanableMeansOnlyTravelCosts) {
   Scenario s = core::LoadScenario("paper-env-1");
   s.mutable_grid_fidelity()->set_observation_noise(0.0);
