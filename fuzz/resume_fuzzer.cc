@@ -27,7 +27,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const int null = open("/dev/null", O_WRONLY);
     if (null >= 0) dup2(null, STDOUT_FILENO);
     // in memory where there is a tmpfs: the tournament writes its files atomically (fsync each),
-    // and on a disk that is most of an input's time (30 → 75 inputs/s under ASan on this VM)
+    // and on a disk that is most of an input's time (under ASan on this VM, beside a 2-thread
+    // tournament: 30 → 75 inputs/s; alone, 155)
     for (const char* base : {"/dev/shm", "/tmp"}) {
       std::string pattern = std::string(base) + "/cleanarena-resume-fuzz-XXXXXX";
       if (const char* made = mkdtemp(pattern.data())) {
