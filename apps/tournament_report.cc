@@ -368,8 +368,8 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
   for (const auto& [agent, eps] : by_agent) {
     std::vector<double> to5, ratio, ratio_of_reachable;
     std::set<std::string> scenarios;
-    int correct = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0, faulted = 0, with_truth = 0,
-        unpaired = 0;
+    int correct = 0, correct_of_reachable = 0, early = 0, early_unreachable = 0, late = 0, never = 0, stuck = 0,
+        faulted = 0, with_truth = 0, unpaired = 0;
     bool privileged = false;
     for (const auto* e : eps) {
       scenarios.insert((*e)["scenario"].get<std::string>());
@@ -388,9 +388,10 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
       const auto ref = oracle[0].find(key);
       if (ref != oracle[0].end() && ref->second > 0) ratio.push_back(t5 / ref->second);
       unpaired += ref == oracle[0].end();
+      bool hit_r = false;
+      const int t5_r = ActionsTo5Pct(*e, &hit_r, true);
       if (const auto ref_r = oracle[1].find(key); ref_r != oracle[1].end() && ref_r->second > 0) {
-        bool hit_r = false;
-        ratio_of_reachable.push_back(ActionsTo5Pct(*e, &hit_r, true) / ref_r->second);
+        ratio_of_reachable.push_back(t5_r / ref_r->second);
       }
       if ((*e)["stopped"].get<bool>()) {
         const double left = (*e)["final_dirt_fraction"].get<double>();
@@ -400,6 +401,7 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
         const bool prompt = static_cast<int>((*e)["actions"].size()) - t5 <= 5;
         correct += hit && left <= 0.05 && prompt;
         late += hit && left <= 0.05 && !prompt;
+        correct_of_reachable += hit_r && left - out_of_reach <= 0.05 && static_cast<int>((*e)["actions"].size()) - t5_r <= 5;
       }
     }
     const auto share = [&](int count) { return with_truth > 0 ? nlohmann::json(static_cast<double>(count) / with_truth) : nlohmann::json(); };
@@ -415,6 +417,9 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
                   // reached 5 % or did not run: in no ratio
                   {"unpaired_with_oracle", unpaired},
                   {"stopped_within_5_of_clean_share", share(correct)},
+                  // the same of the reachable dirt: stopped with at most 5 % left besides what
+                  // is out of reach, within 5 actions of first reaching that
+                  {"stopped_within_5_of_reachable_clean_share", share(correct_of_reachable)},
                   {"failures",
                    {{"stopped_with_dirt_left", early},
                     {"stopped_with_only_unreachable_dirt_left", early_unreachable},
@@ -607,14 +612,15 @@ int RunTournamentCommand(const TournamentOptions& opt) {
   // the table on the terminal: per scenario, or for a family per agent over its scenarios
   if (family) {
     std::printf("family %s, %s split, %d scenarios x %d seeds\n", family->name().c_str(), opt.split.c_str(), opt.family_scenarios, opt.seeds);
-    std::printf("%-28s %4s %18s %18s %18s %8s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle",
-                "x oracle, reach", "stop ok", "early", "unreach", "late", "never", "stuck", "fault");
+    std::printf("%-28s %4s %18s %18s %18s %8s %9s %8s %8s %8s %8s %8s %8s\n", "agent", "eps", "actions to 5%", "x oracle",
+                "x oracle, reach", "stop ok", "ok, reach", "early", "unreach", "late", "never", "stuck", "fault");
     for (const auto& [agent, s] : summary["family"]["agents"].items()) {
-      char to5[40] = "n/a", ratio[40] = "n/a", ratio_r[40] = "n/a", ok[16] = "n/a";
+      char to5[40] = "n/a", ratio[40] = "n/a", ratio_r[40] = "n/a", ok[16] = "n/a", ok_r[16] = "n/a";
       if (!s["actions_to_5pct"].is_null()) {
         std::snprintf(to5, sizeof to5, "%8.1f [%4.0f,%4.0f]", s["actions_to_5pct"]["mean"].get<double>(),
                       s["actions_to_5pct"]["ci95"][0].get<double>(), s["actions_to_5pct"]["ci95"][1].get<double>());
         std::snprintf(ok, sizeof ok, "%.0f%%", 100 * s["stopped_within_5_of_clean_share"].get<double>());
+        std::snprintf(ok_r, sizeof ok_r, "%.0f%%", 100 * s["stopped_within_5_of_reachable_clean_share"].get<double>());
       }
       if (!s["ratio_to_oracle"].is_null()) {
         std::snprintf(ratio, sizeof ratio, "%5.2f [%4.2f,%4.2f]", s["ratio_to_oracle"]["mean"].get<double>(),
@@ -625,8 +631,8 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                       s["ratio_to_oracle_of_reachable"]["ci95"][0].get<double>(), s["ratio_to_oracle_of_reachable"]["ci95"][1].get<double>());
       }
       const auto& f = s["failures"];
-      std::printf("%-28s %4d %18s %18s %18s %8s %8d %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
-                  s["episodes"].get<int>(), to5, ratio, ratio_r, ok, f["stopped_with_dirt_left"].get<int>(),
+      std::printf("%-28s %4d %18s %18s %18s %8s %9s %8d %8d %8d %8d %8d %8d\n", (agent + (s["privileged"].get<bool>() ? " (privileged)" : "")).c_str(),
+                  s["episodes"].get<int>(), to5, ratio, ratio_r, ok, ok_r, f["stopped_with_dirt_left"].get<int>(),
                   f["stopped_with_only_unreachable_dirt_left"].get<int>(), f["stopped_late"].get<int>(),
                   f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>(), f["robot_fault"].get<int>());
     }

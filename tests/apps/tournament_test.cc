@@ -359,6 +359,7 @@ TEST(TournamentTest, TheOraclesRatioPairsOnlyWhereTheOracleReachedFivePercent) {
   // seed 0: the oracle reaches 5 % after 2 actions, the learner after 4
   o["seed"] = uint64_t{0}, o["dirt_fraction"] = {1.0, 0.3, 0.04, 0.0, 0.0, 0.0, 0.0};
   e["seed"] = uint64_t{0}, e["dirt_fraction"] = {1.0, 0.5, 0.3, 0.1, 0.05, 0.0, 0.0};
+  e["final_dirt_fraction"] = 0.0, e["final_unreachable_fraction"] = 0.0;
   episodes.push_back(o), episodes.push_back(e);
   // seed 1: 8 % blew off the table at the first clean; the oracle never reaches 5 % of all the
   // dirt, of what it could reach after 3 actions; the learner after 6 — in neither ratio of all
@@ -367,6 +368,7 @@ TEST(TournamentTest, TheOraclesRatioPairsOnlyWhereTheOracleReachedFivePercent) {
   o["unreachable_fraction"] = {0.0, 0.08, 0.08, 0.08, 0.08, 0.08, 0.08};
   e["seed"] = uint64_t{1}, e["dirt_fraction"] = {1.0, 0.6, 0.4, 0.3, 0.2, 0.15, 0.1};
   e["unreachable_fraction"] = {0.0, 0.08, 0.08, 0.08, 0.08, 0.08, 0.08};
+  e["final_dirt_fraction"] = 0.1, e["final_unreachable_fraction"] = 0.08;
   episodes.push_back(o), episodes.push_back(e);
   for (const auto& ep : episodes) ASSERT_EQ(report::CheckEpisodeJson(ep), "") << ep.dump();
   const nlohmann::json s = SummarizeFamily(episodes)["transition-learner"];
@@ -374,6 +376,10 @@ TEST(TournamentTest, TheOraclesRatioPairsOnlyWhereTheOracleReachedFivePercent) {
   EXPECT_EQ(s["unpaired_with_oracle"].get<int>(), 1);
   EXPECT_DOUBLE_EQ(s["ratio_to_oracle_of_reachable"]["mean"].get<double>(), (2.0 + 6.0 / 3.0) / 2.0);
   EXPECT_EQ(SummarizeFamily(episodes)["oracle"]["unpaired_with_oracle"].get<int>(), 1);
+  // both stopped after 6 actions: seed 0 two after reaching 5 % with nothing left, a correct
+  // stop; seed 1 with 10 % left, 8 % out of reach — of the reachable dirt, a correct stop too
+  EXPECT_DOUBLE_EQ(s["stopped_within_5_of_clean_share"].get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(s["stopped_within_5_of_reachable_clean_share"].get<double>(), 1.0);
   // a record's unreachable dirt is checked: one value a step, none above that step's dirt
   nlohmann::json bad = e;
   bad["unreachable_fraction"] = {0.0, 0.08};
