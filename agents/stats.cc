@@ -35,9 +35,13 @@ Estimate Summarize(const std::vector<double>& values, uint64_t seed, int resampl
     for (size_t i = 0; i < v.size(); ++i) sum += v[rng.UniformInt(v.size())];
     m = sum / n;
   }
-  std::sort(means.begin(), means.end());
-  e.ci95_lo = means[static_cast<size_t>(0.025 * (resamples - 1))];
-  e.ci95_hi = means[static_cast<size_t>(0.975 * (resamples - 1))];
+  // the two order statistics, as a sort would place them (a report estimates dozens of these)
+  const auto lo = means.begin() + static_cast<std::ptrdiff_t>(0.025 * (resamples - 1));
+  const auto hi = means.begin() + static_cast<std::ptrdiff_t>(0.975 * (resamples - 1));
+  std::nth_element(means.begin(), lo, means.end());
+  std::nth_element(lo + (hi > lo ? 1 : 0), hi, means.end());
+  e.ci95_lo = *lo;
+  e.ci95_hi = *hi;
   return e;
 }
 
