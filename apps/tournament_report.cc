@@ -58,7 +58,8 @@ bool RobotFaulted(const nlohmann::json& ep) { return !ep["fault"].get<std::strin
 // recorded per step count all their dirt.
 int ActionsTo5Pct(const nlohmann::json& ep, bool* reached, bool of_reachable = false) {
   const auto& dirt = ep["dirt_fraction"];
-  const nlohmann::json* out_of_reach = of_reachable && ep.contains("unreachable_fraction") ? &ep["unreachable_fraction"] : nullptr;
+  const bool per_step = ep.contains("unreachable_fraction") && ep["unreachable_fraction"].size() == dirt.size();
+  const nlohmann::json* out_of_reach = of_reachable && per_step ? &ep["unreachable_fraction"] : nullptr;
   for (size_t t = 0; t < dirt.size(); ++t) {
     const double left = dirt[t].get<double>() - (out_of_reach != nullptr ? (*out_of_reach)[t].get<double>() : 0.0);
     if (left <= 0.05) {
@@ -637,6 +638,7 @@ int RunTournamentCommand(const TournamentOptions& opt) {
                   f["never_stopped"].get<int>(), f["stuck_recleaning"].get<int>(), f["robot_fault"].get<int>());
     }
     for (const auto& [agent, s] : summary["family"]["agents"].items()) {
+      if (!summary["family"]["agents"].contains("oracle")) break;  // no ratios to leave anything out of
       if (const int unpaired = s["unpaired_with_oracle"].get<int>(); unpaired > 0 && agent != "oracle") {
         std::printf("x oracle of %s: %d episodes left out, their oracle never reached 5 %% (or did not run)\n", agent.c_str(), unpaired);
       }

@@ -386,6 +386,14 @@ TEST(TournamentTest, TheOraclesRatioPairsOnlyWhereTheOracleReachedFivePercent) {
   EXPECT_NE(report::CheckEpisodeJson(bad).find("unreachable_fraction"), std::string::npos);
   bad["unreachable_fraction"] = {0.0, 0.08, 0.08, 0.08, 0.08, 0.08, 0.2};
   EXPECT_NE(report::CheckEpisodeJson(bad).find("unreachable_fraction"), std::string::npos);
+  // an empty one (a record built without it) is accepted, and then all the dirt counts: the
+  // learner's seed 1 never reaches 5 % of it, the action limit over the oracle's 3
+  nlohmann::json none = e;
+  none["unreachable_fraction"] = nlohmann::json::array();
+  EXPECT_EQ(report::CheckEpisodeJson(none), "");
+  episodes.back() = none;
+  EXPECT_DOUBLE_EQ(SummarizeFamily(episodes)["transition-learner"]["ratio_to_oracle_of_reachable"]["mean"].get<double>(),
+                   (2.0 + 20.0 / 3.0) / 2.0);
 }
 
 // An episode a robot fault ended, or did not let start (a Reset out of reach: no steps, no
