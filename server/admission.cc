@@ -35,8 +35,9 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
   double step_s = 0.0;
   switch (fidelity) {
     case v1::GRID: {
-      // each cell's pixels are kept (a byte each: their true classes) and, with EVERY_CELL,
-      // all re-drawn each step; a Reset paints and draws every pixel
+      // each cell's pixels are kept twice (a byte each: the stains' true classes, painted once,
+      // and with the debris, each Reset) with their counts per class, and with EVERY_CELL all
+      // re-drawn each step; a Reset paints and draws every pixel
       const v1::GridFidelity& g = s.grid_fidelity();
       const int64_t m = g.pixels_per_cell();
       // and its binomial samplers, 96 bytes per pixel count in [0, m] each (two tables of doubles,
@@ -49,7 +50,7 @@ SessionCost EstimateCost(const core::Scenario& s, v1::Fidelity fidelity, int num
         for (int64_t j = 0; j < k; ++j) nonzero += t[static_cast<size_t>(i * k + j)] > 0.0;
         samplers += std::max<int64_t>(0, nonzero - 1);
       }
-      per_env = (16 << 10) + n * (2 * k * k + 8 * k + 64) + n * m + samplers * 96 * (m + 1);
+      per_env = (16 << 10) + n * (2 * k * k + 16 * k + 64) + 2 * n * m + samplers * 96 * (m + 1);
       const double cells = static_cast<double>(n), noise = g.observation_noise();
       const double step = g.reobserve() == v1::GridFidelity::EVERY_CELL ? cells * (35e-9 + 10e-9 * static_cast<double>(m) * noise)
                                                                          : 1e-7 + 5e-9 * cells;

@@ -550,18 +550,20 @@ TEST(AdmissionTest, TheCostGrowsWithEnvsPixelsAndBodies) {
   EXPECT_EQ(pile.memory_bytes - one.memory_bytes, 110 * 170 * 1024);
   EXPECT_NEAR(pile.step_cpu_s - one.step_cpu_s, 8 * 1e-4 * 52, 1e-12);  // 9x the per-body term at 3 mm
   EXPECT_NE(pile.breakdown.find("a pile of 18700 bumps"), std::string::npos) << pile.breakdown;
-  // a GridEnv keeps a byte per pixel, and re-reads them all each step with EVERY_CELL: 40 000
-  // cells of 1000 pixels hold 40 MB an env (measured 41 MiB) and take ~0.1 s a Reset
+  // a GridEnv keeps two bytes per pixel (the stains' image and the episode's), and re-reads
+  // them all each step with EVERY_CELL: 40 000 cells of 1000 pixels hold 80 MB an env and take
+  // ~0.1 s a Reset (10 000 cells of 1000 pixels measured 14 MB of resident memory over a
+  // paper-env-1 run's, 4 MB before the stains' image was kept)
   core::Scenario grid = core::LoadScenario("paper-env-1");
   const SessionCost small = EstimateCost(grid, v1::GRID, 1, false);
   grid.mutable_grid_fidelity()->set_pixels_per_cell(1000);
-  // a byte per pixel, and 96 bytes per pixel count for each of its three binomial samplers (the
-  // noise's; the bean row's first two stages of three)
-  EXPECT_EQ(EstimateCost(grid, v1::GRID, 1, false).memory_bytes - small.memory_bytes, 135 * 900 + 3 * 96 * 900);
+  // two bytes per pixel, and 96 bytes per pixel count for each of its three binomial samplers
+  // (the noise's; the bean row's first two stages of three)
+  EXPECT_EQ(EstimateCost(grid, v1::GRID, 1, false).memory_bytes - small.memory_bytes, 2 * 135 * 900 + 3 * 96 * 900);
   grid.mutable_grid()->set_rows(200);
   grid.mutable_grid()->set_cols(200);
   const SessionCost huge = EstimateCost(grid, v1::GRID, 10, false);
-  EXPECT_GT(huge.memory_bytes, 10 * 40'000'000LL);
+  EXPECT_GT(huge.memory_bytes, 10 * 80'000'000LL);
   EXPECT_GT(huge.step_cpu_s, 10 * 0.1);
   grid.mutable_grid_fidelity()->set_reobserve(v1::GridFidelity::ACTED_CELL);
   EXPECT_LT(EstimateCost(grid, v1::GRID, 10, false).step_cpu_s, huge.step_cpu_s * 1.01) << "the Reset still counts";
