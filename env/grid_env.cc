@@ -306,8 +306,11 @@ void GridEnv::PublishK(int cell, StepResult& result) {
   }
   dirt_total_ += dirt - dirt_pixels_[static_cast<size_t>(cell)];
   dirt_pixels_[static_cast<size_t>(cell)] = dirt;
+  result.info.privileged.dirt_per_cell[static_cast<size_t>(cell)] = static_cast<float>(dirt) * inv_m;
+}
+
+void GridEnv::PublishTotals(StepResult& result) const {
   core::GroundTruth& truth = result.info.privileged;
-  truth.dirt_per_cell[static_cast<size_t>(cell)] = static_cast<float>(dirt) * inv_m;
   truth.dirt_fraction =
       dirt_initial_ > 0 ? static_cast<double>(dirt_total_) / static_cast<double>(dirt_initial_) : 0.0;
   truth.table_clean = dirt_total_ == 0;
@@ -334,6 +337,7 @@ void GridEnv::DoReset(uint64_t seed, StepResult& result) {
     (this->*publish_)(cell, result);
   }
   dirt_initial_ = dirt_total_;
+  PublishTotals(result);
   info.privileged.dirt_fraction = dirt_initial_ > 0 ? 1.0 : 0.0;
 }
 
@@ -384,6 +388,7 @@ void GridEnv::StepK(int cell, StepResult& result) {
       PublishK<K>(other, result);
     }
   }
+  PublishTotals(result);
   result.reward = model::Reward(info.changed_fraction, info.travel_m, alpha_);
   result.terminated = terminate_when_clean_ && dirt_total_ == 0;
 }

@@ -80,6 +80,8 @@ class GridEnv final : public core::Env {
   // Writes the cell's observed distribution and dirt fraction from its joint counts.
   template <int K>
   void PublishK(int cell, core::StepResult& result);
+  // Writes the table's dirt fraction and table_clean, once the step's cells are published.
+  void PublishTotals(core::StepResult& result) const;
 
   void (GridEnv::*step_)(int, core::StepResult&) = nullptr;
   void (GridEnv::*reobserve_)(uint16_t*, int32_t*) = nullptr;
