@@ -399,10 +399,11 @@ nlohmann::json SummarizeFamily(const std::vector<nlohmann::json>& episodes) {
         const double out_of_reach = UnreachableLeft(*e);
         early += left - out_of_reach > 0.05;
         early_unreachable += left > 0.05 && left - out_of_reach <= 0.05;
-        const bool prompt = static_cast<int>((*e)["actions"].size()) - t5 <= 5;
+        const int stop_step = static_cast<int>((*e)["actions"].size());
+        const bool prompt = stop_step - t5 <= 5;
         correct += hit && left <= 0.05 && prompt;
         late += hit && left <= 0.05 && !prompt;
-        correct_of_reachable += hit_r && left - out_of_reach <= 0.05 && static_cast<int>((*e)["actions"].size()) - t5_r <= 5;
+        correct_of_reachable += hit_r && left - out_of_reach <= 0.05 && stop_step - t5_r <= 5;
       }
     }
     const auto share = [&](int count) { return with_truth > 0 ? nlohmann::json(static_cast<double>(count) / with_truth) : nlohmann::json(); };
