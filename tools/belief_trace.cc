@@ -11,7 +11,9 @@
 // statistic (the bound over what the first observation showed, stop at <= 0.05), E[Σu] and its
 // sd, the bound, the rate a clean leaves (± sd), the reaches, the cells in view, the pending
 // cells, the outcomes seen; then every cell the belief holds dirt in, or the truth does:
-// "cell: E[u]/sd (efficacy, true dirt share, in view, p observed class shares)". Privileged: a study tool, never an agent.
+// "cell: E[u]/sd (u E[u] before the efficacy, e efficacy, t true dirt share, in view, p observed
+// class shares)"; then each class's observed share summed over the table's cells ("SUM": what
+// the camera shows of it in all, however it spreads over cells). Privileged: a study tool, never an agent.
 
 #include <cmath>
 #include <cstdio>
@@ -118,7 +120,7 @@ int main(int argc, char** argv) {
         const double true_share = i < truth.size() ? truth[i] : 0.0;
         if (d.now.size() <= i || (d.now[i] < 0.002 && true_share <= 0.0)) continue;
         char cell[128];
-        std::snprintf(cell, sizeof cell, " %d:%.3f/%.3f(e%.2f,t%.2f,%s,p", c, d.now[i], std::sqrt(d.var[i]), d.efficacy[i], true_share,
+        std::snprintf(cell, sizeof cell, " %d:%.3f/%.3f(u%.3f,e%.2f,t%.2f,%s,p", c, d.now[i], std::sqrt(d.var[i]), d.unscaled[i], d.efficacy[i], true_share,
                       r.observation.observed[i] ? "seen" : "hidden");
         cells += cell;
         const int k = env->spec().num_classes;
@@ -130,6 +132,14 @@ int main(int argc, char** argv) {
         cells += ")";
       }
       std::printf("   %s\n", cells.c_str());
+      const int k = env->spec().num_classes;
+      std::printf("   SUM");
+      for (int j = 0; j < k; ++j) {
+        double total = 0.0;
+        for (int c = 0; c < n; ++c) total += r.observation.class_probs[static_cast<size_t>(c * k + j)];
+        std::printf(" %d:%.3f", j, total);
+      }
+      std::printf("\n");
       if (a.index == env->spec().stop_action() || !env->episode_running()) break;
       r = env->Step(a);
       agent->Observe(r);
