@@ -597,6 +597,8 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
   // pixel, which summed over the table's clean cells is more than the stop's margin)
   if (out.fresh_share > 0.0) fit_floors(out.fresh_share), compose(), build_noise();
   out.floor = floors[0];
+  out.cell_floor.assign(n * k, 0.0);
+  for (size_t c = 0; c < n; ++c) std::copy_n(floors[noise_of[c]].begin(), k, out.cell_floor.begin() + static_cast<std::ptrdiff_t>(c * k));
 
   out.sd = noise[0].sd;
   // P(z | u_i) = Σ_n Poisson(n; λ_i) · N(z; gain·u_i + shift_i + step·n, spread_i²), relative to its

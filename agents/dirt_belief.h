@@ -123,6 +123,9 @@ class DirtBelief {
     double Upper(double z) const;
     double at_reset = 0.0;    // Σ over cells of E[u] from the first readings alone
     std::vector<double> floor;  // [k] f_j over the whole table, from the first readings
+    /// [n][k] each cell's own floors: the mix of its surfaces' (the whole table's for the
+    /// classes a clean does not remove), as its readings are read with
+    std::vector<double> cell_floor;
     double sd = 0.0;            // sd of z on a clean cell, likewise
     /// The share in [0, 1] of the noise that is drawn anew between two readings of a cell no
     /// clean touched: the squared changes of the noise classes' counts between readings that

@@ -63,14 +63,18 @@ double MeasuredRate(double before, double after, double truly, double pseudo, in
   return (before - after + pseudo * (k - 1) / k) / (truly + pseudo);
 }
 
+// An outcome's pixels no delivered cell holds: read at the whole table's floors.
+constexpr uint32_t kNoCell = std::numeric_limits<uint32_t>::max();
+
 // One seen outcome of class j (TransitionLearner::outcomes_, 2k + 1 numbers from `at`): its
-// pixels before, after, and truly j before (less what the floor f shows on its pixels).
+// pixels before, after, and truly j before (less `noise`, what the floors show of j on its
+// pixels: TransitionLearner::NoisePixels).
 struct ClassOutcome {
   double before, after, truly;
 };
-ClassOutcome OutcomeOf(const std::vector<double>& outcomes, size_t at, size_t k, size_t j, double floor) {
+ClassOutcome OutcomeOf(const std::vector<double>& outcomes, size_t at, size_t k, size_t j, double noise) {
   const double b = outcomes[at + j];
-  return {b, outcomes[at + k + j], std::max(b - floor * outcomes[at + 2 * k], 0.1 * b)};
+  return {b, outcomes[at + k + j], std::max(b - noise, 0.1 * b)};
 }
 
 }  // namespace
@@ -139,6 +143,7 @@ void TransitionLearner::DoReset(const core::StepResult& first, uint64_t /*seed*/
   }
   pixels_sum_ = 0.0;
   outcomes_.clear();
+  outcome_cells_.clear();
   const size_t n = static_cast<size_t>(spec().num_cells()), k = static_cast<size_t>(spec().num_classes);
   win_sum_.assign(n * k, 0.0);
   win_frames_.assign(n, 0);
@@ -254,6 +259,9 @@ void TransitionLearner::DoObserve(const core::StepResult& result) {
     }
     // the counted pixels shared alike among the cells delivered together (one in retract mode)
     const double per_cell = delivered.empty() ? 0.0 : seen / static_cast<double>(delivered.size());
+    outcome_cells_.emplace_back();
+    for (size_t c : delivered) outcome_cells_.back().push_back({static_cast<uint32_t>(c), per_cell});
+    if (delivered.empty()) outcome_cells_.back().push_back({kNoCell, static_cast<double>(seen)});  // the table's floors
     for (size_t c : delivered) {
       for (size_t j = 0; j < kk; ++j) {
         // a baseline's shift moves pixels between classes (the readings sum to 1): before stays >= 0
@@ -398,19 +406,26 @@ core::Action TransitionLearner::DoAct(const core::StepResult& latest) {
   return {Worthwhile(latest, best, gain)};
 }
 
+double TransitionLearner::NoisePixels(size_t outcome, size_t j) const {
+  const size_t k = static_cast<size_t>(spec().num_classes);
+  const std::vector<double>& cell = dirt_.cell_floor;
+  const double table = dirt_.floor.empty() ? 0.0 : dirt_.floor[j];
+  double noise = 0.0;
+  for (const auto& [c, pixels] : outcome_cells_[outcome]) noise += (cell.empty() || c == kNoCell ? table : cell[c * k + j]) * pixels;
+  return noise;
+}
+
 bool TransitionLearner::SurfaceWhereAlone(int j, int first, double pseudo) const {
   const size_t k = static_cast<size_t>(spec().num_classes), stride = 2 * k + 1;
   const size_t cj = static_cast<size_t>(j), cf = static_cast<size_t>(first);
-  const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[cj];
-  const double first_floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[cf];
   // the outcomes of cleans whose cells showed the most removable class within its noise before
-  // (at most the Poisson mean of its floor over the outcome's pixels, plus z of its sd)
+  // (at most the Poisson mean of their floors over the outcome's pixels, plus z of its sd)
   std::vector<ClassOutcome> alone;
   double before = 0.0, after = 0.0, truly = 0.0;
   for (size_t at = 0; at < outcomes_.size(); at += stride) {
-    const double noise = first_floor * outcomes_[at + stride - 1];
+    const double noise = NoisePixels(at / stride, cf);
     if (outcomes_[at + cf] > noise + upper_z_ * std::sqrt(noise)) continue;
-    const ClassOutcome o = OutcomeOf(outcomes_, at, k, cj, floor);
+    const ClassOutcome o = OutcomeOf(outcomes_, at, k, cj, NoisePixels(at / stride, cj));
     if (!(o.before > 0.0)) continue;
     alone.push_back(o);
     before += o.before;
@@ -435,13 +450,12 @@ ReadingModel TransitionLearner::Reading() const {
   m.removal.assign(static_cast<size_t>(k), 0.0);
   const double prior = counts_.prior();
   // removal net of noise: pixels seen as j before a clean minus after, over the pixels truly j
-  // before (those seen as j less what noise shows as j on all counted pixels); the prior is a
+  // before (those seen as j less what noise shows as j on the counted pixels); the prior is a
   // pseudo-observation of k·prior pixels of which (k-1)/k leave (eq. 10's uniform start).
   // Its variance, by the delta method of this ratio over the seen outcomes: each outcome's
   // residual (removed − ρ_j · truly) squared, over the denominator squared — the binomial
   // scatter of what a clean takes and the noise of both readings, as the outcomes show them.
   const double pseudo = prior * k;
-  const double counted = counts_.observed_pixels();
   m.removal_variance.assign(static_cast<size_t>(k), 0.0);
   const size_t stride = 2 * static_cast<size_t>(k) + 1;
   for (int j = 0; j < k; ++j) {
@@ -453,14 +467,19 @@ ReadingModel TransitionLearner::Reading() const {
     // against the windows' means (DoObserve)
     before = std::max(before + before_shift_[static_cast<size_t>(j)], 0.0);
     after = std::max(after + after_shift_[static_cast<size_t>(j)], 0.0);
-    const double floor = dirt_.floor.empty() ? 0.0 : dirt_.floor[static_cast<size_t>(j)];  // the last update's
-    const double truly = std::max(before - floor * counted, 0.1 * before);
+    // less what noise shows of j on the counted pixels, each outcome's cells at their own
+    // floors (the last update's: a stain's, a patch's, the table's): a stain whose border reads
+    // as the beans' class for a few percent of its pixels is not dirt that its cleans failed to take
+    double noise = 0.0;
+    for (size_t o = 0; o < outcome_cells_.size(); ++o) noise += NoisePixels(o, static_cast<size_t>(j));
+    const double truly = std::max(before - noise, 0.1 * before);
     m.measured.push_back(MeasuredRate(before, after, truly, pseudo, k));
     const double rho = std::clamp(m.measured.back(), 0.0, 1.0);
     m.removal[static_cast<size_t>(j)] = rho;
     double scatter = 0.0;
     for (size_t at = 0; at < outcomes_.size(); at += stride) {
-      const ClassOutcome o = OutcomeOf(outcomes_, at, static_cast<size_t>(k), static_cast<size_t>(j), floor);
+      const ClassOutcome o = OutcomeOf(outcomes_, at, static_cast<size_t>(k), static_cast<size_t>(j),
+                                       NoisePixels(at / stride, static_cast<size_t>(j)));
       const double e = (o.before - o.after) - rho * o.truly;
       scatter += e * e;
     }

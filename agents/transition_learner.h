@@ -160,6 +160,10 @@ class TransitionLearner : public Agent {
   /// dirt of its own; its rate over all cleans, applied to the stain's every pixel, promised
   /// what no clean of the stain removes. `pseudo`: the prior's pixels, as in Reading().
   bool SurfaceWhereAlone(int j, int first, double pseudo) const;
+  /// What noise shows of class j on the pixels seen outcome `outcome` counted: each of its
+  /// cells' pixels at that cell's floor of j (DirtBelief::Expectation::cell_floor, from the
+  /// last update; the whole table's before there is one).
+  double NoisePixels(size_t outcome, size_t j) const;
   core::Action DoAct(const core::StepResult& latest) override;
   void DoObserve(const core::StepResult& result) override;
 
@@ -172,6 +176,8 @@ class TransitionLearner : public Agent {
   // per step that delivered outcomes: k pixels seen as each class before, k after, and the
   // pixels counted (2k + 1 numbers each), for the removal rates' uncertainty
   std::vector<double> outcomes_;
+  // per entry of outcomes_: the cells it delivered and the pixels each counted (its share)
+  std::vector<std::vector<std::pair<uint32_t, double>>> outcome_cells_;
   // The removal rates (not the counts) measure a clean against windows of frames: "before" the
   // cell's mean reading over the frames it was seen since its content last changed (a clean of
   // it or of a neighbour), except the frame the choice was made on; "after" the mean over the

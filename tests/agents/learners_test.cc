@@ -270,6 +270,35 @@ TEST(TransitionLearnerTest, AClassTakenOnlyWithTheDirtIsNoDirtOfItsOwn) {
   EXPECT_GT(learn({bean, bean, bean, bean, paper, paper}).removal[1], 0.5) << "taken where it lies alone: dirt";
 }
 
+// A stain whose pixels read as the beans' class a few percent of the time (its border, its dark
+// shade) keeps them through every clean: that is the stain's noise floor, which the belief reads
+// those cells with, not beans the cleans failed to take. The removal rate measures each outcome
+// against its own cells' floors: cleaning six stain cells leaves the beans' rate where four bean
+// cleans put it (measured over the table's floor instead: 0.69, and a learner on paper-tables-885
+// that learned beans stay, 0.27 → 0.61, and cleaned a clean table for 48 actions).
+TEST(TransitionLearnerTest, AStainsOwnNoiseFloorIsNotDirtItsCleansLeft) {
+  Table t;
+  for (int c = 0; c < 30; ++c) t.Set(c, {0.34f, 0.62f, 0.04f});   // the stain
+  for (int c = 100; c < 104; ++c) t.Set(c, {0.8f, 0.0f, 0.2f});   // beans on the table
+  TransitionLearner learner;
+  learner.Reset(t.spec, t.state, 0);
+  core::StepResult r = t.state;
+  auto clean = [&](int cell, std::vector<int32_t> outcome, std::vector<float> after) {
+    r.info.acted_cell = cell;
+    r.info.cell_transitions = std::move(outcome);
+    t.Set(cell, after);
+    r.observation = t.state.observation;
+    learner.Observe(r);
+  };
+  for (int c = 100; c < 104; ++c) clean(c, {80, 0, 0, 0, 0, 0, 18, 0, 2}, {0.98f, 0.0f, 0.02f});
+  const double beans = learner.Reading().removal[2];
+  EXPECT_GT(beans, 0.8);
+  for (int c = 0; c < 6; ++c) clean(c, {34, 0, 0, 0, 62, 0, 0, 0, 4}, {0.34f, 0.62f, 0.04f});
+  const ReadingModel m = learner.Reading();
+  EXPECT_GT(m.removal[2], beans - 0.05) << "the stain's cleans took none of its floor, and the rate stays";
+  EXPECT_EQ(m.removal[1], 0.0);
+}
+
 // A camera that sways moves a surface's border across a cell from frame to frame, and the cell
 // is chosen on a frame that shows more of the surface than it holds: measured against that
 // frame, every clean would remove some of it (a rate of 0.07 on paper-env-2's red checks, and
