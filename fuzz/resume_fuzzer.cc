@@ -33,7 +33,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       std::string pattern = std::string(base) + "/cleanarena-resume-fuzz-XXXXXX";
       if (const char* made = mkdtemp(pattern.data())) {
         // memory, on a tmpfs: not left behind (a copy the exit handler owns: the static below
-        // is destroyed before handlers registered during its initialisation run)
+        // is destroyed before handlers registered during its initialisation run). A run stopped
+        // by a signal exits without the handlers: its directory stays (the name says whose)
         made_dir = new std::string(made);
         std::atexit([] { std::filesystem::remove_all(*made_dir); });
         return *made_dir;
