@@ -196,7 +196,7 @@ struct Efficacy {
   double sd = 0.0;
 };
 Efficacy CellEfficacy(const ReadingModel& model, const std::vector<DirtBelief::CellReading>& h, double offset, double stay,
-                      double noise_sd, double miss) {
+                      double noise_sd) {
   double seen = 0.0, expected = 0.0, prior = -1.0;
   for (size_t r = 0; r + 1 < h.size(); ++r) {
     if (h[r].cleans_after == 0) continue;
@@ -209,9 +209,9 @@ Efficacy CellEfficacy(const ReadingModel& model, const std::vector<DirtBelief::C
   if (!(prior > 0.0)) return {};
   seen = std::max(0.0, seen);
   // the prior's weight: one outcome, and the misses a cell a clean does reach has on average
-  // before it, miss / (1 − miss) (a geometric run of cleans that leave its dirt)
+  // before it, stay / (1 − stay) (a geometric run of cleans that leave its dirt)
   const double outcome = prior;
-  prior /= 1.0 - std::min(miss, 0.999);
+  prior /= 1.0 - std::min(stay, 0.999);
   // a Beta's mean and sd, in units of the first outcome: (prior + expected) / outcome trials
   const double mean = std::clamp((prior + seen) / (prior + expected), 0.0, 1.0);
   const double trials = (prior + expected) / outcome;
@@ -870,31 +870,13 @@ DirtBelief::Expectation DirtBelief::Update(const ReadingModel& model) {
     return m;
   };
 
-  // How often a clean misses, for the efficacy's prior: the share of what their first clean
-  // reached that the cells' first cleans left (each cell once, however often it is cleaned
-  // again), where it is less than the table's rate. A stain taken for dirt, re-cleaned again
-  // and again, pulls the rate up with every futile clean (paper-tables-998: 0.47 → 0.92 over
-  // 200 actions), and a rate that makes misses cheap keeps such a cell promising: it counts
-  // here once.
-  double first_reached = 0.0, first_taken = 0.0;
-  for (size_t c = 0; c < n; ++c) {
-    const std::vector<CellReading>& h = history_[c];
-    if (h.size() < 2 || h.front().cleans_after != 1) continue;
-    const double before = model.Reading(h[0].probs), after = model.Reading(h[1].probs);
-    const double reached = before - noise[noise_of[c]].offset;
-    if (!(reached > 0.0)) continue;
-    first_reached += reached;
-    first_taken += before - after;
-  }
-  const double miss = first_reached > 0.0 ? std::min(stay, std::clamp(1.0 - first_taken / first_reached, 0.0, 1.0)) : 0.0;
-  out.miss = miss;
   for (size_t c = 0; c < n; ++c) {
     const Moments m = forward(c, clean, out.reach);
     double e = m.e, e2 = m.e2;
     const double at_reset = m.at_reset;
     // what this cell's own cleans did: dirt its cleans leave in place is not dirt a clean removes
     const Noise& nz = noise[noise_of[c]];
-    const Efficacy efficacy = CellEfficacy(model, history_[c], nz.offset, stay, nz.sd, miss);
+    const Efficacy efficacy = CellEfficacy(model, history_[c], nz.offset, stay, nz.sd);
     out.efficacy[c] = efficacy.mean;
     out.efficacy_sd[c] = efficacy.sd;
     out.unscaled[c] = e;

@@ -99,12 +99,9 @@ class DirtBelief {
     std::vector<double> var;  // [n] Var[u] per cell (given the priors), likewise
     /// [n] in [0, 1]: how much of what the model expects this cell's own seen cleans removed
     /// (1: as expected, or never cleaned; k cleans that changed nothing: about w/(w + k), w =
-    /// 1/(1 − miss), the misses a cell a clean does reach has before its dirt goes, plus one). Dirt
+    /// 1/(1 − stay), the misses a cell a clean does reach has before its dirt goes, plus one). Dirt
     /// a cell's cleans leave where it is is not dirt a clean removes.
     std::vector<double> efficacy;
-    /// The share of what a clean reaches that it leaves, as the cells' first cleans show it (each
-    /// cell once), at most `stay`; 0 before any. The efficacy's misses are weighed by it.
-    double miss = 0.0;
     std::vector<double> efficacy_sd;  // [n] its sd (a Beta's, over the cell's seen outcomes)
     std::vector<double> unscaled;     // [n] E[u] before the efficacy
     double total = 0.0;       // Σ now

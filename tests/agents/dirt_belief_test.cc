@@ -627,32 +627,6 @@ TEST(DirtBeliefTest, OneFailedCleanSaysLessOnATableThatKeepsDirt) {
   EXPECT_GT(sticky.now[22], 0.7 * sticky.unscaled[22]);
 }
 
-// A stain taken for dirt, cleaned again and again, raises the table's rate a clean leaves with
-// every futile clean; weighed by that rate its own misses would cost it little, and it would
-// keep promising dirt. The misses are weighed by what the cells' first cleans left, each cell
-// once: here five cells' first cleans took 90 % and the stain's took nothing, a quarter of what
-// they reached left, where the model (inflated, as the futile cleans make it) says 90 %.
-TEST(DirtBeliefTest, AStainCleanedAgainAndAgainCountsOnceInHowOftenCleansMiss) {
-  Readings r(0.0f);
-  const int responsive[] = {11, 33, 55, 66, 88};
-  for (int c : responsive) r.Set(c, 0.3f);
-  r.Set(22, 0.3f);
-  DirtBelief belief;
-  belief.Reset(r.probs, 2, kRows, kCols);
-  for (int c : responsive) {
-    r.Set(c, 0.03f);
-    belief.Observe(c, r.Observation());
-  }
-  for (int k = 0; k < 6; ++k) belief.Observe(22, r.Observation());
-  const auto e = belief.Update(Removes(0.1));
-  EXPECT_NEAR(e.stay, 0.9, 1e-12);
-  EXPECT_NEAR(e.miss, 1.0 - 5.0 * 0.27 / 1.8, 1e-6);
-  const double w = 1.0 / (1.0 - e.miss);
-  EXPECT_NEAR(e.efficacy[22], w / (w + 6.0), 1e-6) << "at the table's rate: 10/16";
-  EXPECT_LT(e.efficacy[22], 0.2);
-  for (int c : responsive) EXPECT_EQ(e.efficacy[c], 1.0);
-}
-
 // The same stuck cell under a noisy camera: its readings jitter around what it holds, so that
 // every other clean seems to take something and the next gives it back. Noise moves the drops
 // both ways and adds nothing to what the cell's cleans are seen to remove (summed with their
