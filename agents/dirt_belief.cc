@@ -180,11 +180,9 @@ double EarlierWeight(int readings, double fresh) {
 // reading z, Σ (z_before − z_after), over the drop the model expects, (1 − stay^c) of what
 // z_before shows above the noise's mean `offset` — shrunk to 1 by one expected outcome's worth
 // (the first one's, and never less than three sd of a difference of two readings, so that
-// noise alone cannot move a cell of a few pixels of dirt) on the seen side, and on both by the
-// misses a cell a clean does reach has before its dirt goes, stay / (1 − stay) on average: a
-// Beta-like posterior mean w/(w + k) after k cleans that change nothing, w = 1/(1 − stay), with
-// its sd — on a table whose cleans leave 60 %, one miss leaves a cell 5/7 of its promise, where
-// they leave 10 %, 0.53. In [0, 1]; 1 (sd 0) for a cell never cleaned, or whose outcomes are
+// noise alone cannot move a cell of a few pixels of dirt) on each side: a Beta-like posterior
+// mean that one unlucky clean moves to 1/2 at most, and k cleans that change nothing to about
+// 1/(1 + k), with its sd. In [0, 1]; 1 (sd 0) for a cell never cleaned, or whose outcomes are
 // not seen yet. The drops are summed with their signs (the sum clamped at 0): noise moves a
 // single drop both ways and adds nothing on average — clipped at 0 one by one, a stain cell's
 // noise alone summed to 1.6 over 129 futile cleans where the signed drops summed to 0.025. Dirt
@@ -208,13 +206,9 @@ Efficacy CellEfficacy(const ReadingModel& model, const std::vector<DirtBelief::C
   }
   if (!(prior > 0.0)) return {};
   seen = std::max(0.0, seen);
-  // the prior's weight: one outcome, and the misses a cell a clean does reach has on average
-  // before it, stay / (1 − stay) (a geometric run of cleans that leave its dirt)
-  const double outcome = prior;
-  prior /= 1.0 - std::min(stay, 0.999);
-  // a Beta's mean and sd, in units of the first outcome: (prior + expected) / outcome trials
+  // a Beta's mean and sd, in units of the prior's outcome: (prior + expected) / prior trials
   const double mean = std::clamp((prior + seen) / (prior + expected), 0.0, 1.0);
-  const double trials = (prior + expected) / outcome;
+  const double trials = (prior + expected) / prior;
   return {mean, std::sqrt(mean * (1.0 - mean) / (trials + 1.0))};
 }
 

@@ -98,8 +98,7 @@ class DirtBelief {
     std::vector<double> now;  // [n] E[u] per cell: the posterior's mean times the cell's efficacy
     std::vector<double> var;  // [n] Var[u] per cell (given the priors), likewise
     /// [n] in [0, 1]: how much of what the model expects this cell's own seen cleans removed
-    /// (1: as expected, or never cleaned; k cleans that changed nothing: about w/(w + k), w =
-    /// 1/(1 − stay), the misses a cell a clean does reach has before its dirt goes, plus one). Dirt
+    /// (1: as expected, or never cleaned; k cleans that changed nothing: about 1/(1 + k)). Dirt
     /// a cell's cleans leave where it is is not dirt a clean removes.
     std::vector<double> efficacy;
     std::vector<double> efficacy_sd;  // [n] its sd (a Beta's, over the cell's seen outcomes)
