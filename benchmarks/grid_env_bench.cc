@@ -1,8 +1,11 @@
 // GridEnv step on the default scenario vs its floor, a memcpy of the observation: with the
 // acted cell alone re-read (grid_fidelity.reobserve = ACTED_CELL, the fast model) and with
-// every cell re-read after each step (EVERY_CELL, as the shipped scenarios have it).
+// every cell re-read after each step (EVERY_CELL, as the shipped scenarios have it). The floor
+// runs first; each step benchmark then reports x_floor, its time per step over the floor's,
+// both measured in this run (absent when the floor was filtered out).
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cstring>
 #include <vector>
 
@@ -12,6 +15,11 @@
 
 namespace cleanarena {
 namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// The floor's time per copy in this run (s; 0 until it ran).
+double floor_s = 0.0;
 
 // Pre-drawn actions, so that choosing them costs the same in both benchmarks.
 std::vector<int32_t> Actions(int n) {
@@ -29,16 +37,22 @@ void GridEnvStep(benchmark::State& state, v1::GridFidelity::Reobserve reobserve)
   const std::vector<int32_t> actions = Actions(env.spec().num_cells());
   env.Reset(0);
   size_t i = 0;
+  Clock::duration resets{};
+  const Clock::time_point t0 = Clock::now();
   for (auto _ : state) {
     if (!env.episode_running()) {
       state.PauseTiming();
+      const Clock::time_point r0 = Clock::now();
       env.Reset(i);
+      resets += Clock::now() - r0;
       state.ResumeTiming();
     }
     const core::StepResult& r = env.Step({actions[i++ & 4095]});
     benchmark::DoNotOptimize(r.reward);
   }
+  const double step_s = std::chrono::duration<double>(Clock::now() - t0 - resets).count() / static_cast<double>(state.iterations());
   state.SetItemsProcessed(state.iterations());
+  if (floor_s > 0.0) state.counters["x_floor"] = step_s / floor_s;
 }
 
 // Reset: the truth painted anew (stains, debris placed by the scenario's clusters), every cell
@@ -63,6 +77,7 @@ void ObservationMemcpy(benchmark::State& state) {
   std::vector<float> probs(src.class_probs.size());
   std::vector<uint8_t> observed(src.observed.size());
   int32_t tool = 0;
+  const Clock::time_point t0 = Clock::now();
   for (auto _ : state) {
     std::memcpy(probs.data(), src.class_probs.data(), probs.size() * sizeof(float));
     std::memcpy(observed.data(), src.observed.data(), observed.size());
@@ -72,6 +87,7 @@ void ObservationMemcpy(benchmark::State& state) {
     benchmark::DoNotOptimize(tool);
     benchmark::ClobberMemory();
   }
+  floor_s = std::chrono::duration<double>(Clock::now() - t0).count() / static_cast<double>(state.iterations());
   state.SetItemsProcessed(state.iterations());
 }
 
@@ -79,10 +95,10 @@ void ObservationMemcpy(benchmark::State& state) {
 }  // namespace cleanarena
 
 int main(int argc, char** argv) {
+  benchmark::RegisterBenchmark("grid_env_step/floor", cleanarena::ObservationMemcpy);
   benchmark::RegisterBenchmark("grid_env_step/ours", cleanarena::GridEnvStep, cleanarena::v1::GridFidelity::ACTED_CELL);
   benchmark::RegisterBenchmark("grid_env_step_every_cell/ours", cleanarena::GridEnvStep,
                                cleanarena::v1::GridFidelity::EVERY_CELL);
-  benchmark::RegisterBenchmark("grid_env_step/floor", cleanarena::ObservationMemcpy);
   benchmark::RegisterBenchmark("grid_env_reset/ours", cleanarena::GridEnvReset)->Unit(benchmark::kMicrosecond);
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
