@@ -50,7 +50,8 @@ void GridEnvStep(benchmark::State& state, v1::GridFidelity::Reobserve reobserve)
     const core::StepResult& r = env.Step({actions[i++ & 4095]});
     benchmark::DoNotOptimize(r.reward);
   }
-  const double step_s = std::chrono::duration<double>(Clock::now() - t0 - resets).count() / static_cast<double>(state.iterations());
+  const double step_s =
+      std::chrono::duration<double>(Clock::now() - t0 - resets).count() / static_cast<double>(state.iterations());
   state.SetItemsProcessed(state.iterations());
   if (floor_s > 0.0) state.counters["x_floor"] = step_s / floor_s;
 }
