@@ -470,16 +470,16 @@ ReadingModel TransitionLearner::Reading() const {
     // less what noise shows of j on the counted pixels, each outcome's cells at their own
     // floors (the last update's: a stain's, a patch's, the table's): a stain whose border reads
     // as the beans' class for a few percent of its pixels is not dirt that its cleans failed to take
+    std::vector<double> outcome_noise(outcome_cells_.size());
     double noise = 0.0;
-    for (size_t o = 0; o < outcome_cells_.size(); ++o) noise += NoisePixels(o, static_cast<size_t>(j));
+    for (size_t o = 0; o < outcome_cells_.size(); ++o) noise += outcome_noise[o] = NoisePixels(o, static_cast<size_t>(j));
     const double truly = std::max(before - noise, 0.1 * before);
     m.measured.push_back(MeasuredRate(before, after, truly, pseudo, k));
     const double rho = std::clamp(m.measured.back(), 0.0, 1.0);
     m.removal[static_cast<size_t>(j)] = rho;
     double scatter = 0.0;
     for (size_t at = 0; at < outcomes_.size(); at += stride) {
-      const ClassOutcome o = OutcomeOf(outcomes_, at, static_cast<size_t>(k), static_cast<size_t>(j),
-                                       NoisePixels(at / stride, static_cast<size_t>(j)));
+      const ClassOutcome o = OutcomeOf(outcomes_, at, static_cast<size_t>(k), static_cast<size_t>(j), outcome_noise[at / stride]);
       const double e = (o.before - o.after) - rho * o.truly;
       scatter += e * e;
     }
